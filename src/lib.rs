@@ -1,0 +1,12 @@
+#![cfg_attr(not(feature = "std"), no_std)]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![doc = include_str!("../README.md")]
+
+pub mod error;
+pub mod estimators;
+pub mod math;
+pub mod models;
+pub mod sim;
+
+pub use error::{Error, Result};

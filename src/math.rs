@@ -1,0 +1,210 @@
+//! Attitude and small numeric helpers shared by the plant, the controller and
+//! the estimators.
+//!
+//! Quaternions follow SPEC §2: `q = [q1, q2, q3, q4]`, vector part first,
+//! scalar last, rotating inertial into body coordinates. The product is the
+//! one for which `A(q ⊗ p) = A(q) A(p)` (Markley & Crassidis, *Fundamentals of
+//! Spacecraft Attitude Determination and Control*, eq. 2.82), so that the
+//! kinematics of paper eq. 3 (typo fixed) read `dq/dt = ½ Ω(ω) q = ½ [ω; 0] ⊗ q`.
+
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+/// Quaternion `[q1, q2, q3, q4]`, scalar last.
+pub type Quat = Vector4<f64>;
+
+/// The identity attitude.
+pub fn quat_identity() -> Quat {
+    Vector4::new(0.0, 0.0, 0.0, 1.0)
+}
+
+/// `Ω(ω)` of paper eq. 3 with its typo fixed (SPEC §2).
+pub fn omega_matrix(w: &Vector3<f64>) -> Matrix4<f64> {
+    let (wx, wy, wz) = (w.x, w.y, w.z);
+    Matrix4::new(
+        0.0, wz, -wy, wx, //
+        -wz, 0.0, wx, wy, //
+        wy, -wx, 0.0, wz, //
+        -wx, -wy, -wz, 0.0,
+    )
+}
+
+/// Quaternion product with `A(q ⊗ p) = A(q) A(p)`.
+pub fn quat_mul(q: &Quat, p: &Quat) -> Quat {
+    let qv = Vector3::new(q[0], q[1], q[2]);
+    let pv = Vector3::new(p[0], p[1], p[2]);
+    let v = pv * q[3] + qv * p[3] - qv.cross(&pv);
+    Vector4::new(v.x, v.y, v.z, q[3] * p[3] - qv.dot(&pv))
+}
+
+/// Conjugate (the inverse of a unit quaternion).
+pub fn quat_conj(q: &Quat) -> Quat {
+    Vector4::new(-q[0], -q[1], -q[2], q[3])
+}
+
+/// Unit quaternion with the sign chosen so that `q4 >= 0` (SPEC §2).
+pub fn quat_canonical(q: &Quat) -> Quat {
+    let n = q.norm();
+    let q = q / n;
+    if q[3] < 0.0 {
+        -q
+    } else {
+        q
+    }
+}
+
+/// Attitude matrix `A(q)`: `v_body = A(q) v_inertial`.
+pub fn quat_to_dcm(q: &Quat) -> Matrix3<f64> {
+    let v = Vector3::new(q[0], q[1], q[2]);
+    let s = q[3];
+    Matrix3::identity() * (s * s - v.dot(&v)) + v * v.transpose() * 2.0 - skew(&v) * (2.0 * s)
+}
+
+/// Skew-symmetric cross-product matrix: `skew(a) b = a × b`.
+pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Quaternion of a rotation by the vector `theta` (axis × angle, rad): the
+/// frame rotation whose attitude matrix is `exp(-[theta ×])`.
+pub fn quat_from_rotation_vector(theta: &Vector3<f64>) -> Quat {
+    let angle = theta.norm();
+    if angle < 1e-12 {
+        return quat_canonical(&Vector4::new(
+            theta.x / 2.0,
+            theta.y / 2.0,
+            theta.z / 2.0,
+            1.0,
+        ));
+    }
+    let (s, c) = (libm::sin(angle / 2.0), libm::cos(angle / 2.0));
+    let axis = theta / angle;
+    Vector4::new(axis.x * s, axis.y * s, axis.z * s, c)
+}
+
+/// Quaternion from Euler angles `[roll, pitch, yaw]` in radians, sequence
+/// 3-2-1 (yaw about z, then pitch about y, then roll about x; SPEC §2), so
+/// that `A(q) = R1(roll) R2(pitch) R3(yaw)`.
+pub fn quat_from_euler321(roll: f64, pitch: f64, yaw: f64) -> Quat {
+    let (sr, cr) = (libm::sin(roll / 2.0), libm::cos(roll / 2.0));
+    let (sp, cp) = (libm::sin(pitch / 2.0), libm::cos(pitch / 2.0));
+    let (sy, cy) = (libm::sin(yaw / 2.0), libm::cos(yaw / 2.0));
+    quat_canonical(&Vector4::new(
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ))
+}
+
+/// Euler angles `[roll, pitch, yaw]` (rad, 3-2-1) of a quaternion.
+pub fn quat_to_euler321(q: &Quat) -> Vector3<f64> {
+    let a = quat_to_dcm(q);
+    // A = R1(roll) R2(pitch) R3(yaw): A[0][2] = -sin(pitch),
+    // A[1][2] = sin(roll) cos(pitch), A[2][2] = cos(roll) cos(pitch),
+    // A[0][1] = cos(pitch) sin(yaw), A[0][0] = cos(pitch) cos(yaw).
+    let pitch = libm::asin((-a[(0, 2)]).clamp(-1.0, 1.0));
+    let roll = libm::atan2(a[(1, 2)], a[(2, 2)]);
+    let yaw = libm::atan2(a[(0, 1)], a[(0, 0)]);
+    Vector3::new(roll, pitch, yaw)
+}
+
+/// Rotation angle (rad, in `[0, π]`) between two attitudes.
+pub fn quat_angle_between(q: &Quat, p: &Quat) -> f64 {
+    let e = quat_mul(q, &quat_conj(p));
+    let v = Vector3::new(e[0], e[1], e[2]).norm();
+    2.0 * libm::atan2(v, libm::fabs(e[3]))
+}
+
+/// The smooth sign of SPEC §3, `tanh(x / eps)`.
+pub fn smooth_sign(x: f64, eps: f64) -> f64 {
+    libm::tanh(x / eps)
+}
+
+/// Derivative of [`smooth_sign`] with respect to `x`.
+pub fn smooth_sign_derivative(x: f64, eps: f64) -> f64 {
+    let t = libm::tanh(x / eps);
+    (1.0 - t * t) / eps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn r1(a: f64) -> Matrix3<f64> {
+        let (s, c) = (a.sin(), a.cos());
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
+    }
+    fn r2(a: f64) -> Matrix3<f64> {
+        let (s, c) = (a.sin(), a.cos());
+        Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+    }
+    fn r3(a: f64) -> Matrix3<f64> {
+        let (s, c) = (a.sin(), a.cos());
+        Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    #[test]
+    fn euler321_matches_elementary_rotations() {
+        let (r, p, y) = (0.3, -0.7, 1.9);
+        let q = quat_from_euler321(r, p, y);
+        let expected = r1(r) * r2(p) * r3(y);
+        assert_relative_eq!(quat_to_dcm(&q), expected, epsilon = 1e-14);
+        let e = quat_to_euler321(&q);
+        assert_relative_eq!(e, Vector3::new(r, p, y), epsilon = 1e-12);
+    }
+
+    #[test]
+    fn product_composes_attitude_matrices() {
+        let q = quat_from_euler321(0.1, 0.2, 0.3);
+        let p = quat_from_euler321(-1.0, 0.5, 2.0);
+        let lhs = quat_to_dcm(&quat_mul(&q, &p));
+        assert_relative_eq!(lhs, quat_to_dcm(&q) * quat_to_dcm(&p), epsilon = 1e-14);
+    }
+
+    #[test]
+    fn omega_matrix_is_left_product_with_rate() {
+        let w = Vector3::new(0.1, -0.2, 0.3);
+        let q = quat_from_euler321(0.4, 0.5, -0.6);
+        let lhs = omega_matrix(&w) * q;
+        let rhs = quat_mul(&Vector4::new(w.x, w.y, w.z, 0.0), &q);
+        assert_relative_eq!(lhs, rhs, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn kinematics_rotate_body_about_rate_axis() {
+        // Integrate dq/dt = ½Ω(ω)q exactly for a constant rate about z: the
+        // body frame turns by +angle about z, so an inertial x vector is seen
+        // at -angle in body axes.
+        let w = Vector3::new(0.0, 0.0, 0.2);
+        let t: f64 = 2.0;
+        let m = omega_matrix(&w) * (0.5 * t);
+        let q = m.exp() * quat_identity();
+        let v = quat_to_dcm(&q) * Vector3::x();
+        assert_relative_eq!(
+            v,
+            Vector3::new((0.4f64).cos(), -(0.4f64).sin(), 0.0),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn rotation_vector_and_angle_agree() {
+        let th = Vector3::new(0.01, -0.02, 0.015);
+        let q = quat_from_rotation_vector(&th);
+        assert_relative_eq!(
+            quat_angle_between(&q, &quat_identity()),
+            th.norm(),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn smooth_sign_derivative_matches_finite_difference() {
+        for &x in &[-0.3, -0.01, 0.0, 0.02, 1.0] {
+            let h = 1e-7;
+            let fd = (smooth_sign(x + h, 0.05) - smooth_sign(x - h, 0.05)) / (2.0 * h);
+            assert_relative_eq!(smooth_sign_derivative(x, 0.05), fd, epsilon = 1e-6);
+        }
+    }
+}

@@ -1,0 +1,14 @@
+//! Physical models: spacecraft and wheels (SPEC §3), friction (paper eq. 5),
+//! faults (SPEC §3.2), external disturbances, and the coupled dynamics that
+//! both the simulator and the estimators use.
+
+pub mod disturbances;
+pub mod dynamics;
+pub mod faults;
+pub mod spacecraft;
+pub mod wheel;
+
+pub use disturbances::Disturbances;
+pub use dynamics::{PlantState, StateDerivative};
+pub use faults::{FaultKind, WheelHealth};
+pub use spacecraft::{Spacecraft, WheelParams};

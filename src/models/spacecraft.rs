@@ -1,0 +1,338 @@
+//! Spacecraft and reaction-wheel parameters (SPEC §3.3) with validation.
+//!
+//! `J` is the spacecraft inertia including the wheels; the "body" inertia that
+//! multiplies `dω/dt` in the coupled equations is `J_b = J - Σ Js_i a_i a_iᵀ`
+//! (SPEC §3), precomputed with its inverse.
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::error::{ensure, Error, Result};
+
+/// Parameters of one reaction wheel (SPEC §7 `[[wheels]]` table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelParams {
+    /// Unit spin axis in body axes.
+    pub axis: Vector3<f64>,
+    /// Spin inertia `Js`, kg m².
+    pub inertia: f64,
+    /// Motor constant `K`, N m / A.
+    pub motor_constant: f64,
+    /// Current limit `i_max`, A.
+    pub max_current: f64,
+    /// Speed limit `W_max`, rad/s.
+    pub max_speed: f64,
+    /// Viscous friction `b`, N m s / rad.
+    pub viscous: f64,
+    /// Coulomb friction `c`, N m.
+    pub coulomb: f64,
+    /// Stribeck (starting) friction `d`, N m.
+    pub stribeck: f64,
+    /// Stribeck speed `ws`, rad/s.
+    pub stribeck_speed: f64,
+}
+
+impl WheelParams {
+    /// The reference wheel of SPEC §3.3 on the given axis.
+    pub fn reference(axis: Vector3<f64>) -> Self {
+        Self {
+            axis,
+            inertia: 0.01,
+            motor_constant: 0.04,
+            max_current: 5.0,
+            max_speed: 6000.0 * core::f64::consts::PI / 30.0,
+            viscous: 4e-6,
+            coulomb: 2e-3,
+            stribeck: 1e-3,
+            stribeck_speed: 5.0,
+        }
+    }
+
+    /// Largest torque the motor can deliver, `K i_max`, N m.
+    pub fn max_torque(&self) -> f64 {
+        self.motor_constant * self.max_current
+    }
+
+    fn validate(&self, wheel: usize) -> Result<()> {
+        let finite = |x: f64| x.is_finite();
+        ensure(
+            self.axis.iter().all(|x| x.is_finite()),
+            "axis",
+            wheel,
+            "must be finite",
+        )?;
+        ensure(
+            (self.axis.norm() - 1.0).abs() < 1e-6,
+            "axis",
+            wheel,
+            "must be a unit vector",
+        )?;
+        ensure(
+            finite(self.inertia) && self.inertia > 0.0,
+            "inertia",
+            wheel,
+            "must be positive",
+        )?;
+        ensure(
+            finite(self.motor_constant) && self.motor_constant > 0.0,
+            "motor_constant",
+            wheel,
+            "must be positive",
+        )?;
+        ensure(
+            finite(self.max_current) && self.max_current > 0.0,
+            "max_current",
+            wheel,
+            "must be positive",
+        )?;
+        ensure(
+            finite(self.max_speed) && self.max_speed > 0.0,
+            "max_speed",
+            wheel,
+            "must be positive",
+        )?;
+        ensure(
+            finite(self.viscous) && self.viscous >= 0.0,
+            "viscous",
+            wheel,
+            "must be non-negative",
+        )?;
+        ensure(
+            finite(self.coulomb) && self.coulomb >= 0.0,
+            "coulomb",
+            wheel,
+            "must be non-negative",
+        )?;
+        ensure(
+            finite(self.stribeck) && self.stribeck >= 0.0,
+            "stribeck",
+            wheel,
+            "must be non-negative",
+        )?;
+        ensure(
+            finite(self.stribeck_speed) && self.stribeck_speed > 0.0,
+            "stribeck_speed",
+            wheel,
+            "must be positive",
+        )
+    }
+}
+
+/// A rigid spacecraft with `N` reaction wheels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Spacecraft<const N: usize> {
+    inertia: Matrix3<f64>,
+    wheels: [WheelParams; N],
+    sign_eps: f64,
+    axes: SMatrix<f64, 3, N>,
+    body_inertia_inv: Matrix3<f64>,
+    distribution: SMatrix<f64, N, 3>,
+}
+
+impl<const N: usize> Spacecraft<N> {
+    /// Builds and validates a spacecraft.
+    ///
+    /// `inertia` is the total inertia including the wheels (kg m²), symmetric
+    /// positive definite; the wheel axes must be unit vectors that span 3-D
+    /// space; `sign_eps` is the smooth-sign width `W_eps` of SPEC §3 (rad/s).
+    pub fn new(inertia: Matrix3<f64>, wheels: [WheelParams; N], sign_eps: f64) -> Result<Self> {
+        ensure(N >= 3, "wheels", 0, "at least 3 wheels are needed")?;
+        ensure(
+            inertia.iter().all(|x| x.is_finite()),
+            "inertia",
+            0,
+            "must be finite",
+        )?;
+        ensure(
+            (inertia - inertia.transpose()).abs().max() <= 1e-12 * inertia.abs().max(),
+            "inertia",
+            0,
+            "must be symmetric",
+        )?;
+        ensure(
+            inertia.cholesky().is_some(),
+            "inertia",
+            0,
+            "must be positive definite",
+        )?;
+        ensure(
+            sign_eps.is_finite() && sign_eps > 0.0,
+            "sign_eps",
+            0,
+            "must be positive",
+        )?;
+        for (i, w) in wheels.iter().enumerate() {
+            w.validate(i + 1)?;
+        }
+        let mut axes = SMatrix::<f64, 3, N>::zeros();
+        let mut wheel_inertia = Matrix3::zeros();
+        for (i, w) in wheels.iter().enumerate() {
+            axes.set_column(i, &w.axis);
+            wheel_inertia += w.axis * w.axis.transpose() * w.inertia;
+        }
+        let aat = axes * axes.transpose();
+        let aat_inv = aat.try_inverse().filter(|_| {
+            let s = aat.symmetric_eigenvalues();
+            s.min() > 1e-9 * s.max()
+        });
+        let Some(aat_inv) = aat_inv else {
+            return Err(Error::InvalidParameter {
+                name: "axis",
+                wheel: 0,
+                reason: "the wheel axes must span three dimensions",
+            });
+        };
+        let body = inertia - wheel_inertia;
+        let Some(chol) = body.cholesky() else {
+            return Err(Error::InvalidParameter {
+                name: "inertia",
+                wheel: 0,
+                reason: "must exceed the wheels' spin inertia about their axes",
+            });
+        };
+        Ok(Self {
+            inertia,
+            wheels,
+            sign_eps,
+            axes,
+            body_inertia_inv: chol.inverse(),
+            distribution: axes.transpose() * aat_inv,
+        })
+    }
+
+    /// Total inertia `J`, kg m².
+    pub fn inertia(&self) -> &Matrix3<f64> {
+        &self.inertia
+    }
+    /// Wheel parameters, index 0-based.
+    pub fn wheels(&self) -> &[WheelParams; N] {
+        &self.wheels
+    }
+    /// Smooth-sign width `W_eps`, rad/s.
+    pub fn sign_eps(&self) -> f64 {
+        self.sign_eps
+    }
+    /// Spin-axis matrix `A` (3 × N).
+    pub fn axes(&self) -> &SMatrix<f64, 3, N> {
+        &self.axes
+    }
+    /// `(J - Σ Js a aᵀ)⁻¹`.
+    pub fn body_inertia_inv(&self) -> &Matrix3<f64> {
+        &self.body_inertia_inv
+    }
+    /// Minimum-norm torque distribution `Aᵀ (A Aᵀ)⁻¹` (N × 3, SPEC §4).
+    pub fn distribution(&self) -> &SMatrix<f64, N, 3> {
+        &self.distribution
+    }
+    /// Wheel spin inertias as a vector.
+    pub fn wheel_inertias(&self) -> SVector<f64, N> {
+        SVector::from_fn(|i, _| self.wheels[i].inertia)
+    }
+    /// Total angular momentum in body axes, `H = J ω + A (Js ∘ W)`.
+    pub fn momentum(&self, w: &Vector3<f64>, wheel_speed: &SVector<f64, N>) -> Vector3<f64> {
+        self.inertia * w + self.axes * self.wheel_inertias().component_mul(wheel_speed)
+    }
+    /// Kinetic energy `½ ωᵀ J_b ω + ½ Σ Js (W + aᵀω)²`, J.
+    pub fn kinetic_energy(&self, w: &Vector3<f64>, wheel_speed: &SVector<f64, N>) -> f64 {
+        let body = self.inertia
+            - self.axes
+                * SMatrix::<f64, N, N>::from_diagonal(&self.wheel_inertias())
+                * self.axes.transpose();
+        let mut e = 0.5 * w.dot(&(body * w));
+        for (i, p) in self.wheels.iter().enumerate() {
+            let abs = wheel_speed[i] + p.axis.dot(w);
+            e += 0.5 * p.inertia * abs * abs;
+        }
+        e
+    }
+}
+
+impl Spacecraft<3> {
+    /// The reference 3-wheel microsatellite of SPEC §3.3.
+    pub fn reference() -> Self {
+        Self::new(
+            Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)),
+            [
+                WheelParams::reference(Vector3::x()),
+                WheelParams::reference(Vector3::y()),
+                WheelParams::reference(Vector3::z()),
+            ],
+            0.05,
+        )
+        .expect("the reference spacecraft is valid")
+    }
+}
+
+/// Unit spin axes of a pyramid of four wheels tilted `54.74°` from body z, at
+/// azimuths 45°, 135°, 225°, 315° (SPEC §3.3).
+pub fn pyramid_axes() -> [Vector3<f64>; 4] {
+    let tilt = libm::acos(1.0 / libm::sqrt(3.0)); // 54.7356 deg
+    let az = [45.0f64, 135.0, 225.0, 315.0];
+    az.map(|a| {
+        let a = a.to_radians();
+        Vector3::new(
+            libm::sin(tilt) * libm::cos(a),
+            libm::sin(tilt) * libm::sin(a),
+            libm::cos(tilt),
+        )
+    })
+}
+
+impl Spacecraft<4> {
+    /// The reference microsatellite with a 4-wheel pyramid instead of the
+    /// orthogonal triad.
+    pub fn pyramid4() -> Self {
+        Self::new(
+            Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)),
+            pyramid_axes().map(WheelParams::reference),
+            0.05,
+        )
+        .expect("the pyramid spacecraft is valid")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_is_valid_and_distribution_is_right_inverse() {
+        let sc = Spacecraft::reference();
+        let i = sc.axes() * sc.distribution();
+        assert!((i - Matrix3::identity()).abs().max() < 1e-14);
+        let p = Spacecraft::pyramid4();
+        let i = p.axes() * p.distribution();
+        assert!((i - Matrix3::identity()).abs().max() < 1e-14);
+    }
+
+    #[test]
+    fn rejects_dependent_axes_and_bad_values() {
+        let mut w = [WheelParams::reference(Vector3::x()); 3];
+        w[1].axis = Vector3::x();
+        let e = Spacecraft::new(Matrix3::identity() * 10.0, w, 0.05).unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { name: "axis", .. }));
+        let mut w = [
+            WheelParams::reference(Vector3::x()),
+            WheelParams::reference(Vector3::y()),
+            WheelParams::reference(Vector3::z()),
+        ];
+        w[2].viscous = -1.0;
+        let e = Spacecraft::new(Matrix3::identity() * 10.0, w, 0.05).unwrap_err();
+        assert_eq!(
+            e,
+            Error::InvalidParameter {
+                name: "viscous",
+                wheel: 3,
+                reason: "must be non-negative"
+            }
+        );
+        w[2].viscous = 0.0;
+        let e = Spacecraft::new(-Matrix3::identity(), w, 0.05).unwrap_err();
+        assert!(matches!(
+            e,
+            Error::InvalidParameter {
+                name: "inertia",
+                ..
+            }
+        ));
+    }
+}

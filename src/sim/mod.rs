@@ -1,0 +1,16 @@
+//! Closed-loop simulation: attitude controller and maneuvers (SPEC §4), the
+//! RK4 plant integrator with zero-order hold of commands, seeded sensors
+//! (SPEC §3.1) and fault schedules (SPEC §3.2).
+//!
+//! The controller and maneuvers are `no_std`; the simulator, which owns a
+//! random-number generator and a fault list, needs `std`.
+
+pub mod controller;
+pub mod maneuvers;
+#[cfg(feature = "std")]
+pub mod simulator;
+
+pub use controller::{AttitudeController, ControllerGains};
+pub use maneuvers::Maneuver;
+#[cfg(feature = "std")]
+pub use simulator::{ClosedLoop, Fault, Measurement, Sample, SensorConfig, SimConfig, Simulator};

@@ -1,0 +1,379 @@
+//! The plant simulator: RK4 with sub-steps and zero-order hold of the
+//! commands (SPEC §3), seeded sensors (SPEC §3.1), fault schedules
+//! (SPEC §3.2), and the closed loop with the controller of SPEC §4.
+//!
+//! All randomness comes from one ChaCha8 generator seeded by the user; the
+//! order of draws is fixed (gyro x, y, z, attitude x, y, z, wheels 1..N at
+//! each sample), so the same seed gives bit-identical output whichever API
+//! drives the loop.
+
+use nalgebra::{SVector, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use super::controller::{AttitudeController, ControllerGains};
+use super::maneuvers::Maneuver;
+use crate::error::{ensure, Result};
+use crate::math::{quat_canonical, quat_from_rotation_vector, quat_mul, Quat};
+use crate::models::dynamics::{derivative, PlantState};
+use crate::models::{Disturbances, FaultKind, Spacecraft, WheelHealth};
+
+/// Sensor models and sample time (SPEC §3.1, §7 `[sensors]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorConfig {
+    /// Control / FDD sample time, s.
+    pub dt: f64,
+    /// Gyro white-noise standard deviation, rad/s.
+    pub gyro_noise: f64,
+    /// Constant gyro bias, rad/s.
+    pub gyro_bias: Vector3<f64>,
+    /// Tachometer white-noise standard deviation, rad/s.
+    pub wheel_speed_noise: f64,
+    /// Star-tracker noise per axis, rad.
+    pub attitude_noise: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.1,
+            gyro_noise: 1e-5,
+            gyro_bias: Vector3::new(5e-6, -5e-6, 5e-6),
+            wheel_speed_noise: 0.05,
+            attitude_noise: 4.8e-5,
+        }
+    }
+}
+
+/// One scheduled fault: active on `[onset, end)` (`end = None`: to the end).
+/// An intermittent fault is several entries on the same wheel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// Wheel index, 0-based.
+    pub wheel: usize,
+    /// What fails and by how much.
+    pub kind: FaultKind,
+    /// Onset time, s.
+    pub onset: f64,
+    /// End time, s.
+    pub end: Option<f64>,
+}
+
+impl Fault {
+    /// Whether the fault acts at time `t`.
+    pub fn active(&self, t: f64) -> bool {
+        t >= self.onset && self.end.is_none_or(|e| t < e)
+    }
+}
+
+/// Simulation settings other than the spacecraft.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// Plant integration step, s (an integer divisor of the sample time).
+    pub plant_dt: f64,
+    /// Sensors and sample time.
+    pub sensors: SensorConfig,
+    /// External torques.
+    pub disturbances: Disturbances,
+    /// Seed of the one random generator.
+    pub seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            plant_dt: 0.01,
+            sensors: SensorConfig::default(),
+            disturbances: Disturbances::default(),
+            seed: 0,
+        }
+    }
+}
+
+/// What the sensors report at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement<const N: usize> {
+    /// Sample time, s.
+    pub t: f64,
+    /// Gyro body rate, rad/s.
+    pub gyro: Vector3<f64>,
+    /// Star-tracker attitude (q4 >= 0).
+    pub attitude: Quat,
+    /// Tachometer wheel speeds, rad/s.
+    pub wheel_speed: SVector<f64, N>,
+}
+
+/// The plant with its sensors and fault schedule.
+#[derive(Debug, Clone)]
+pub struct Simulator<const N: usize> {
+    sc: Spacecraft<N>,
+    cfg: SimConfig,
+    faults: Vec<Fault>,
+    x: PlantState<N>,
+    k: u64,
+    substeps: u32,
+    rng: ChaCha8Rng,
+}
+
+impl<const N: usize> Simulator<N> {
+    /// A simulator starting at rest in the identity attitude at `t = 0`.
+    pub fn new(sc: Spacecraft<N>, cfg: SimConfig, faults: Vec<Fault>) -> Result<Self> {
+        let s = &cfg.sensors;
+        ensure(
+            s.dt.is_finite() && s.dt > 0.0,
+            "sensors.dt",
+            0,
+            "must be positive",
+        )?;
+        ensure(
+            cfg.plant_dt.is_finite() && cfg.plant_dt > 0.0 && cfg.plant_dt <= s.dt,
+            "plant_dt",
+            0,
+            "must be positive and at most sensors.dt",
+        )?;
+        let ratio = s.dt / cfg.plant_dt;
+        ensure(
+            (ratio - ratio.round()).abs() < 1e-9 * ratio,
+            "plant_dt",
+            0,
+            "must divide sensors.dt into an integer number of steps",
+        )?;
+        for (name, v) in [
+            ("sensors.gyro_noise", s.gyro_noise),
+            ("sensors.wheel_speed_noise", s.wheel_speed_noise),
+            ("sensors.attitude_noise", s.attitude_noise),
+        ] {
+            ensure(v.is_finite() && v >= 0.0, name, 0, "must be non-negative")?;
+        }
+        ensure(
+            s.gyro_bias.iter().all(|b| b.is_finite()),
+            "sensors.gyro_bias",
+            0,
+            "must be finite",
+        )?;
+        for f in &faults {
+            ensure(f.wheel < N, "faults.wheel", 0, "wheel number out of range")?;
+            ensure(
+                f.onset.is_finite(),
+                "faults.onset",
+                f.wheel + 1,
+                "must be finite",
+            )?;
+            ensure(
+                f.end.is_none_or(|e| e.is_finite() && e > f.onset),
+                "faults.end",
+                f.wheel + 1,
+                "must be after the onset",
+            )?;
+            let ok = match f.kind {
+                FaultKind::Dead => true,
+                FaultKind::Gain(a) => a.is_finite() && (0.0..=1.0).contains(&a),
+                FaultKind::Viscous(b) => b.is_finite() && b >= 0.0,
+                FaultKind::Coulomb(c) => c.is_finite() && c >= 0.0,
+                FaultKind::Bias(t) => t.is_finite(),
+            };
+            ensure(
+                ok,
+                "faults.magnitude",
+                f.wheel + 1,
+                "out of range for the fault kind",
+            )?;
+        }
+        Ok(Self {
+            substeps: ratio.round() as u32,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            x: PlantState::new(
+                crate::math::quat_identity(),
+                Vector3::zeros(),
+                SVector::zeros(),
+            ),
+            sc,
+            cfg,
+            faults,
+            k: 0,
+        })
+    }
+
+    /// Replaces the true state (for example a non-zero initial momentum).
+    pub fn set_state(&mut self, x: PlantState<N>) {
+        self.x = x;
+    }
+    /// True state now.
+    pub fn state(&self) -> &PlantState<N> {
+        &self.x
+    }
+    /// Time now, s (`k dt`, exact multiples of the sample time).
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.cfg.sensors.dt
+    }
+    /// The spacecraft simulated.
+    pub fn spacecraft(&self) -> &Spacecraft<N> {
+        &self.sc
+    }
+    /// The settings.
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+    /// The fault schedule.
+    pub fn faults(&self) -> &[Fault] {
+        &self.faults
+    }
+
+    /// Effective wheel parameters at time `t`.
+    pub fn health_at(&self, t: f64) -> [WheelHealth; N] {
+        let mut h = core::array::from_fn(|i| WheelHealth::nominal(&self.sc.wheels()[i]));
+        for f in self.faults.iter().filter(|f| f.active(t)) {
+            h[f.wheel].apply(&f.kind);
+        }
+        h
+    }
+
+    /// Which wheels are faulty at time `t`.
+    pub fn faulty_at(&self, t: f64) -> [bool; N] {
+        let h = self.health_at(t);
+        core::array::from_fn(|i| h[i].is_faulty(&self.sc.wheels()[i]))
+    }
+
+    /// Samples the sensors at the current time (draws noise).
+    pub fn measure(&mut self) -> Measurement<N> {
+        let s = self.cfg.sensors;
+        let mut n = || -> f64 { self.rng.sample(StandardNormal) };
+        let gyro = self.x.w + s.gyro_bias + Vector3::new(n(), n(), n()) * s.gyro_noise;
+        let rot = Vector3::new(n(), n(), n()) * s.attitude_noise;
+        let attitude = quat_canonical(&quat_mul(&quat_from_rotation_vector(&rot), &self.x.q));
+        let noise = SVector::<f64, N>::from_fn(|_, _| n());
+        let wheel_speed = self.x.wheel_speed + noise * s.wheel_speed_noise;
+        Measurement {
+            t: self.time(),
+            gyro,
+            attitude,
+            wheel_speed,
+        }
+    }
+
+    /// Integrates the plant over one sample with `cmd` held (zero-order hold).
+    pub fn advance(&mut self, cmd: &SVector<f64, N>) {
+        let h = self.cfg.sensors.dt / self.substeps as f64;
+        let t0 = self.time();
+        for j in 0..self.substeps {
+            let t = t0 + j as f64 * h;
+            let health = self.health_at(t);
+            self.x = self.rk4(t, h, cmd, &health);
+        }
+        self.k += 1;
+    }
+
+    fn rk4(
+        &self,
+        t: f64,
+        h: f64,
+        cmd: &SVector<f64, N>,
+        health: &[WheelHealth; N],
+    ) -> PlantState<N> {
+        let d = &self.cfg.disturbances;
+        let j = self.sc.inertia();
+        let f =
+            |t: f64, x: &PlantState<N>| derivative(&self.sc, x, cmd, health, &d.torque(t, &x.q, j));
+        let x = &self.x;
+        let k1 = f(t, x);
+        let k2 = f(t + h / 2.0, &x.advanced(&k1, h / 2.0));
+        let k3 = f(t + h / 2.0, &x.advanced(&k2, h / 2.0));
+        let k4 = f(t + h, &x.advanced(&k3, h));
+        let mut next = PlantState {
+            q: x.q + (k1.dq + (k2.dq + k3.dq) * 2.0 + k4.dq) * (h / 6.0),
+            w: x.w + (k1.dw + (k2.dw + k3.dw) * 2.0 + k4.dw) * (h / 6.0),
+            wheel_speed: x.wheel_speed
+                + (k1.dwheel + (k2.dwheel + k3.dwheel) * 2.0 + k4.dwheel) * (h / 6.0),
+        };
+        next.q /= next.q.norm();
+        next
+    }
+}
+
+/// One closed-loop sample: what was measured and commanded at `t`, with the
+/// true state at `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample<const N: usize> {
+    /// Sensor readings at `t`.
+    pub measurement: Measurement<N>,
+    /// Commanded wheel torques issued at `t`, held over `[t, t + dt)`, N m.
+    pub cmd: SVector<f64, N>,
+    /// True state at `t`.
+    pub truth: PlantState<N>,
+    /// Which wheels are faulty at `t`.
+    pub faulty: [bool; N],
+}
+
+/// Simulator, controller and maneuver in one loop.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop<const N: usize> {
+    sim: Simulator<N>,
+    controller: AttitudeController<N>,
+    maneuver: Maneuver,
+}
+
+impl<const N: usize> ClosedLoop<N> {
+    /// The closed loop with the given controller gains.
+    pub fn new(sim: Simulator<N>, gains: ControllerGains, maneuver: Maneuver) -> Self {
+        let controller = AttitudeController::new(sim.spacecraft(), gains);
+        Self {
+            sim,
+            controller,
+            maneuver,
+        }
+    }
+
+    /// The closed loop with the default gains ([`DEFAULT_BANDWIDTH`], [`DEFAULT_DAMPING`]).
+    pub fn with_default_gains(sim: Simulator<N>, maneuver: Maneuver) -> Self {
+        let gains =
+            ControllerGains::from_bandwidth(sim.spacecraft(), DEFAULT_BANDWIDTH, DEFAULT_DAMPING);
+        Self::new(sim, gains, maneuver)
+    }
+
+    /// The plant simulator.
+    pub fn simulator(&self) -> &Simulator<N> {
+        &self.sim
+    }
+    /// The maneuver flown.
+    pub fn maneuver(&self) -> &Maneuver {
+        &self.maneuver
+    }
+
+    /// Measures, computes the command (the controller's, or `cmd_override`
+    /// for open-loop use), then advances the plant over one sample.
+    pub fn step(&mut self, cmd_override: Option<&SVector<f64, N>>) -> Sample<N> {
+        let m = self.sim.measure();
+        let (q_ref, w_ref) = self.maneuver.reference(m.t);
+        let own = self.controller.update(
+            self.sim.spacecraft(),
+            self.sim.config().sensors.dt,
+            &m.attitude,
+            &m.gyro,
+            &q_ref,
+            &w_ref,
+        );
+        let cmd = cmd_override.copied().unwrap_or(own);
+        let sample = Sample {
+            measurement: m,
+            cmd,
+            truth: *self.sim.state(),
+            faulty: self.sim.faulty_at(m.t),
+        };
+        self.sim.advance(&cmd);
+        sample
+    }
+
+    /// Runs `samples` steps and calls `sink` with each.
+    pub fn run(&mut self, samples: usize, mut sink: impl FnMut(&Sample<N>)) {
+        for _ in 0..samples {
+            let s = self.step(None);
+            sink(&s);
+        }
+    }
+}
+
+/// Default controller bandwidth, rad/s.
+pub const DEFAULT_BANDWIDTH: f64 = 0.4;
+/// Default controller damping ratio.
+pub const DEFAULT_DAMPING: f64 = 1.0;
