@@ -10,3 +10,6 @@ pub mod models;
 pub mod sim;
 
 pub use error::{Error, Result};
+
+#[cfg(feature = "python")]
+mod python;

@@ -1,0 +1,35 @@
+"""memmae: fault detection and diagnosis of spacecraft reaction wheels.
+
+A deterministic Rust core (plant models, simulator, RLS, EKF banks, MEMMAE and
+EMMAE) with a Python API. Units are SI; wheels are numbered from 1.
+"""
+
+from __future__ import annotations
+
+from . import _core
+from .config import SensorConfig, SpacecraftConfig, WheelConfig
+from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
+from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
+from .simulation import SimRun, Simulator, simulate
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "SCENARIOS",
+    "ConfigError",
+    "FaultSpec",
+    "InputError",
+    "Maneuver",
+    "MemmaeError",
+    "NumericalError",
+    "Scenario",
+    "SensorConfig",
+    "SimRun",
+    "Simulator",
+    "SpacecraftConfig",
+    "TelemetryError",
+    "WheelConfig",
+    "__version__",
+    "get_scenario",
+    "simulate",
+]

@@ -1,0 +1,114 @@
+"""The ``memmae`` command line.
+
+User errors (bad arguments, unknown names, malformed files) print one line,
+``memmae: error: ...``, and exit with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import MemmaeError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(message)
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _spacecraft(arg: str):
+    from .config import SpacecraftConfig
+
+    if arg in ("reference", "pyramid4"):
+        return SpacecraftConfig.preset(arg)
+    if arg.endswith(".toml") or Path(arg).exists():
+        return SpacecraftConfig.load(arg)
+    raise MemmaeError(f"--spacecraft: expected reference, pyramid4 or a .toml file, got {arg!r}")
+
+
+def _non_negative_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {s!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {s!r}")
+    return v
+
+
+def _positive_float(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {s!r}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {s!r}")
+    return v
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .scenarios import get_scenario
+    from .simulation import simulate
+
+    scenario = get_scenario(args.scenario)
+    sc = _spacecraft(args.spacecraft)
+    run = simulate(scenario, sc, seed=args.seed, duration=args.duration)
+    paths = run.write(args.out)
+    print(
+        f"simulated {scenario.name} ({len(run.t)} samples, {run.t[-1]:.1f} s, "
+        f"{sc.wheel_count} wheels, seed {args.seed}) -> {', '.join(str(p) for p in paths)}"
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for documentation and tests)."""
+    from . import __version__
+    from .scenarios import SCENARIOS
+
+    p = _Parser(prog="memmae", description="Reaction-wheel fault detection and diagnosis.")
+    p.add_argument("--version", action="version", version=f"memmae {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("simulate", help="simulate a scenario and write telemetry, truth and config")
+    s.add_argument("--scenario", required=True, help=f"one of {', '.join(SCENARIOS)}")
+    s.add_argument("--seed", type=_non_negative_int, default=0)
+    s.add_argument(
+        "--duration", type=_positive_float, default=None, help="seconds (default: the scenario's)"
+    )
+    s.add_argument("--spacecraft", default="reference", help="reference, pyramid4 or FILE.toml")
+    s.add_argument("--out", required=True, type=Path, help="output folder")
+    s.set_defaults(func=_cmd_simulate)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except _UsageError as e:
+        print(f"memmae: error: {e}", file=sys.stderr)
+        return 2
+    except MemmaeError as e:
+        print(f"memmae: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"memmae: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("memmae: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,352 @@
+"""Spacecraft configuration: presets, TOML reading and writing, validation.
+
+The TOML format is the one of SPEC section 7::
+
+    [spacecraft]
+    inertia = [[10.0, 0.0, 0.0], [0.0, 12.0, 0.0], [0.0, 0.0, 8.0]]
+    sign_eps = 0.05            # smooth-sign width W_eps, rad/s
+
+    [[wheels]]                 # one table per wheel, in wheel order (RW1 first)
+    axis = [1.0, 0.0, 0.0]
+    inertia = 0.01
+    motor_constant = 0.04
+    max_current = 5.0
+    max_speed = 628.3185307179587
+    viscous = 4e-06
+    coulomb = 0.002
+    stribeck = 0.001
+    stribeck_speed = 5.0
+
+    [sensors]
+    dt = 0.1
+    gyro_noise = 1e-05
+    gyro_bias = [5e-06, -5e-06, 5e-06]
+    wheel_speed_noise = 0.05
+    attitude_noise = 4.8e-05
+
+    [detector]                 # optional estimator tuning, passed through
+    [diagnoser]
+
+Every field defaults to the reference spacecraft of SPEC 3.3; a file without
+``[[wheels]]`` gets the reference triad. Unknown keys, wrong shapes and
+non-finite or non-physical values raise :class:`~memmae.errors.ConfigError`
+naming the key (wheels 1-based: ``wheels[2].viscous``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from .errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python < 3.11 only
+    import tomli as tomllib
+
+__all__ = ["SensorConfig", "SpacecraftConfig", "WheelConfig"]
+
+RPM = math.pi / 30.0
+
+
+@dataclass(frozen=True)
+class WheelConfig:
+    """One reaction wheel (SI units)."""
+
+    axis: tuple[float, float, float]
+    inertia: float = 0.01
+    motor_constant: float = 0.04
+    max_current: float = 5.0
+    max_speed: float = 6000.0 * RPM
+    viscous: float = 4e-6
+    coulomb: float = 2e-3
+    stribeck: float = 1e-3
+    stribeck_speed: float = 5.0
+
+    @property
+    def max_torque(self) -> float:
+        """Largest motor torque ``K i_max``, N m."""
+        return self.motor_constant * self.max_current
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sample time and sensor noise (SPEC 3.1)."""
+
+    dt: float = 0.1
+    gyro_noise: float = 1e-5
+    gyro_bias: tuple[float, float, float] = (5e-6, -5e-6, 5e-6)
+    wheel_speed_noise: float = 0.05
+    attitude_noise: float = 4.8e-5
+
+
+def _reference_wheels() -> tuple[WheelConfig, ...]:
+    return tuple(WheelConfig(axis=a) for a in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
+
+
+@dataclass(frozen=True)
+class SpacecraftConfig:
+    """A spacecraft: inertia including the wheels, wheels, sensors, tuning."""
+
+    inertia: tuple[tuple[float, float, float], ...] = (
+        (10.0, 0.0, 0.0),
+        (0.0, 12.0, 0.0),
+        (0.0, 0.0, 8.0),
+    )
+    wheels: tuple[WheelConfig, ...] = field(default_factory=_reference_wheels)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    sign_eps: float = 0.05
+    detector: dict[str, Any] = field(default_factory=dict)
+    diagnoser: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    # -- presets ---------------------------------------------------------
+    @classmethod
+    def reference(cls) -> SpacecraftConfig:
+        """The reference 3-wheel microsatellite of SPEC 3.3."""
+        return cls()
+
+    @classmethod
+    def pyramid4(cls) -> SpacecraftConfig:
+        """The reference microsatellite with a 4-wheel pyramid (54.74 deg from z)."""
+        tilt = math.acos(1.0 / math.sqrt(3.0))
+        wheels = tuple(
+            WheelConfig(
+                axis=(
+                    math.sin(tilt) * math.cos(math.radians(az)),
+                    math.sin(tilt) * math.sin(math.radians(az)),
+                    math.cos(tilt),
+                )
+            )
+            for az in (45.0, 135.0, 225.0, 315.0)
+        )
+        return cls(wheels=wheels)
+
+    @classmethod
+    def preset(cls, name: str) -> SpacecraftConfig:
+        """``reference`` or ``pyramid4``."""
+        presets = {"reference": cls.reference, "pyramid4": cls.pyramid4}
+        if name not in presets:
+            raise ConfigError(
+                f"unknown spacecraft preset {name!r} (expected reference or pyramid4)"
+            )
+        return presets[name]()
+
+    @property
+    def wheel_count(self) -> int:
+        """Number of wheels N."""
+        return len(self.wheels)
+
+    def with_changes(self, **changes: Any) -> SpacecraftConfig:
+        """A copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+    # -- TOML --------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML document as nested dicts and lists."""
+        doc: dict[str, Any] = {
+            "spacecraft": {"inertia": [list(r) for r in self.inertia], "sign_eps": self.sign_eps},
+            "wheels": [
+                {
+                    f.name: (list(getattr(w, f.name)) if f.name == "axis" else getattr(w, f.name))
+                    for f in fields(WheelConfig)
+                }
+                for w in self.wheels
+            ],
+            "sensors": {
+                f.name: (
+                    list(getattr(self.sensors, f.name))
+                    if f.name == "gyro_bias"
+                    else getattr(self.sensors, f.name)
+                )
+                for f in fields(SensorConfig)
+            },
+        }
+        if self.detector:
+            doc["detector"] = dict(self.detector)
+        if self.diagnoser:
+            doc["diagnoser"] = dict(self.diagnoser)
+        return doc
+
+    def to_toml(self) -> str:
+        """The configuration as TOML text (floats round-trip exactly)."""
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
+    def save(self, path: str | Path) -> None:
+        """Writes the TOML file."""
+        Path(path).write_text(self.to_toml(), encoding="utf-8")
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any]) -> SpacecraftConfig:
+        """Builds from a parsed TOML document; unknown keys are errors."""
+        _check_keys(doc, {"spacecraft", "wheels", "sensors", "detector", "diagnoser"}, "")
+        sc = doc.get("spacecraft", {})
+        _check_table(sc, "spacecraft")
+        _check_keys(sc, {"inertia", "sign_eps"}, "spacecraft.")
+        kwargs: dict[str, Any] = {}
+        if "inertia" in sc:
+            kwargs["inertia"] = _matrix3(sc["inertia"], "spacecraft.inertia")
+        if "sign_eps" in sc:
+            kwargs["sign_eps"] = _number(sc["sign_eps"], "spacecraft.sign_eps")
+        if "wheels" in doc:
+            wl = doc["wheels"]
+            if not isinstance(wl, list) or not all(isinstance(w, dict) for w in wl):
+                raise ConfigError("wheels: expected an array of tables ([[wheels]])")
+            wheels = []
+            names = {f.name for f in fields(WheelConfig)}
+            for i, w in enumerate(wl, start=1):
+                key = f"wheels[{i}]"
+                _check_keys(w, names, key + ".")
+                if "axis" not in w:
+                    raise ConfigError(f"{key}.axis: missing (every wheel needs its spin axis)")
+                args = {k: _number(v, f"{key}.{k}") for k, v in w.items() if k != "axis"}
+                wheels.append(WheelConfig(axis=_vector3(w["axis"], f"{key}.axis"), **args))
+            kwargs["wheels"] = tuple(wheels)
+        if "sensors" in doc:
+            s = doc["sensors"]
+            _check_table(s, "sensors")
+            _check_keys(s, {f.name for f in fields(SensorConfig)}, "sensors.")
+            sargs = {k: _number(v, f"sensors.{k}") for k, v in s.items() if k != "gyro_bias"}
+            if "gyro_bias" in s:
+                sargs["gyro_bias"] = _vector3(s["gyro_bias"], "sensors.gyro_bias")
+            kwargs["sensors"] = SensorConfig(**sargs)
+        for table in ("detector", "diagnoser"):
+            if table in doc:
+                _check_table(doc[table], table)
+                kwargs[table] = dict(doc[table])
+        return cls(**kwargs)
+
+    @classmethod
+    def from_toml(cls, text: str, source: str = "<string>") -> SpacecraftConfig:
+        """Parses TOML text."""
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{source}: malformed TOML: {e}") from None
+        return cls.from_dict(doc)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SpacecraftConfig:
+        """Reads a TOML file."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as e:
+            raise ConfigError(f"{p}: cannot read: {e.strerror}") from None
+        return cls.from_toml(text, source=str(p))
+
+    # -- core ----------------------------------------------------------------
+    def to_core(self) -> _core.Spacecraft:
+        """The validated Rust spacecraft object."""
+        w = self.wheels
+
+        def col(name: str) -> np.ndarray:
+            return np.array([getattr(x, name) for x in w], dtype=float)
+
+        return _core.Spacecraft(
+            np.array(self.inertia, dtype=float),
+            np.array([x.axis for x in w], dtype=float),
+            col("inertia"),
+            col("motor_constant"),
+            col("max_current"),
+            col("max_speed"),
+            col("viscous"),
+            col("coulomb"),
+            col("stribeck"),
+            col("stribeck_speed"),
+            sign_eps=self.sign_eps,
+        )
+
+
+# -- validation helpers ------------------------------------------------------
+
+
+def _check_table(value: Any, key: str) -> None:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{key}: expected a table")
+
+
+def _check_keys(table: dict[str, Any], allowed: set[str], prefix: str) -> None:
+    for k in table:
+        if k not in allowed:
+            raise ConfigError(
+                f"{prefix}{k}: unknown key (expected one of {', '.join(sorted(allowed))})"
+            )
+
+
+def _number(v: Any, key: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"{key}: expected a number, got {type(v).__name__}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ConfigError(f"{key}: must be finite, got {v}")
+    return x
+
+
+def _vector3(v: Any, key: str) -> tuple[float, float, float]:
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise ConfigError(f"{key}: expected 3 numbers")
+    a, b, c = (_number(x, f"{key}[{i}]") for i, x in enumerate(v))
+    return (a, b, c)
+
+
+def _matrix3(v: Any, key: str) -> tuple[tuple[float, float, float], ...]:
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise ConfigError(f"{key}: expected a 3x3 matrix (3 rows of 3 numbers)")
+    return tuple(_vector3(r, f"{key}[{i}]") for i, r in enumerate(v))
+
+
+def _validate(c: SpacecraftConfig) -> None:
+    j = np.array(_matrix3(c.inertia, "spacecraft.inertia"))
+    if not np.allclose(j, j.T, rtol=0, atol=1e-12 * np.abs(j).max()):
+        raise ConfigError("spacecraft.inertia: must be symmetric")
+    if np.linalg.eigvalsh(j).min() <= 0:
+        raise ConfigError("spacecraft.inertia: must be positive definite")
+    if not (math.isfinite(c.sign_eps) and c.sign_eps > 0):
+        raise ConfigError("spacecraft.sign_eps: must be positive")
+    n = len(c.wheels)
+    if not 3 <= n <= 8:
+        raise ConfigError(f"wheels: memmae supports 3 to 8 wheels, got {n}")
+    for i, w in enumerate(c.wheels, start=1):
+        key = f"wheels[{i}]"
+        a = np.array(_vector3(w.axis, f"{key}.axis"))
+        norm = float(np.linalg.norm(a))
+        if norm == 0:
+            raise ConfigError(f"{key}.axis: must not be zero")
+        if abs(norm - 1.0) > 1e-6:
+            raise ConfigError(f"{key}.axis: must be a unit vector (norm is {norm:.6g})")
+        for name in ("inertia", "motor_constant", "max_current", "max_speed", "stribeck_speed"):
+            v = _number(getattr(w, name), f"{key}.{name}")
+            if v <= 0:
+                raise ConfigError(f"{key}.{name}: must be positive, got {v}")
+        for name in ("viscous", "coulomb", "stribeck"):
+            v = _number(getattr(w, name), f"{key}.{name}")
+            if v < 0:
+                raise ConfigError(f"{key}.{name}: must be non-negative, got {v}")
+    axes = np.array([w.axis for w in c.wheels])
+    sv = np.linalg.svd(axes, compute_uv=False)
+    if sv.min() < 1e-6 * sv.max() or len(sv) < 3:
+        raise ConfigError("wheels.axis: the spin axes are linearly dependent (they must span 3-D)")
+    wheel_j = sum(w.inertia * np.outer(w.axis, w.axis) for w in c.wheels)
+    if np.linalg.eigvalsh(j - wheel_j).min() <= 0:
+        raise ConfigError("spacecraft.inertia: must exceed the wheels' spin inertia")
+    s = c.sensors
+    dt = _number(s.dt, "sensors.dt")
+    if dt <= 0:
+        raise ConfigError(f"sensors.dt: must be positive, got {dt}")
+    for name in ("gyro_noise", "wheel_speed_noise", "attitude_noise"):
+        v = _number(getattr(s, name), f"sensors.{name}")
+        if v < 0:
+            raise ConfigError(f"sensors.{name}: must be non-negative, got {v}")
+    _vector3(s.gyro_bias, "sensors.gyro_bias")

@@ -1,0 +1,187 @@
+"""Closed-loop simulation from Python: a streaming :class:`Simulator` and
+:func:`simulate` for whole scenarios, with telemetry and truth tables in the
+formats of SPEC section 7.
+
+``Simulator.step()`` and ``Simulator.run()`` call the same Rust loop, so a
+scenario stepped sample by sample gives the same bytes as one batch run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import _core
+from .config import SpacecraftConfig
+from .errors import InputError
+from .scenarios import FaultSpec, Maneuver, Scenario
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["SimRun", "Simulator", "simulate"]
+
+#: Default controller bandwidth (rad/s) and damping ratio (SPEC 4).
+DEFAULT_BANDWIDTH = 0.4
+DEFAULT_DAMPING = 1.0
+
+
+class Simulator:
+    """Spacecraft, wheels, sensors, faults and attitude controller in one loop.
+
+    Each :meth:`step` measures at the current time, computes the controller's
+    wheel torque command (or uses ``cmd``), and integrates the plant over one
+    sample with the command held.
+    """
+
+    def __init__(
+        self,
+        spacecraft: SpacecraftConfig | None = None,
+        maneuver: Maneuver | None = None,
+        faults: tuple[FaultSpec, ...] | list[FaultSpec] = (),
+        *,
+        seed: int = 0,
+        plant_dt: float = 0.01,
+        disturbances: bool = True,
+        bandwidth: float = DEFAULT_BANDWIDTH,
+        damping: float = DEFAULT_DAMPING,
+    ) -> None:
+        self.spacecraft = spacecraft or SpacecraftConfig.reference()
+        self.maneuver = maneuver or Maneuver()
+        self.faults = tuple(faults)
+        n = self.spacecraft.wheel_count
+        for f in self.faults:
+            if f.wheel > n:
+                raise InputError(
+                    f"fault.wheel: wheel {f.wheel} does not exist (the spacecraft has {n})"
+                )
+        if not isinstance(seed, int) or seed < 0:
+            raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+        s = self.spacecraft.sensors
+        on = bool(disturbances)
+        self._core = _core.Simulator(
+            self.spacecraft.to_core(),
+            maneuver=self.maneuver.to_core(),
+            faults=[f.to_core() for f in self.faults],
+            seed=seed,
+            plant_dt=plant_dt,
+            dt=s.dt,
+            gyro_noise=s.gyro_noise,
+            gyro_bias=list(s.gyro_bias),
+            wheel_speed_noise=s.wheel_speed_noise,
+            attitude_noise=s.attitude_noise,
+            disturbances=[on, on, on, on],
+            bandwidth=bandwidth,
+            damping=damping,
+        )
+
+    @property
+    def t(self) -> float:
+        """Time of the next sample, s."""
+        return self._core.t
+
+    def step(self, cmd: np.ndarray | None = None) -> _core.SimSample:
+        """One sample; ``cmd`` (N torques, N m) overrides the controller."""
+        if cmd is not None:
+            cmd = np.ascontiguousarray(cmd, dtype=float)
+        return self._core.step(cmd)
+
+    def run(self, samples: int) -> SimRun:
+        """``samples`` more samples in Rust (GIL released)."""
+        if samples < 0:
+            raise InputError(f"samples: must be non-negative, got {samples}")
+        return SimRun(self._core.run(int(samples)), self.spacecraft)
+
+
+def sample_count(duration: float, dt: float) -> int:
+    """Samples in ``[0, duration]`` at sample time ``dt`` (both ends included)."""
+    if not (math.isfinite(duration) and duration >= 0):
+        raise InputError(f"duration: must be a non-negative number of seconds, got {duration}")
+    return int(math.floor(duration / dt + 1e-9)) + 1
+
+
+def simulate(
+    scenario: Scenario,
+    spacecraft: SpacecraftConfig | None = None,
+    *,
+    seed: int = 0,
+    duration: float | None = None,
+    disturbances: bool = True,
+) -> SimRun:
+    """Simulates a whole scenario; ``duration`` overrides the scenario's."""
+    sim = Simulator(
+        spacecraft, scenario.maneuver, scenario.faults, seed=seed, disturbances=disturbances
+    )
+    d = scenario.duration if duration is None else duration
+    return sim.run(sample_count(d, sim.spacecraft.sensors.dt))
+
+
+@dataclass
+class SimRun:
+    """Arrays of a simulated run (rows are samples).
+
+    ``t`` (n,), ``gyro`` (n, 3), ``attitude`` (n, 4), ``wheel_speed`` (n, N),
+    ``cmd`` (n, N), and the truth ``q_true`` (n, 4), ``w_true`` (n, 3),
+    ``wheel_speed_true`` (n, N), ``faulty`` (n, N) bool.
+    """
+
+    arrays: dict[str, np.ndarray]
+    spacecraft: SpacecraftConfig
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        try:
+            return self.__dict__["arrays"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    @property
+    def wheel_count(self) -> int:
+        """N."""
+        return self.spacecraft.wheel_count
+
+    def telemetry_frame(self) -> pd.DataFrame:
+        """What the sensors measured and the controller commanded (SPEC 7)."""
+        import pandas as pd
+
+        a, n = self.arrays, self.wheel_count
+        cols: dict[str, np.ndarray] = {"t": a["t"]}
+        for i, c in enumerate(("wx", "wy", "wz")):
+            cols[c] = a["gyro"][:, i]
+        for i in range(4):
+            cols[f"q{i + 1}"] = a["attitude"][:, i]
+        for i in range(n):
+            cols[f"rw{i + 1}_speed"] = a["wheel_speed"][:, i]
+        for i in range(n):
+            cols[f"rw{i + 1}_cmd"] = a["cmd"][:, i]
+        return pd.DataFrame(cols)
+
+    def truth_frame(self) -> pd.DataFrame:
+        """The true state (``rwI_faulty`` as 0/1)."""
+        import pandas as pd
+
+        a, n = self.arrays, self.wheel_count
+        cols: dict[str, np.ndarray] = {"t": a["t"]}
+        for i in range(4):
+            cols[f"q{i + 1}"] = a["q_true"][:, i]
+        for i, c in enumerate(("wx", "wy", "wz")):
+            cols[c] = a["w_true"][:, i]
+        for i in range(n):
+            cols[f"rw{i + 1}_speed"] = a["wheel_speed_true"][:, i]
+        for i in range(n):
+            cols[f"rw{i + 1}_faulty"] = a["faulty"][:, i].astype(np.int8)
+        return pd.DataFrame(cols)
+
+    def write(self, out: str | Path) -> list[Path]:
+        """Writes ``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml``."""
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        paths = [d / "telemetry.csv", d / "truth.csv", d / "spacecraft.toml"]
+        # 17 significant digits: a float written and read back is the same float.
+        self.telemetry_frame().to_csv(paths[0], index=False, float_format="%.17g")
+        self.truth_frame().to_csv(paths[1], index=False, float_format="%.17g")
+        self.spacecraft.save(paths[2])
+        return paths
