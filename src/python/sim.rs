@@ -49,9 +49,11 @@ fn parse_fault(f: &PyFault, n: usize) -> PyResult<Fault> {
         "viscous" => FaultKind::Viscous(*magnitude),
         "coulomb" => FaultKind::Coulomb(*magnitude),
         "bias" => FaultKind::Bias(*magnitude),
-        other => return Err(input_error(format!(
+        other => {
+            return Err(input_error(format!(
             "faults: unknown fault kind {other:?} (expected dead, gain, viscous, coulomb or bias)"
-        ))),
+        )))
+        }
     };
     Ok(Fault {
         wheel: wheel - 1,

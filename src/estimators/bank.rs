@@ -1,0 +1,403 @@
+//! A bank of augmented EKFs with Bayesian hypothesis testing (paper
+//! eqs. 18-22, SPEC §5.3).
+//!
+//! Each filter `i` assumes one [`Hypothesis`]. After every measurement
+//!
+//! ```text
+//! ln p_i ← ln p_i + ln N(r_i; 0, Σ_i)          (eqs. 19-21, log domain)
+//! p_i    ← exp(ln p_i − logsumexp_j ln p_j)     (normalization)
+//! p_i    ← ε + (1 − H ε) p_i                    (floor ε: a hypothesis can recover)
+//! ```
+//!
+//! and the fused state is `x̂ = Σ p_i x̂_i` over the common states `[ω, W]`
+//! (eq. 18; the augmented parameters mean different things and are reported
+//! per filter). Priors are uniform, `p_i(0) = 1 / H`.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::ekf::Ekf;
+use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
+use super::Cause;
+use crate::error::{ensure, Result};
+use crate::models::{Spacecraft, WheelHealth};
+
+/// Per-hypothesis values of the augmented parameter's tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParameterTuning {
+    /// Motor-constant ratio `K / K_nominal` (dimensionless).
+    pub motor_constant: f64,
+    /// Viscous friction `b`, N m s/rad.
+    pub viscous: f64,
+    /// Coulomb friction `c`, N m.
+    pub coulomb: f64,
+    /// Bias torque, N m.
+    pub bias: f64,
+    /// EMMAE's delivered torque `δ`, N m.
+    pub delivered_torque: f64,
+}
+
+impl ParameterTuning {
+    fn get(&self, h: &Hypothesis) -> f64 {
+        match h {
+            Hypothesis::NoFault => 0.0,
+            Hypothesis::DeliveredTorque { .. } => self.delivered_torque,
+            Hypothesis::Cause { cause, .. } => match cause {
+                Cause::MotorConstant => self.motor_constant,
+                Cause::Viscous => self.viscous,
+                Cause::Coulomb => self.coulomb,
+                Cause::Bias => self.bias,
+            },
+        }
+    }
+}
+
+/// Tuning of the filters of a bank. Noise densities are per `√s`, so the
+/// discrete process noise over a sample `dt` is `σ² dt` (scaled by inertia
+/// for torques).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BankConfig {
+    /// Unmodelled torque on the body (disturbances, inertia error), N m/√s.
+    pub body_torque_noise: f64,
+    /// Unmodelled torque on each wheel (friction-model error), N m/√s.
+    pub wheel_torque_noise: f64,
+    /// Random-walk density of each augmented parameter, unit/√s.
+    pub parameter_noise: ParameterTuning,
+    /// Prior standard deviation of each augmented parameter when a filter starts.
+    pub parameter_prior: ParameterTuning,
+    /// Lower bound on every hypothesis probability.
+    pub probability_floor: f64,
+    /// RK4 sub-steps per sample in the prediction.
+    pub substeps: u32,
+}
+
+impl Default for BankConfig {
+    fn default() -> Self {
+        Self {
+            body_torque_noise: 2e-3,
+            wheel_torque_noise: 1e-3,
+            parameter_noise: ParameterTuning {
+                motor_constant: 1e-2,
+                viscous: 1e-6,
+                coulomb: 1e-4,
+                bias: 1e-4,
+                delivered_torque: 2e-2,
+            },
+            parameter_prior: ParameterTuning {
+                motor_constant: 0.5,
+                viscous: 1e-3,
+                coulomb: 1e-2,
+                bias: 1e-2,
+                delivered_torque: 0.1,
+            },
+            probability_floor: 1e-4,
+            substeps: 1,
+        }
+    }
+}
+
+impl BankConfig {
+    /// Checks every value.
+    pub fn validate(&self, hypotheses: usize) -> Result<()> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        ensure(
+            nonneg(self.body_torque_noise),
+            "body_torque_noise",
+            0,
+            "must be non-negative",
+        )?;
+        ensure(
+            nonneg(self.wheel_torque_noise),
+            "wheel_torque_noise",
+            0,
+            "must be non-negative",
+        )?;
+        let n = &self.parameter_noise;
+        for v in [
+            n.motor_constant,
+            n.viscous,
+            n.coulomb,
+            n.bias,
+            n.delivered_torque,
+        ] {
+            ensure(nonneg(v), "parameter_noise", 0, "must be non-negative")?;
+        }
+        let p = &self.parameter_prior;
+        for v in [
+            p.motor_constant,
+            p.viscous,
+            p.coulomb,
+            p.bias,
+            p.delivered_torque,
+        ] {
+            ensure(pos(v), "parameter_prior", 0, "must be positive")?;
+        }
+        ensure(
+            self.probability_floor.is_finite()
+                && self.probability_floor >= 0.0
+                && self.probability_floor * (hypotheses as f64) < 1.0,
+            "probability_floor",
+            0,
+            "must be in [0, 1 / number of hypotheses)",
+        )?;
+        ensure(
+            self.substeps >= 1 && self.substeps <= 100,
+            "substeps",
+            0,
+            "must be 1 to 100",
+        )
+    }
+}
+
+/// `H` filters over state size `SS` and observation size `OS`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
+    hypotheses: [Hypothesis; H],
+    filters: [Ekf<SS, OS>; H],
+    q: [SVector<f64, SS>; H],
+    prob: [f64; H],
+    log_likelihood: [f64; H],
+    floor: f64,
+    substeps: u32,
+}
+
+/// The observation matrix `[I 0]`.
+fn observation<const SS: usize, const OS: usize>() -> SMatrix<f64, OS, SS> {
+    SMatrix::from_fn(|r, c| if r == c { 1.0 } else { 0.0 })
+}
+
+impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
+    /// A bank started at the measured state `z0 = [gyro, tachometers]`, each
+    /// filter's parameter at its nominal value with the prior spread of `cfg`.
+    pub fn new<const N: usize>(
+        sc: &Spacecraft<N>,
+        cfg: &BankConfig,
+        hypotheses: [Hypothesis; H],
+        z0: &SVector<f64, OS>,
+        r: &SMatrix<f64, OS, OS>,
+        dt: f64,
+    ) -> Self {
+        assert_sizes::<N, SS>();
+        assert_obs::<N, OS>();
+        let mut q_common = SVector::<f64, SS>::zeros();
+        let j = sc.inertia().diagonal();
+        for i in 0..3 {
+            q_common[i] = cfg.body_torque_noise * cfg.body_torque_noise * dt / (j[i] * j[i]);
+        }
+        for (i, p) in sc.wheels().iter().enumerate() {
+            q_common[3 + i] =
+                cfg.wheel_torque_noise * cfg.wheel_torque_noise * dt / (p.inertia * p.inertia);
+        }
+        let filters = core::array::from_fn(|k| {
+            let h = &hypotheses[k];
+            let mut x = SVector::<f64, SS>::zeros();
+            x.fixed_rows_mut::<OS>(0).copy_from(z0);
+            x[SS - 1] = h.nominal_parameter(sc);
+            let mut p = SMatrix::<f64, SS, SS>::zeros();
+            for i in 0..OS {
+                p[(i, i)] = r[(i, i)];
+            }
+            if !matches!(h, Hypothesis::NoFault) {
+                let s = cfg.parameter_prior.get(h);
+                p[(SS - 1, SS - 1)] = s * s;
+            }
+            Ekf::new(x, p)
+        });
+        let q = core::array::from_fn(|k| {
+            let mut q = q_common;
+            let s = cfg.parameter_noise.get(&hypotheses[k]);
+            q[SS - 1] = s * s * dt;
+            q
+        });
+        Self {
+            hypotheses,
+            filters,
+            q,
+            prob: [1.0 / H as f64; H],
+            log_likelihood: [0.0; H],
+            floor: cfg.probability_floor,
+            substeps: cfg.substeps,
+        }
+    }
+
+    /// One sample: predict every filter with the commands `u` held over `dt`,
+    /// then (if `z` is given) update and reweigh. `base` is the health assumed
+    /// for wheels a hypothesis does not estimate.
+    pub fn step<const N: usize>(
+        &mut self,
+        sc: &Spacecraft<N>,
+        base: &[WheelHealth; N],
+        u: &SVector<f64, N>,
+        dt: f64,
+        z: Option<&SVector<f64, OS>>,
+        r: &SMatrix<f64, OS, OS>,
+    ) -> Result<()> {
+        let h = observation::<SS, OS>();
+        for k in 0..H {
+            let model = FilterModel {
+                sc,
+                base,
+                hypothesis: self.hypotheses[k],
+            };
+            let f = &mut self.filters[k];
+            let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
+            f.predict(xn, &fm, &SMatrix::from_diagonal(&self.q[k]));
+            if let Some(z) = z {
+                let z_pred = f.x.fixed_rows::<OS>(0).into_owned();
+                let inn = f.update(z, &z_pred, &h, r)?;
+                self.log_likelihood[k] = inn.log_likelihood;
+            }
+            f.x[SS - 1] = self.hypotheses[k].clamp_parameter(f.x[SS - 1]);
+        }
+        if z.is_some() {
+            self.reweigh();
+        }
+        Ok(())
+    }
+
+    fn reweigh(&mut self) {
+        let mut lp = [0.0; H];
+        let mut max = f64::NEG_INFINITY;
+        for k in 0..H {
+            lp[k] = libm::log(self.prob[k]) + self.log_likelihood[k];
+            max = max.max(lp[k]);
+        }
+        let sum: f64 = lp.iter().map(|v| libm::exp(v - max)).sum();
+        let scale = 1.0 - H as f64 * self.floor;
+        for k in 0..H {
+            self.prob[k] = self.floor + scale * libm::exp(lp[k] - max) / sum;
+        }
+    }
+
+    /// Hypotheses, in filter order.
+    pub fn hypotheses(&self) -> &[Hypothesis; H] {
+        &self.hypotheses
+    }
+    /// Posterior probabilities, in filter order (sum to 1).
+    pub fn probabilities(&self) -> &[f64; H] {
+        &self.prob
+    }
+    /// Log-likelihood of each filter's last measurement.
+    pub fn log_likelihoods(&self) -> &[f64; H] {
+        &self.log_likelihood
+    }
+    /// The filters.
+    pub fn filters(&self) -> &[Ekf<SS, OS>; H] {
+        &self.filters
+    }
+    /// Index and probability of the most probable hypothesis.
+    pub fn best(&self) -> (usize, f64) {
+        let mut best = 0;
+        for k in 1..H {
+            if self.prob[k] > self.prob[best] {
+                best = k;
+            }
+        }
+        (best, self.prob[best])
+    }
+    /// Augmented parameter of filter `k` (internal units).
+    pub fn parameter(&self, k: usize) -> f64 {
+        self.filters[k].x[SS - 1]
+    }
+    /// Standard deviation of filter `k`'s parameter.
+    pub fn parameter_std(&self, k: usize) -> f64 {
+        libm::sqrt(self.filters[k].p[(SS - 1, SS - 1)].max(0.0))
+    }
+    /// Probability-weighted state `[ω, W]` (eq. 18).
+    pub fn fused_state(&self) -> SVector<f64, OS> {
+        let mut x = SVector::<f64, OS>::zeros();
+        for k in 0..H {
+            x += self.filters[k].x.fixed_rows::<OS>(0) * self.prob[k];
+        }
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::FaultKind;
+    use crate::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
+
+    fn r3() -> SMatrix<f64, 6, 6> {
+        SMatrix::from_diagonal(&SVector::from([
+            1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3,
+        ]))
+    }
+
+    fn run_bank(kind: Option<FaultKind>, steps: usize) -> Bank<7, 6, 5> {
+        let sc = Spacecraft::reference();
+        let faults = kind
+            .map(|k| {
+                vec![Fault {
+                    wheel: 0,
+                    kind: k,
+                    onset: 0.0,
+                    end: None,
+                }]
+            })
+            .unwrap_or_default();
+        let sim = Simulator::new(sc.clone(), SimConfig::default(), faults).unwrap();
+        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        let hyps = [
+            Hypothesis::NoFault,
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::MotorConstant,
+            },
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::Viscous,
+            },
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::Coulomb,
+            },
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::Bias,
+            },
+        ];
+        let cfg = BankConfig::default();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let s0 = lp.step(None);
+        let z = |s: &crate::sim::Sample<3>| {
+            SVector::<f64, 6>::from_iterator(
+                s.measurement
+                    .gyro
+                    .iter()
+                    .chain(s.measurement.wheel_speed.iter())
+                    .copied(),
+            )
+        };
+        let mut bank = Bank::new(&sc, &cfg, hyps, &z(&s0), &r3(), 0.1);
+        let mut u = s0.cmd;
+        for _ in 0..steps {
+            let s = lp.step(None);
+            bank.step(&sc, &base, &u, 0.1, Some(&z(&s)), &r3()).unwrap();
+            let sum: f64 = bank.probabilities().iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "probabilities sum to {sum}");
+            assert!(bank
+                .probabilities()
+                .iter()
+                .all(|p| *p >= cfg.probability_floor * (1.0 - 1e-12)));
+            u = s.cmd;
+        }
+        bank
+    }
+
+    #[test]
+    fn true_hypothesis_wins_on_synthetic_data() {
+        let b = run_bank(Some(FaultKind::Gain(0.3)), 100);
+        assert_eq!(b.best().0, 1, "K should win: {:?}", b.probabilities());
+        assert!(
+            (b.parameter(1) - 0.3).abs() < 0.05,
+            "gain estimate {}",
+            b.parameter(1)
+        );
+        let b = run_bank(None, 100);
+        // nominal: no hypothesis should explain the data better than no-fault
+        // by much; the no-fault filter has no extra parameter uncertainty.
+        assert!(b.probabilities()[0] > 0.2, "{:?}", b.probabilities());
+    }
+}

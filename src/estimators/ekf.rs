@@ -1,0 +1,173 @@
+//! Extended Kalman filter (paper eqs. 8-9, SPEC §5.4).
+//!
+//! Dimensions follow one convention: `SS` state size, `OS` observation size.
+//! The prediction is supplied by the caller's model (state propagated over one
+//! sample and its discrete Jacobian `F`); the update is the Joseph form
+//!
+//! ```text
+//! r = z − h(x⁻)                       innovation (eq. 22)
+//! S = H P⁻ Hᵀ + R                     innovation covariance
+//! L = P⁻ Hᵀ S⁻¹                       gain (S by Cholesky; failure is an error)
+//! x⁺ = x⁻ + L r
+//! P⁺ = (I − L H) P⁻ (I − L H)ᵀ + L R Lᵀ, symmetrized
+//! ```
+//!
+//! and every update returns `r`, `S` and the Gaussian log-likelihood
+//! `ln N(r; 0, S) = −½ (rᵀ S⁻¹ r + ln|S| + m ln 2π)` (eqs. 20-21 with the
+//! constant `(2π)^(m/2)` corrected).
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Error, Result};
+
+/// `ln(2π)`.
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// State estimate and covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ekf<const SS: usize, const OS: usize> {
+    /// State estimate.
+    pub x: SVector<f64, SS>,
+    /// State covariance.
+    pub p: SMatrix<f64, SS, SS>,
+}
+
+/// What one measurement update saw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation<const OS: usize> {
+    /// `z − h(x⁻)`.
+    pub residual: SVector<f64, OS>,
+    /// `H P⁻ Hᵀ + R`.
+    pub covariance: SMatrix<f64, OS, OS>,
+    /// `ln N(r; 0, S)`.
+    pub log_likelihood: f64,
+}
+
+impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
+    /// A filter at `x` with covariance `p`.
+    pub fn new(x: SVector<f64, SS>, p: SMatrix<f64, SS, SS>) -> Self {
+        Self { x, p }
+    }
+
+    /// Time update: `x ← x_next`, `P ← F P Fᵀ + Q` (eq. 8), symmetrized.
+    pub fn predict(
+        &mut self,
+        x_next: SVector<f64, SS>,
+        f: &SMatrix<f64, SS, SS>,
+        q: &SMatrix<f64, SS, SS>,
+    ) {
+        self.x = x_next;
+        let p = f * self.p * f.transpose() + q;
+        self.p = (p + p.transpose()) * 0.5;
+    }
+
+    /// Measurement update with predicted observation `z_pred = h(x⁻)` and
+    /// observation Jacobian `h` (eq. 9, Joseph form).
+    pub fn update(
+        &mut self,
+        z: &SVector<f64, OS>,
+        z_pred: &SVector<f64, OS>,
+        h: &SMatrix<f64, OS, SS>,
+        r: &SMatrix<f64, OS, OS>,
+    ) -> Result<Innovation<OS>> {
+        let residual = z - z_pred;
+        let hp = h * self.p;
+        let s = hp * h.transpose() + r;
+        let s = (s + s.transpose()) * 0.5;
+        let chol = s.cholesky().ok_or(Error::NotPositiveDefinite {
+            what: "innovation covariance",
+        })?;
+        // L = P Hᵀ S⁻¹  <=>  Lᵀ = S⁻¹ (H P)
+        let gain = chol.solve(&hp).transpose();
+        self.x += gain * residual;
+        let i_lh = SMatrix::<f64, SS, SS>::identity() - gain * h;
+        let p = i_lh * self.p * i_lh.transpose() + gain * r * gain.transpose();
+        self.p = (p + p.transpose()) * 0.5;
+        debug_assert!((self.p - self.p.transpose()).abs().max() == 0.0);
+        if self
+            .p
+            .diagonal()
+            .iter()
+            .any(|d| !(d.is_finite() && *d >= 0.0))
+            || self.x.iter().any(|v| !v.is_finite())
+        {
+            return Err(Error::NotPositiveDefinite {
+                what: "state covariance",
+            });
+        }
+        let l = chol.l();
+        let log_det: f64 = (0..OS).map(|i| libm::log(l[(i, i)])).sum::<f64>() * 2.0;
+        let white = l.solve_lower_triangular(&residual).unwrap_or(residual);
+        let log_likelihood = -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI);
+        Ok(Innovation {
+            residual,
+            covariance: s,
+            log_likelihood,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+    /// A textbook Kalman filter in the conventional form, written separately.
+    fn kalman(
+        x: &mut Vector3<f64>,
+        p: &mut Matrix3<f64>,
+        f: &Matrix3<f64>,
+        q: &Matrix3<f64>,
+        h: &SMatrix<f64, 2, 3>,
+        r: &Matrix2<f64>,
+        z: &Vector2<f64>,
+    ) -> f64 {
+        *x = f * *x;
+        *p = f * *p * f.transpose() + q;
+        let s = h * *p * h.transpose() + r;
+        let s_inv = s.try_inverse().unwrap();
+        let k = *p * h.transpose() * s_inv;
+        let y = z - h * *x;
+        *x += k * y;
+        *p = (Matrix3::identity() - k * h) * *p;
+        let quad = (y.transpose() * s_inv * y)[0];
+        -0.5 * (quad + s.determinant().ln() + 2.0 * (2.0 * std::f64::consts::PI).ln())
+    }
+
+    #[test]
+    fn on_a_linear_system_equals_the_kalman_filter() {
+        let f = Matrix3::new(1.0, 0.1, 0.005, 0.0, 1.0, 0.1, 0.0, 0.0, 1.0);
+        let q = Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-5, 1e-4));
+        let h = SMatrix::<f64, 2, 3>::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        let r = Matrix2::new(0.04, 0.0, 0.0, 0.01);
+        let mut ekf = Ekf::<3, 2>::new(Vector3::new(1.0, 0.0, 0.0), Matrix3::identity());
+        let (mut x, mut p) = (ekf.x, ekf.p);
+        for k in 0..500 {
+            let t = k as f64 * 0.1;
+            let z = Vector2::new(t.sin(), (0.3 * t).cos());
+            let ll = kalman(&mut x, &mut p, &f, &q, &h, &r, &z);
+            let xn = f * ekf.x;
+            ekf.predict(xn, &f, &q);
+            let inn = ekf.update(&z, &(h * ekf.x), &h, &r).unwrap();
+            assert!((ekf.x - x).abs().max() < 1e-10, "step {k}");
+            assert!((ekf.p - p).abs().max() < 1e-10, "step {k}");
+            assert!((inn.log_likelihood - ll).abs() < 1e-9, "step {k}");
+        }
+    }
+
+    #[test]
+    fn indefinite_innovation_covariance_is_an_error_not_a_panic() {
+        let mut ekf = Ekf::<3, 2>::new(Vector3::zeros(), Matrix3::zeros());
+        let h = SMatrix::<f64, 2, 3>::zeros();
+        let r = Matrix2::new(-1.0, 0.0, 0.0, 1.0);
+        let e = ekf
+            .update(&Vector2::zeros(), &Vector2::zeros(), &h, &r)
+            .unwrap_err();
+        assert_eq!(
+            e,
+            Error::NotPositiveDefinite {
+                what: "innovation covariance"
+            }
+        );
+    }
+}

@@ -1,0 +1,573 @@
+//! MEMMAE: step 1 (RLS detection per wheel) + step 2 (EKF cause bank for
+//! each flagged wheel only), paper §3 and SPEC §5.2-5.3, 5.6.
+//!
+//! One [`Memmae::step`] per sample takes the time, the measured body rate and
+//! wheel speeds, and the wheel torque commands issued at that time (held over
+//! the next sample, SPEC §7). A NaN in a measurement means "missing": that
+//! sample's updates are skipped and counted; the prediction still runs.
+//!
+//! A cause bank (no-fault, `K`, `b`, `c`, bias) is created when a wheel is
+//! flagged and dropped when it clears: only flagged wheels cost EKF steps.
+//! In a bank, the other flagged wheels are modelled with their own bank's
+//! most probable cause and parameter from the previous sample, so banks of
+//! simultaneously faulty wheels do not blame each other's torque.
+//!
+//! Decision of a bank: the plausible causes are those whose probability is
+//! at least `ambiguity_ratio` times the largest cause probability; the bank
+//! decides that set (for example `c|bias`) once the set's total probability
+//! reaches `decision_probability`, and decides "no fault" once the no-fault
+//! hypothesis alone reaches it. While the data cannot separate two causes
+//! (no zero crossing for `c` vs bias, nearly constant speed for `b`), both
+//! stay in the set.
+
+use nalgebra::{SMatrix, SVector, Vector3};
+
+use super::bank::{Bank, BankConfig};
+use super::detector::{DetectorConfig, Transition, WheelDetector};
+use super::model::{assert_obs, assert_sizes, Hypothesis};
+use super::Cause;
+use crate::error::{ensure, Error, Result};
+use crate::models::{Spacecraft, WheelHealth};
+
+/// Causes in bank order after the no-fault filter.
+pub const CAUSES: [Cause; 4] = [
+    Cause::MotorConstant,
+    Cause::Viscous,
+    Cause::Coulomb,
+    Cause::Bias,
+];
+
+/// A set of causes (bit `k` for `CAUSES[k]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct CauseSet(pub u8);
+
+impl CauseSet {
+    /// Whether the set holds `CAUSES[k]`.
+    pub fn contains_index(&self, k: usize) -> bool {
+        self.0 & (1 << k) != 0
+    }
+    /// Whether the set holds `c`.
+    pub fn contains(&self, c: Cause) -> bool {
+        CAUSES
+            .iter()
+            .position(|x| *x == c)
+            .is_some_and(|k| self.contains_index(k))
+    }
+    /// Number of causes in the set.
+    pub fn len(&self) -> usize {
+        self.0.count_ones() as usize
+    }
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.0 == 0
+    }
+    /// Causes in `K, b, c, bias` order.
+    pub fn iter(&self) -> impl Iterator<Item = Cause> + '_ {
+        CAUSES
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| self.contains_index(*k))
+            .map(|(_, c)| *c)
+    }
+}
+
+/// What a bank has decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decision {
+    /// Not yet confident.
+    Pending,
+    /// The no-fault hypothesis explains the data: the detection is withdrawn.
+    NoFault,
+    /// The cause is one of this set (one element when identified).
+    Causes(CauseSet),
+}
+
+/// Step-2 report of one flagged wheel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Diagnosis {
+    /// Probabilities of no-fault, `K`, `b`, `c`, bias.
+    pub probabilities: [f64; 5],
+    /// The most probable cause (`None`: no-fault is most probable).
+    pub best: Option<Cause>,
+    /// Causes still plausible (see the module docs).
+    pub plausible: CauseSet,
+    /// Probability of the decision (the plausible set's, or no-fault's).
+    pub probability: f64,
+    /// Parameter estimate of the best cause in physical units (`K` N m/A,
+    /// `b` N m s/rad, `c` and bias N m); NaN when no cause is best.
+    pub estimate: f64,
+    /// Its standard deviation.
+    pub estimate_std: f64,
+    /// The decision.
+    pub decision: Decision,
+}
+
+/// Per-wheel part of a step's output (SPEC §5.6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelReport {
+    /// Step 1 flag.
+    pub flagged: bool,
+    /// Step 1 test statistic `T`.
+    pub statistic: f64,
+    /// RLS estimate of the torque gain `κ` (1 healthy).
+    pub kappa: f64,
+    /// RLS estimate of the unexplained torque `β`, N m (0 healthy).
+    pub beta: f64,
+    /// The wheel became flagged at this sample.
+    pub flagged_now: bool,
+    /// The wheel was cleared at this sample.
+    pub cleared_now: bool,
+    /// Step 2, while the wheel is flagged and its bank has run.
+    pub diagnosis: Option<Diagnosis>,
+    /// The decision changed to a new confident one at this sample.
+    pub decided_now: bool,
+}
+
+/// One step's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemmaeOutput<const N: usize, const OS: usize> {
+    /// Sample time, s.
+    pub t: f64,
+    /// Per wheel, 0-based.
+    pub wheels: [WheelReport; N],
+    /// Fault mode: bit `i` set when wheel `i` (0-based) is flagged.
+    pub mode: u32,
+    /// Fused state `[ω, W]` of the running banks (eq. 18), averaged over the
+    /// banks; the measurement itself when no bank runs.
+    pub fused_state: SVector<f64, OS>,
+    /// EKF steps done at this sample (5 per running bank).
+    pub ekf_steps: u32,
+    /// Whether this sample's measurement was missing (NaN) and skipped.
+    pub skipped: bool,
+}
+
+/// MEMMAE tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemmaeConfig {
+    /// Step 1.
+    pub detector: DetectorConfig,
+    /// Step 2 filters.
+    pub bank: BankConfig,
+    /// Causes with probability at least this fraction of the best one stay plausible.
+    pub ambiguity_ratio: f64,
+    /// Probability at which a bank decides.
+    pub decision_probability: f64,
+    /// Gyro noise σ, rad/s (measurement noise of the filters and detector).
+    pub gyro_noise: f64,
+    /// Tachometer noise σ, rad/s.
+    pub wheel_speed_noise: f64,
+    /// Nominal sample time, s (used for the first sample's noise model).
+    pub dt: f64,
+}
+
+impl Default for MemmaeConfig {
+    fn default() -> Self {
+        Self {
+            detector: DetectorConfig::default(),
+            bank: BankConfig::default(),
+            ambiguity_ratio: 0.1,
+            decision_probability: 0.9,
+            gyro_noise: 1e-5,
+            wheel_speed_noise: 0.05,
+            dt: 0.1,
+        }
+    }
+}
+
+impl MemmaeConfig {
+    /// Checks every value.
+    pub fn validate(&self) -> Result<()> {
+        self.detector.validate()?;
+        self.bank.validate(5)?;
+        ensure(
+            self.ambiguity_ratio.is_finite()
+                && self.ambiguity_ratio > 0.0
+                && self.ambiguity_ratio <= 1.0,
+            "ambiguity_ratio",
+            0,
+            "must be in (0, 1]",
+        )?;
+        ensure(
+            self.decision_probability.is_finite()
+                && self.decision_probability > 0.5
+                && self.decision_probability < 1.0,
+            "decision_probability",
+            0,
+            "must be in (0.5, 1)",
+        )?;
+        ensure(
+            self.gyro_noise.is_finite() && self.gyro_noise > 0.0,
+            "gyro_noise",
+            0,
+            "must be positive",
+        )?;
+        ensure(
+            self.wheel_speed_noise.is_finite() && self.wheel_speed_noise > 0.0,
+            "wheel_speed_noise",
+            0,
+            "must be positive",
+        )?;
+        ensure(
+            self.dt.is_finite() && self.dt > 0.0,
+            "dt",
+            0,
+            "must be positive",
+        )
+    }
+}
+
+/// The measurement noise covariance `R = diag(σ_ω², σ_W²)`.
+pub(crate) fn measurement_noise<const OS: usize>(gyro: f64, wheel: f64) -> SMatrix<f64, OS, OS> {
+    SMatrix::from_fn(|r, c| {
+        if r != c {
+            0.0
+        } else if r < 3 {
+            gyro * gyro
+        } else {
+            wheel * wheel
+        }
+    })
+}
+
+/// Checks the arguments of a `step` and stacks the observation.
+pub(crate) fn observation<const N: usize, const OS: usize>(
+    last_t: Option<f64>,
+    t: f64,
+    gyro: &Vector3<f64>,
+    wheel_speed: &SVector<f64, N>,
+    cmd: &SVector<f64, N>,
+) -> Result<(SVector<f64, OS>, bool)> {
+    if !t.is_finite() {
+        return Err(Error::NonFinite { what: "t" });
+    }
+    if let Some(prev) = last_t {
+        if t <= prev {
+            return Err(Error::NonIncreasingTime {
+                previous: prev,
+                current: t,
+            });
+        }
+    }
+    if cmd.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite { what: "wheel_cmds" });
+    }
+    if gyro
+        .iter()
+        .chain(wheel_speed.iter())
+        .any(|v| v.is_infinite())
+    {
+        return Err(Error::NonFinite {
+            what: "measurement (infinite; use NaN for a missing sample)",
+        });
+    }
+    let z = SVector::<f64, OS>::from_fn(|i, _| if i < 3 { gyro[i] } else { wheel_speed[i - 3] });
+    let valid = z.iter().all(|v| v.is_finite());
+    Ok((z, valid))
+}
+
+/// MEMMAE for `N` wheels, state size `SS = N + 4`, observation size `OS = N + 3`.
+#[derive(Debug, Clone)]
+pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
+    sc: Spacecraft<N>,
+    cfg: MemmaeConfig,
+    r: SMatrix<f64, OS, OS>,
+    detectors: [WheelDetector; N],
+    banks: [Option<Bank<SS, OS, 5>>; N],
+    decisions: [Decision; N],
+    last_t: Option<f64>,
+    last_cmd: SVector<f64, N>,
+    skipped: u64,
+    steps: u64,
+}
+
+impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
+    /// A MEMMAE estimator for the spacecraft.
+    pub fn new(sc: Spacecraft<N>, cfg: MemmaeConfig) -> Result<Self> {
+        assert_sizes::<N, SS>();
+        assert_obs::<N, OS>();
+        cfg.validate()?;
+        let detectors = try_from_fn(|i| {
+            let sigma = WheelDetector::residual_sigma(
+                &cfg.detector,
+                &sc.wheels()[i],
+                cfg.dt,
+                cfg.wheel_speed_noise,
+                cfg.gyro_noise,
+            );
+            WheelDetector::new(&cfg.detector, sigma)
+        })?;
+        Ok(Self {
+            r: measurement_noise(cfg.gyro_noise, cfg.wheel_speed_noise),
+            sc,
+            cfg,
+            detectors,
+            banks: core::array::from_fn(|_| None),
+            decisions: [Decision::Pending; N],
+            last_t: None,
+            last_cmd: SVector::zeros(),
+            skipped: 0,
+            steps: 0,
+        })
+    }
+
+    /// The spacecraft model.
+    pub fn spacecraft(&self) -> &Spacecraft<N> {
+        &self.sc
+    }
+    /// The tuning.
+    pub fn config(&self) -> &MemmaeConfig {
+        &self.cfg
+    }
+    /// Samples skipped because a measurement was missing.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
+    }
+    /// Samples processed.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The detector of wheel `i` (0-based).
+    pub fn detector(&self, i: usize) -> &WheelDetector {
+        &self.detectors[i]
+    }
+    /// The cause bank of wheel `i`, while it runs.
+    pub fn bank(&self, i: usize) -> Option<&Bank<SS, OS, 5>> {
+        self.banks[i].as_ref()
+    }
+
+    fn hypotheses(wheel: usize) -> [Hypothesis; 5] {
+        [
+            Hypothesis::NoFault,
+            Hypothesis::Cause {
+                wheel,
+                cause: CAUSES[0],
+            },
+            Hypothesis::Cause {
+                wheel,
+                cause: CAUSES[1],
+            },
+            Hypothesis::Cause {
+                wheel,
+                cause: CAUSES[2],
+            },
+            Hypothesis::Cause {
+                wheel,
+                cause: CAUSES[3],
+            },
+        ]
+    }
+
+    /// The health of every wheel as the running banks currently believe.
+    fn believed_health(&self) -> [WheelHealth; N] {
+        let mut h: [WheelHealth; N] =
+            core::array::from_fn(|i| WheelHealth::nominal(&self.sc.wheels()[i]));
+        for bank in self.banks.iter().flatten() {
+            let (k, _) = bank.best();
+            if let Some((w, hw)) = bank.hypotheses()[k].health(&self.sc, bank.parameter(k)) {
+                h[w] = hw;
+            }
+        }
+        h
+    }
+
+    fn diagnose(&self, bank: &Bank<SS, OS, 5>) -> Diagnosis {
+        let p = *bank.probabilities();
+        let mut best_cause = 1;
+        for k in 2..5 {
+            if p[k] > p[best_cause] {
+                best_cause = k;
+            }
+        }
+        let mut plausible = CauseSet::default();
+        let mut p_set = 0.0;
+        for k in 1..5 {
+            if p[k] >= self.cfg.ambiguity_ratio * p[best_cause] {
+                plausible.0 |= 1 << (k - 1);
+                p_set += p[k];
+            }
+        }
+        let none_best = p[0] >= p[best_cause];
+        let decision = if p[0] >= self.cfg.decision_probability {
+            Decision::NoFault
+        } else if !none_best && p_set >= self.cfg.decision_probability {
+            Decision::Causes(plausible)
+        } else {
+            Decision::Pending
+        };
+        let hyp = bank.hypotheses()[best_cause];
+        let scale = hyp.physical_parameter(&self.sc, 1.0);
+        Diagnosis {
+            probabilities: p,
+            best: if none_best {
+                None
+            } else {
+                Some(CAUSES[best_cause - 1])
+            },
+            plausible: if none_best {
+                CauseSet::default()
+            } else {
+                plausible
+            },
+            probability: if none_best { p[0] } else { p_set },
+            estimate: if none_best {
+                f64::NAN
+            } else {
+                hyp.physical_parameter(&self.sc, bank.parameter(best_cause))
+            },
+            estimate_std: if none_best {
+                f64::NAN
+            } else {
+                bank.parameter_std(best_cause) * scale.abs()
+            },
+            decision,
+        }
+    }
+
+    /// One sample. `wheel_cmds` are the torques issued at `t` (used from the
+    /// next sample on).
+    pub fn step(
+        &mut self,
+        t: f64,
+        gyro: &Vector3<f64>,
+        wheel_speed: &SVector<f64, N>,
+        wheel_cmds: &SVector<f64, N>,
+    ) -> Result<MemmaeOutput<N, OS>> {
+        let (z, valid) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
+        let dt = self.last_t.map(|p| t - p);
+        let u = self.last_cmd;
+        let mut reports = [WheelReport {
+            flagged: false,
+            statistic: 0.0,
+            kappa: 1.0,
+            beta: 0.0,
+            flagged_now: false,
+            cleared_now: false,
+            diagnosis: None,
+            decided_now: false,
+        }; N];
+        let mut ekf_steps = 0;
+        // Step 2 for the banks already running (they predict over the last
+        // sample with the command held, then update with this measurement).
+        if let Some(dt) = dt {
+            let believed = self.believed_health();
+            for i in 0..N {
+                if self.banks[i].is_none() {
+                    continue;
+                }
+                let mut base = believed;
+                base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
+                let bank = self.banks[i].as_mut().expect("checked");
+                bank.step(&self.sc, &base, &u, dt, valid.then_some(&z), &self.r)?;
+                ekf_steps += 5;
+            }
+        }
+        // Step 1 for every wheel.
+        for i in 0..N {
+            let det = &mut self.detectors[i];
+            let mut transition = Transition::None;
+            if valid {
+                let axis_rate = self.sc.wheels()[i].axis.dot(gyro);
+                if let Some(dt) = dt {
+                    transition = det.update(
+                        &self.cfg.detector,
+                        &self.sc,
+                        i,
+                        wheel_speed[i],
+                        axis_rate,
+                        u[i],
+                        dt,
+                    )?;
+                } else {
+                    det.update(
+                        &self.cfg.detector,
+                        &self.sc,
+                        i,
+                        wheel_speed[i],
+                        axis_rate,
+                        u[i],
+                        1.0,
+                    )?;
+                }
+            } else {
+                det.break_sequence();
+            }
+            let rep = &mut reports[i];
+            rep.flagged = det.flagged();
+            rep.statistic = det.statistic();
+            rep.kappa = det.estimate()[0];
+            rep.beta = det.estimate()[1];
+            match transition {
+                Transition::Flagged => {
+                    rep.flagged_now = true;
+                    self.banks[i] = Some(Bank::new(
+                        &self.sc,
+                        &self.cfg.bank,
+                        Self::hypotheses(i),
+                        &z,
+                        &self.r,
+                        self.cfg.dt,
+                    ));
+                    self.decisions[i] = Decision::Pending;
+                }
+                Transition::Cleared => {
+                    rep.cleared_now = true;
+                    self.banks[i] = None;
+                    self.decisions[i] = Decision::Pending;
+                }
+                Transition::None => {}
+            }
+        }
+        let mut fused = SVector::<f64, OS>::zeros();
+        let mut n_banks = 0;
+        for i in 0..N {
+            if let Some(bank) = self.banks[i].as_ref() {
+                if !reports[i].flagged_now {
+                    let d = self.diagnose(bank);
+                    if d.decision != Decision::Pending && d.decision != self.decisions[i] {
+                        reports[i].decided_now = true;
+                        self.decisions[i] = d.decision;
+                    }
+                    reports[i].diagnosis = Some(d);
+                }
+                fused += bank.fused_state();
+                n_banks += 1;
+            }
+        }
+        let fused_state = if n_banks > 0 {
+            fused / n_banks as f64
+        } else {
+            z
+        };
+        let mut mode = 0;
+        for (i, r) in reports.iter().enumerate() {
+            if r.flagged {
+                mode |= 1 << i;
+            }
+        }
+        if !valid {
+            self.skipped += 1;
+        }
+        self.last_t = Some(t);
+        self.last_cmd = *wheel_cmds;
+        self.steps += 1;
+        Ok(MemmaeOutput {
+            t,
+            wheels: reports,
+            mode,
+            fused_state,
+            ekf_steps,
+            skipped: !valid,
+        })
+    }
+}
+
+/// `core::array::from_fn` for a fallible constructor, without allocation.
+pub(crate) fn try_from_fn<T, const N: usize>(
+    mut f: impl FnMut(usize) -> Result<T>,
+) -> Result<[T; N]> {
+    let mut out: [Option<T>; N] = core::array::from_fn(|_| None);
+    for (i, slot) in out.iter_mut().enumerate() {
+        *slot = Some(f(i)?);
+    }
+    Ok(out.map(|v| v.expect("every slot was filled above")))
+}

@@ -1,0 +1,438 @@
+//! The filters' process model: the plant of SPEC §3 without attitude, with
+//! the state augmented by one hypothesis parameter (paper eqs. 10-17).
+//!
+//! State `x = [ω (3), W (N), θ]` (`SS = N + 4`), observation `z = [gyro (3),
+//! tachometers (N)]` (`OS = N + 3`), so `h(x) = [I 0] x` (eqs. 15-16: the
+//! parameter is not observed directly). The commands `u` are the wheel
+//! torques issued at the previous sample, held over the interval.
+//!
+//! What `θ` means depends on the [`Hypothesis`]:
+//!
+//! | hypothesis | wheel j's net torque | `∂τ_j/∂θ` |
+//! |---|---|---|
+//! | no fault | nominal, `θ` unused (zero variance) | 0 |
+//! | `K` (motor constant) | `θ K_j sat(u_j) − τ_f(W_j)`, `θ` the gain ratio | `K_j sat(u_j)` |
+//! | `b` (viscous) | `K_j sat(u_j) − τ_f(W_j; b = θ)` | `−W_j` |
+//! | `c` (Coulomb) | `K_j sat(u_j) − τ_f(W_j; c = θ)` | `−s(W_j)` |
+//! | bias | `K_j sat(u_j) + θ − τ_f(W_j)` | `1` |
+//! | EMMAE `δ_j` | `θ − τ_f(W_j)`: the command of wheel j is not used (eqs. 13-14) | `1` |
+//!
+//! Continuous dynamics (SPEC §3, `M_ext` unknown and left to process noise):
+//! `dω/dt = J_b⁻¹ (−ω × H − A τ)`, `dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt`,
+//! `dθ/dt = 0`. The Jacobian is analytic; the discrete transition over one
+//! sample is RK4 for the state and `F = I + A_c dt + (A_c dt)² / 2` for the
+//! covariance.
+
+use nalgebra::{SMatrix, SVector, Vector3};
+
+use super::Cause;
+use crate::math::{skew, smooth_sign};
+use crate::models::dynamics::{body_acceleration, wheel_torques};
+use crate::models::wheel::{
+    commanded_current, friction_torque, friction_torque_derivative, motor_torque,
+};
+use crate::models::{Spacecraft, WheelHealth};
+
+/// What one filter of a bank assumes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Hypothesis {
+    /// Every wheel as `base` says (nominal unless known otherwise).
+    NoFault,
+    /// `wheel`'s parameter `cause` is unknown and estimated (MEMMAE, step 2).
+    Cause {
+        /// Wheel index, 0-based.
+        wheel: usize,
+        /// Which parameter.
+        cause: Cause,
+    },
+    /// `wheel` delivers an unknown torque; its command is ignored (EMMAE).
+    DeliveredTorque {
+        /// Wheel index, 0-based.
+        wheel: usize,
+    },
+}
+
+impl Hypothesis {
+    /// The wheel this hypothesis blames, if any.
+    pub fn wheel(&self) -> Option<usize> {
+        match *self {
+            Hypothesis::NoFault => None,
+            Hypothesis::Cause { wheel, .. } | Hypothesis::DeliveredTorque { wheel } => Some(wheel),
+        }
+    }
+
+    /// The nominal (fault-free) value of the augmented parameter.
+    pub fn nominal_parameter<const N: usize>(&self, sc: &Spacecraft<N>) -> f64 {
+        match *self {
+            Hypothesis::NoFault | Hypothesis::DeliveredTorque { .. } => 0.0,
+            Hypothesis::Cause { wheel, cause } => {
+                let p = &sc.wheels()[wheel];
+                match cause {
+                    Cause::MotorConstant => 1.0,
+                    Cause::Viscous => p.viscous,
+                    Cause::Coulomb => p.coulomb,
+                    Cause::Bias => 0.0,
+                }
+            }
+        }
+    }
+
+    /// The parameter in the physical unit users see: `K` in N m/A, `b` in
+    /// N m s/rad, `c` and bias and `δ` in N m.
+    pub fn physical_parameter<const N: usize>(&self, sc: &Spacecraft<N>, theta: f64) -> f64 {
+        match *self {
+            Hypothesis::Cause {
+                wheel,
+                cause: Cause::MotorConstant,
+            } => theta * sc.wheels()[wheel].motor_constant,
+            _ => theta,
+        }
+    }
+
+    /// Projects the parameter onto its physical domain (gain ratio in
+    /// `[0, 1.5]`, friction coefficients non-negative).
+    pub fn clamp_parameter(&self, theta: f64) -> f64 {
+        match *self {
+            Hypothesis::Cause {
+                cause: Cause::MotorConstant,
+                ..
+            } => theta.clamp(0.0, 1.5),
+            Hypothesis::Cause {
+                cause: Cause::Viscous | Cause::Coulomb,
+                ..
+            } => theta.max(0.0),
+            _ => theta,
+        }
+    }
+
+    /// The health of the hypothesis wheel when its parameter is `theta`, for
+    /// use as a known model in other banks (`None` for EMMAE's torque).
+    pub fn health<const N: usize>(
+        &self,
+        sc: &Spacecraft<N>,
+        theta: f64,
+    ) -> Option<(usize, WheelHealth)> {
+        let Hypothesis::Cause { wheel, cause } = *self else {
+            return None;
+        };
+        let mut h = WheelHealth::nominal(&sc.wheels()[wheel]);
+        match cause {
+            Cause::MotorConstant => h.motor_scale = theta,
+            Cause::Viscous => h.viscous = theta,
+            Cause::Coulomb => h.coulomb = theta,
+            Cause::Bias => h.bias = theta,
+        }
+        Some((wheel, h))
+    }
+}
+
+/// The process model of one filter.
+#[derive(Debug, Clone, Copy)]
+pub struct FilterModel<'a, const N: usize> {
+    /// The spacecraft.
+    pub sc: &'a Spacecraft<N>,
+    /// Health assumed for every wheel the hypothesis does not estimate.
+    pub base: &'a [WheelHealth; N],
+    /// What the augmented parameter is.
+    pub hypothesis: Hypothesis,
+}
+
+impl<const N: usize> FilterModel<'_, N> {
+    /// Net wheel torques, their derivative with respect to each wheel's own
+    /// speed, and with respect to `θ`.
+    fn torques(
+        &self,
+        speed: &SVector<f64, N>,
+        theta: f64,
+        u: &SVector<f64, N>,
+    ) -> (SVector<f64, N>, SVector<f64, N>, SVector<f64, N>) {
+        let sc = self.sc;
+        let eps = sc.sign_eps();
+        let mut tau = wheel_torques(sc, speed, u, self.base);
+        let mut d_speed = SVector::<f64, N>::from_fn(|i, _| {
+            let h = &self.base[i];
+            -friction_torque_derivative(&sc.wheels()[i], h.viscous, h.coulomb, speed[i], eps)
+        });
+        let mut d_theta = SVector::<f64, N>::zeros();
+        if let Some(j) = self.hypothesis.wheel() {
+            let p = &sc.wheels()[j];
+            let w = speed[j];
+            let mut h = WheelHealth::nominal(p);
+            let drive = p.motor_constant * commanded_current(p, u[j]);
+            let (t, dt) = match self.hypothesis {
+                Hypothesis::DeliveredTorque { .. } => (
+                    theta - friction_torque(p, h.viscous, h.coulomb, w, eps),
+                    1.0,
+                ),
+                Hypothesis::Cause { cause, .. } => {
+                    let dt = match cause {
+                        Cause::MotorConstant => {
+                            h.motor_scale = theta;
+                            drive
+                        }
+                        Cause::Viscous => {
+                            h.viscous = theta;
+                            -w
+                        }
+                        Cause::Coulomb => {
+                            h.coulomb = theta;
+                            -smooth_sign(w, eps)
+                        }
+                        Cause::Bias => {
+                            h.bias = theta;
+                            1.0
+                        }
+                    };
+                    (
+                        motor_torque(p, &h, u[j], w)
+                            - friction_torque(p, h.viscous, h.coulomb, w, eps),
+                        dt,
+                    )
+                }
+                Hypothesis::NoFault => unreachable!("NoFault has no wheel"),
+            };
+            tau[j] = t;
+            d_speed[j] = -friction_torque_derivative(p, h.viscous, h.coulomb, w, eps);
+            d_theta[j] = dt;
+        }
+        (tau, d_speed, d_theta)
+    }
+
+    /// `dx/dt` for the augmented state `x = [ω, W, θ]` (length `N + 4`).
+    pub fn derivative<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+    ) -> SVector<f64, SS> {
+        assert_sizes::<N, SS>();
+        let w = Vector3::new(x[0], x[1], x[2]);
+        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+        let (tau, _, _) = self.torques(&speed, x[N + 3], u);
+        let dw = body_acceleration(self.sc, &w, &speed, &tau, &Vector3::zeros());
+        let mut f = SVector::<f64, SS>::zeros();
+        f.fixed_rows_mut::<3>(0).copy_from(&dw);
+        for i in 0..N {
+            let p = &self.sc.wheels()[i];
+            f[3 + i] = tau[i] / p.inertia - p.axis.dot(&dw);
+        }
+        f
+    }
+
+    /// Analytic Jacobian `∂f/∂x` of [`Self::derivative`].
+    pub fn jacobian<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+    ) -> SMatrix<f64, SS, SS> {
+        assert_sizes::<N, SS>();
+        let sc = self.sc;
+        let w = Vector3::new(x[0], x[1], x[2]);
+        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+        let (_, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
+        let h = sc.momentum(&w, &speed);
+        let jbi = sc.body_inertia_inv();
+        let wx = skew(&w);
+        // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
+        let dw_dw = jbi * (skew(&h) - wx * sc.inertia());
+        let mut a = SMatrix::<f64, SS, SS>::zeros();
+        a.fixed_view_mut::<3, 3>(0, 0).copy_from(&dw_dw);
+        // ∂(dω)/∂W_i = J_b⁻¹ (−[ω×] a_i Js_i − a_i ∂τ_i/∂W_i)
+        let mut dw_dspeed = [Vector3::zeros(); N];
+        for (i, col) in dw_dspeed.iter_mut().enumerate() {
+            let p = &sc.wheels()[i];
+            *col = jbi * (-(wx * p.axis) * p.inertia - p.axis * d_speed[i]);
+            a.fixed_view_mut::<3, 1>(0, 3 + i).copy_from(col);
+        }
+        // ∂(dω)/∂θ = −J_b⁻¹ a_j ∂τ_j/∂θ
+        let mut dw_dtheta = Vector3::zeros();
+        for i in 0..N {
+            dw_dtheta -= jbi * sc.wheels()[i].axis * d_theta[i];
+        }
+        a.fixed_view_mut::<3, 1>(0, N + 3).copy_from(&dw_dtheta);
+        // dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt
+        for i in 0..N {
+            let p = &sc.wheels()[i];
+            for c in 0..3 {
+                a[(3 + i, c)] = -p.axis.dot(&dw_dw.column(c).into_owned());
+            }
+            for k in 0..N {
+                let own = if i == k { d_speed[i] / p.inertia } else { 0.0 };
+                a[(3 + i, 3 + k)] = own - p.axis.dot(&dw_dspeed[k]);
+            }
+            a[(3 + i, N + 3)] = d_theta[i] / p.inertia - p.axis.dot(&dw_dtheta);
+        }
+        a
+    }
+
+    /// State after one sample `dt` (RK4 in `substeps` steps, `u` held) and the
+    /// discrete transition Jacobian for the covariance.
+    pub fn propagate<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+        dt: f64,
+        substeps: u32,
+    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
+        let ac = self.jacobian(x, u) * dt;
+        let f = SMatrix::<f64, SS, SS>::identity() + ac + ac * ac * 0.5;
+        let n = substeps.max(1);
+        let h = dt / n as f64;
+        let mut y = *x;
+        for _ in 0..n {
+            let k1 = self.derivative(&y, u);
+            let k2 = self.derivative(&(y + k1 * (h / 2.0)), u);
+            let k3 = self.derivative(&(y + k2 * (h / 2.0)), u);
+            let k4 = self.derivative(&(y + k3 * h), u);
+            y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        (y, f)
+    }
+}
+
+/// The size convention `SS = N + 4` (compile-time checked where used).
+pub(crate) const fn assert_sizes<const N: usize, const SS: usize>() {
+    const { assert!(SS == N + 4, "state size must be N + 4") }
+}
+
+/// Observation size `OS = N + 3` check.
+pub(crate) const fn assert_obs<const N: usize, const OS: usize>() {
+    const { assert!(OS == N + 3, "observation size must be N + 3") }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_jacobian<const N: usize, const SS: usize>(
+        sc: &Spacecraft<N>,
+        hyp: Hypothesis,
+        x: SVector<f64, SS>,
+        u: SVector<f64, N>,
+    ) {
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let m = FilterModel {
+            sc,
+            base: &base,
+            hypothesis: hyp,
+        };
+        let a = m.jacobian(&x, &u);
+        for c in 0..SS {
+            let h = 1e-6 * (1.0 + x[c].abs());
+            let mut xp = x;
+            let mut xm = x;
+            xp[c] += h;
+            xm[c] -= h;
+            let fd = (m.derivative(&xp, &u) - m.derivative(&xm, &u)) / (2.0 * h);
+            for r in 0..SS {
+                let err = (fd[r] - a[(r, c)]).abs();
+                assert!(
+                    err < 1e-6 * (1.0 + a[(r, c)].abs()),
+                    "{hyp:?} d f[{r}]/d x[{c}]: fd {} vs analytic {}",
+                    fd[r],
+                    a[(r, c)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences_for_every_hypothesis() {
+        let sc = Spacecraft::reference();
+        let u = SVector::from([0.05, -0.02, 0.1]);
+        let hyps = [
+            Hypothesis::NoFault,
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::MotorConstant,
+            },
+            Hypothesis::Cause {
+                wheel: 1,
+                cause: Cause::Viscous,
+            },
+            Hypothesis::Cause {
+                wheel: 2,
+                cause: Cause::Coulomb,
+            },
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::Bias,
+            },
+            Hypothesis::DeliveredTorque { wheel: 1 },
+        ];
+        for hyp in hyps {
+            // near zero speed (smooth sign and Stribeck active) and far from it
+            for speeds in [[3.0, -0.02, 40.0], [-150.0, 0.01, 1.0]] {
+                let mut x = SVector::<f64, 7>::zeros();
+                x[0] = 0.02;
+                x[1] = -0.03;
+                x[2] = 0.01;
+                for i in 0..3 {
+                    x[3 + i] = speeds[i];
+                }
+                x[6] = match hyp {
+                    Hypothesis::Cause {
+                        cause: Cause::MotorConstant,
+                        ..
+                    } => 0.7,
+                    Hypothesis::Cause {
+                        cause: Cause::Viscous,
+                        ..
+                    } => 4e-4,
+                    Hypothesis::Cause {
+                        cause: Cause::Coulomb,
+                        ..
+                    } => 5e-3,
+                    _ => 0.01,
+                };
+                check_jacobian(&sc, hyp, x, u);
+            }
+        }
+        let sc4 = Spacecraft::pyramid4();
+        let mut x = SVector::<f64, 8>::from([0.01, 0.02, -0.01, 20.0, -5.0, 0.5, 100.0, 1e-3]);
+        check_jacobian(
+            &sc4,
+            Hypothesis::Cause {
+                wheel: 3,
+                cause: Cause::Viscous,
+            },
+            x,
+            SVector::from([0.01, 0.02, -0.03, 0.04]),
+        );
+        x[7] = 0.5;
+        check_jacobian(
+            &sc4,
+            Hypothesis::Cause {
+                wheel: 2,
+                cause: Cause::MotorConstant,
+            },
+            x,
+            SVector::from([0.01, 0.02, -0.03, 0.04]),
+        );
+    }
+
+    #[test]
+    fn no_fault_model_matches_the_plant() {
+        // The filter model's wheel equations equal the simulator's plant.
+        let sc = Spacecraft::reference();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let m = FilterModel {
+            sc: &sc,
+            base: &base,
+            hypothesis: Hypothesis::NoFault,
+        };
+        let x = SVector::<f64, 7>::from([0.01, -0.02, 0.03, 50.0, -20.0, 3.0, 0.0]);
+        let u = SVector::from([0.05, -0.02, 0.1]);
+        let f = m.derivative(&x, &u);
+        let ps = crate::models::PlantState::new(
+            crate::math::quat_identity(),
+            Vector3::new(0.01, -0.02, 0.03),
+            SVector::from([50.0, -20.0, 3.0]),
+        );
+        let d = crate::models::dynamics::derivative(&sc, &ps, &u, &base, &Vector3::zeros());
+        for i in 0..3 {
+            assert_eq!(f[i], d.dw[i]);
+            assert_eq!(f[3 + i], d.dwheel[i]);
+        }
+        assert_eq!(f[6], 0.0);
+    }
+}
