@@ -51,16 +51,14 @@ pub struct DetectorConfig {
     pub torque_noise: Option<f64>,
     /// Model-error floor `σ_model`, N m (friction-model and timing mismatch).
     pub model_noise: f64,
-    /// `P(0) = I / delta`.
+    /// `P(0) = I / delta`, also the prior information of stabilized forgetting.
     pub delta: f64,
-    /// Trace bound of `P` (wind-up guard).
-    pub trace_max: f64,
 }
 
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
-            forgetting_factor: 0.85,
+            forgetting_factor: 0.7,
             false_alarm: 1e-6,
             clear_level: 0.05,
             confirm_samples: 2,
@@ -68,7 +66,6 @@ impl Default for DetectorConfig {
             torque_noise: None,
             model_noise: 1e-3,
             delta: 1e-4,
-            trace_max: 1e4,
         }
     }
 }
@@ -127,12 +124,6 @@ impl DetectorConfig {
             "delta",
             0,
             "must be positive",
-        )?;
-        ensure(
-            self.trace_max.is_finite() && self.trace_max > 0.0,
-            "trace_max",
-            0,
-            "must be positive",
         )
     }
 
@@ -173,12 +164,7 @@ impl WheelDetector {
     /// A detector with residual standard deviation `sigma` (N m).
     pub fn new(cfg: &DetectorConfig, sigma: f64) -> Result<Self> {
         Ok(Self {
-            rls: Rls::new(
-                Vector2::new(1.0, 0.0),
-                cfg.delta,
-                cfg.forgetting_factor,
-                cfg.trace_max,
-            )?,
+            rls: Rls::new(Vector2::new(1.0, 0.0), cfg.delta, cfg.forgetting_factor)?,
             sigma,
             statistic: 0.0,
             above: 0,

@@ -1,20 +1,27 @@
 //! Recursive least squares with exponential forgetting (paper eqs. 6-7).
 //!
-//! Minimizes `Σ_s λ^(t−s) (y_s − x_sᵀ θ)²` (the paper's eq. 6 omits the square)
-//! with the recursion of eq. 7:
+//! Minimizes `Σ_s λ^(t−s) (y_s − x_sᵀ θ)²` (the paper's eq. 6 omits the
+//! square). The recursion is kept in information form, `R = P⁻¹`:
 //!
 //! ```text
-//! e  = y − xᵀ θ                 (a-priori residual)
-//! k  = P x / (λ + xᵀ P x)
-//! θ ← θ + k e
-//! P ← (P − k xᵀ P) / λ_eff
+//! e  = y − xᵀ θ                                   (a-priori residual)
+//! R ← λ R + x xᵀ + (1 − λ) R₀
+//! θ ← θ + R⁻¹ x e − (1 − λ) R⁻¹ R₀ (θ − θ₀)
 //! ```
 //!
-//! `P(0) = I / δ`. Wind-up guard: *bounded-trace forgetting*. Under poor
-//! excitation the division by `λ` inflates `P` without bound; here the
-//! effective factor is `λ_eff = min(1, max(λ, tr(P − k xᵀP) / tr_max))`, so forgetting
-//! stops while the trace would exceed `tr_max` and `tr(P) <= max(tr_max,
-//! tr P(0))` always (Salgado, Goodwin & Middleton, 1988).
+//! Without the `R₀` terms this is exactly eq. 7 (`P = R⁻¹`, gain
+//! `P x / (λ + xᵀPx)` after the `λ` division). `P(0) = I / δ`, i.e. `R(0) = δ I`.
+//!
+//! Wind-up guard: *stabilized forgetting* (Kulhavý, 1987; Milek & Kraus,
+//! 1995). Plain forgetting divides `P` by `λ` every sample, so along any
+//! direction the regressors do not excite `P` grows without bound. Here the
+//! information that is forgotten is replaced by the prior information
+//! `R₀ = δ I` about the nominal `θ₀`, so `R ≥ min(1, …) δ I` and
+//! `P ≤ I / δ` for ever, and an unexcited direction relaxes to its nominal
+//! value instead of keeping a stale estimate. Bounded-trace forgetting was
+//! tried first and rejected: once the bound is hit it stops forgetting in
+//! every direction, so an estimate that moved during a fault came back far
+//! too slowly.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -24,9 +31,11 @@ use crate::error::{ensure, Error, Result};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rls<const P: usize> {
     theta: SVector<f64, P>,
-    p: SMatrix<f64, P, P>,
+    theta0: SVector<f64, P>,
+    info: SMatrix<f64, P, P>,
+    cov: SMatrix<f64, P, P>,
     lambda: f64,
-    trace_max: f64,
+    delta: f64,
     updates: u64,
 }
 
@@ -35,14 +44,14 @@ pub struct Rls<const P: usize> {
 pub struct RlsUpdate {
     /// A-priori residual `y − xᵀθ` before the update.
     pub residual: f64,
-    /// `xᵀ P x` before the update (the residual's variance is `σ²(1 + xᵀPx)`).
+    /// `xᵀ P x` before the update, with `P` the covariance after forgetting.
     pub leverage: f64,
 }
 
 impl<const P: usize> Rls<P> {
-    /// A new estimator starting at `theta0` with `P(0) = I / delta`,
-    /// forgetting factor `lambda` in `(0, 1]` and trace bound `trace_max`.
-    pub fn new(theta0: SVector<f64, P>, delta: f64, lambda: f64, trace_max: f64) -> Result<Self> {
+    /// A new estimator starting at (and regularized towards) `theta0` with
+    /// `P(0) = I / delta` and forgetting factor `lambda` in `(0, 1]`.
+    pub fn new(theta0: SVector<f64, P>, delta: f64, lambda: f64) -> Result<Self> {
         ensure(
             delta.is_finite() && delta > 0.0,
             "rls.delta",
@@ -56,12 +65,6 @@ impl<const P: usize> Rls<P> {
             "must be in (0, 1]",
         )?;
         ensure(
-            trace_max.is_finite() && trace_max > 0.0,
-            "rls.trace_max",
-            0,
-            "must be positive",
-        )?;
-        ensure(
             theta0.iter().all(|v| v.is_finite()),
             "rls.theta0",
             0,
@@ -69,9 +72,11 @@ impl<const P: usize> Rls<P> {
         )?;
         Ok(Self {
             theta: theta0,
-            p: SMatrix::identity() / delta,
+            theta0,
+            info: SMatrix::identity() * delta,
+            cov: SMatrix::identity() / delta,
             lambda,
-            trace_max,
+            delta,
             updates: 0,
         })
     }
@@ -80,10 +85,10 @@ impl<const P: usize> Rls<P> {
     pub fn theta(&self) -> &SVector<f64, P> {
         &self.theta
     }
-    /// Current `P` (the estimate's covariance is `σ² P` times a factor
+    /// Current `P = R⁻¹` (the estimate's covariance is `σ² P` times a factor
     /// depending on `λ`, see the detector).
     pub fn covariance(&self) -> &SMatrix<f64, P, P> {
-        &self.p
+        &self.cov
     }
     /// Forgetting factor.
     pub fn lambda(&self) -> f64 {
@@ -94,59 +99,83 @@ impl<const P: usize> Rls<P> {
         self.updates
     }
 
-    /// One update with regressor `x` and observation `y` (eq. 7).
+    /// One update with regressor `x` and observation `y`.
     pub fn update(&mut self, x: &SVector<f64, P>, y: f64) -> Result<RlsUpdate> {
         if !y.is_finite() || x.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite {
                 what: "rls regressor",
             });
         }
-        let px = self.p * x;
-        let leverage = x.dot(&px);
         let residual = y - x.dot(&self.theta);
-        let k = px / (self.lambda + leverage);
-        self.theta += k * residual;
-        let mut p = self.p - k * px.transpose();
-        p = (p + p.transpose()) * 0.5;
-        let lambda_eff = self.lambda.max(p.trace() / self.trace_max).min(1.0);
-        self.p = p / lambda_eff;
+        let forget = 1.0 - self.lambda;
+        let info = self.info * self.lambda
+            + x * x.transpose()
+            + SMatrix::<f64, P, P>::identity() * (forget * self.delta);
+        let info = (info + info.transpose()) * 0.5;
+        let chol = info.cholesky().ok_or(Error::NotPositiveDefinite {
+            what: "RLS information matrix",
+        })?;
+        let rhs = x * residual - (self.theta - self.theta0) * (forget * self.delta);
+        self.theta += chol.solve(&rhs);
+        self.info = info;
+        self.cov = chol.inverse();
         self.updates += 1;
-        Ok(RlsUpdate { residual, leverage })
-    }
-
-    /// Restarts at `theta` with `P = I / delta`.
-    pub fn reset(&mut self, theta: SVector<f64, P>, delta: f64) {
-        self.theta = theta;
-        self.p = SMatrix::identity() / delta;
+        Ok(RlsUpdate {
+            residual,
+            leverage: x.dot(&(self.cov * x)),
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector2;
+    use nalgebra::{Matrix2, Vector2};
 
     #[test]
     fn recovers_parameters_exactly_without_noise() {
-        let mut rls = Rls::<2>::new(Vector2::zeros(), 1e-8, 0.98, 1e12).unwrap();
+        let mut rls = Rls::<2>::new(Vector2::zeros(), 1e-8, 0.98).unwrap();
         for k in 0..200 {
             let x = Vector2::new((k as f64 * 0.3).sin(), 1.0);
             rls.update(&x, 0.7 * x[0] - 0.2).unwrap();
         }
-        assert!((rls.theta() - Vector2::new(0.7, -0.2)).abs().max() < 1e-10);
+        assert!(
+            (rls.theta() - Vector2::new(0.7, -0.2)).abs().max() < 1e-9,
+            "{}",
+            rls.theta()
+        );
     }
 
     #[test]
-    fn trace_stays_bounded_without_excitation() {
-        let mut rls = Rls::<2>::new(Vector2::zeros(), 1.0, 0.9, 50.0).unwrap();
+    fn without_forgetting_equals_batch_least_squares() {
+        // Independent computation: normal equations with the prior δ I at θ0 = 0.
+        let mut rls = Rls::<2>::new(Vector2::zeros(), 1e-3, 1.0).unwrap();
+        let mut a = Matrix2::identity() * 1e-3;
+        let mut b = Vector2::zeros();
+        for k in 0..50 {
+            let x = Vector2::new((k as f64).cos(), 0.5 + 0.1 * k as f64);
+            let y = 0.3 * x[0] + 0.9 * x[1] + 0.01 * (k as f64 * 1.7).sin();
+            rls.update(&x, y).unwrap();
+            a += x * x.transpose();
+            b += x * y;
+        }
+        let batch = a.try_inverse().unwrap() * b;
+        assert!((rls.theta() - batch).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn covariance_stays_bounded_and_estimate_relaxes_without_excitation() {
+        let mut rls = Rls::<2>::new(Vector2::new(1.0, 0.0), 1e-4, 0.9).unwrap();
+        for _ in 0..100 {
+            rls.update(&Vector2::new(-0.2, 1.0), 0.0).unwrap();
+        }
         for _ in 0..100_000 {
             rls.update(&Vector2::new(0.0, 1.0), 0.0).unwrap();
         }
-        assert!(
-            rls.covariance().trace() <= 50.0 + 1e-9,
-            "{}",
-            rls.covariance().trace()
-        );
-        assert!(rls.covariance().iter().all(|v| v.is_finite()));
+        let p = rls.covariance();
+        assert!(p.symmetric_eigenvalues().max() <= 1e4 * (1.0 + 1e-9), "{p}");
+        assert!(p.iter().all(|v| v.is_finite()));
+        // the unexcited first parameter went back to its nominal value
+        assert!((rls.theta()[0] - 1.0).abs() < 1e-6, "{}", rls.theta());
     }
 }

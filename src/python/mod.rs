@@ -4,6 +4,7 @@
 //! types (see [`dispatch`]).
 
 mod errors;
+mod estimators;
 mod sim;
 mod spacecraft;
 
@@ -48,5 +49,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<spacecraft::PySpacecraft>()?;
     m.add_class::<sim::PySimulator>()?;
     m.add_class::<sim::PySimSample>()?;
+    m.add_class::<estimators::PyMemmae>()?;
+    m.add_class::<estimators::PyMemmaeStep>()?;
+    m.add_class::<estimators::PyEmmae>()?;
+    m.add_class::<estimators::PyEmmaeStep>()?;
+    m.add_class::<estimators::PyRls>()?;
     Ok(())
 }
