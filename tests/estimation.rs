@@ -1,19 +1,40 @@
-//! Estimators on simulated data (issue: estimation core).
+//! Estimators on simulated data (issue: estimation core). Thresholds are the
+//! issue's claims; the measured numbers are printed (`--nocapture`).
 
-use memmae::estimators::{Decision, Emmae3, EmmaeConfig, Memmae3, MemmaeConfig, MemmaeOutput};
+use memmae::estimators::Cause;
+use memmae::estimators::{
+    CauseSet, Decision, Diagnosis, Emmae3, EmmaeConfig, Memmae3, MemmaeConfig, MemmaeOutput,
+};
+use memmae::models::dynamics::PlantState;
 use memmae::models::{FaultKind, Spacecraft};
 use memmae::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
+use nalgebra::{SVector, Vector3};
 
-fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
+fn simulate_from(
+    maneuver: Maneuver,
+    faults: Vec<Fault>,
+    seconds: f64,
+    seed: u64,
+    wheel0: [f64; 3],
+) -> Vec<Sample<3>> {
     let cfg = SimConfig {
         seed,
         ..SimConfig::default()
     };
-    let sim = Simulator::new(Spacecraft::reference(), cfg, faults).unwrap();
+    let mut sim = Simulator::new(Spacecraft::reference(), cfg, faults).unwrap();
+    sim.set_state(PlantState::new(
+        memmae::math::quat_identity(),
+        Vector3::zeros(),
+        SVector::from(wheel0),
+    ));
     let mut lp = ClosedLoop::with_default_gains(sim, maneuver);
     let mut out = Vec::new();
-    lp.run((seconds / 0.1) as usize + 1, |s| out.push(*s));
+    lp.run((seconds / 0.1).round() as usize + 1, |s| out.push(*s));
     out
+}
+
+fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
+    simulate_from(maneuver, faults, seconds, seed, [0.0; 3])
 }
 
 fn run_memmae(samples: &[Sample<3>]) -> Vec<MemmaeOutput<3, 6>> {
@@ -41,148 +62,242 @@ fn dead(wheel: usize, onset: f64, end: f64) -> Fault {
     }
 }
 
-/// First time at or after `onset` (and before `end`) at which `wheel` is flagged.
-fn first_flag(out: &[MemmaeOutput<3, 6>], wheel: usize, onset: f64, end: f64) -> Option<f64> {
+/// Delay from `onset` to the first flag of `wheel` before `end`.
+fn delay(out: &[MemmaeOutput<3, 6>], wheel: usize, onset: f64, end: f64) -> Option<f64> {
     out.iter()
         .find(|o| o.t >= onset - 1e-9 && o.t < end && o.wheels[wheel].flagged)
-        .map(|o| o.t)
+        .map(|o| o.t - onset)
+}
+
+/// Samples flagged on a healthy wheel outside 2 s after one of its faults ended (SPEC §8).
+fn false_alarms(out: &[MemmaeOutput<3, 6>], samples: &[Sample<3>], faults: &[Fault]) -> usize {
+    let mut n = 0;
+    for (o, s) in out.iter().zip(samples) {
+        for w in 0..3 {
+            let grace = faults.iter().any(|f| {
+                f.wheel == w && o.t >= f.onset && o.t < f.end.unwrap_or(f64::INFINITY) + 2.0
+            });
+            if o.wheels[w].flagged && !s.faulty[w] && !grace {
+                n += 1;
+            }
+        }
+    }
+    n
 }
 
 #[test]
-fn explore_detection() {
-    let faults = vec![
-        dead(0, 15.0, 30.0),
-        dead(0, 45.0, 60.0),
-        dead(1, 45.0, 60.0),
-        dead(1, 75.0, 90.0),
-        dead(1, 105.0, 120.0),
-        dead(2, 105.0, 120.0),
-    ];
-    for seed in 0..3 {
-        let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 150.0, seed);
-        let out = run_memmae(&s);
-        for f in &faults {
-            let t = first_flag(&out, f.wheel, f.onset, f.end.unwrap());
-            println!(
-                "seed {seed} wheel {} onset {} flagged {:?}",
-                f.wheel + 1,
-                f.onset,
-                t.map(|t| t - f.onset)
+fn single_dead_wheels_are_flagged_quickly_and_nothing_else() {
+    // each wheel dies at three onsets along the sinusoid
+    for wheel in 0..3 {
+        for onset in [20.0, 47.0, 71.0] {
+            let faults = vec![dead(wheel, onset, onset + 10.0)];
+            let s = simulate(
+                Maneuver::sinusoidal_default(),
+                faults.clone(),
+                onset + 15.0,
+                1,
             );
-        }
-        // false alarms
-        let mut fa = 0;
-        for (o, s) in out.iter().zip(&s) {
-            for w in 0..3 {
-                let recently = faults
-                    .iter()
-                    .any(|f| f.wheel == w && o.t >= f.onset && o.t < f.end.unwrap() + 2.0);
-                if o.wheels[w].flagged && !s.faulty[w] && !recently {
-                    fa += 1;
-                    println!("  FA t={} wheel {} T={}", o.t, w + 1, o.wheels[w].statistic);
-                }
+            let out = run_memmae(&s);
+            let d = delay(&out, wheel, onset, onset + 10.0).expect("flagged");
+            // the missing torque is the commanded one: the fault is observable
+            // once the command is not ~0 (SPEC §8 delay counts from onset)
+            let k = (onset * 10.0) as usize;
+            let cmd_at_onset = s[k].cmd[wheel].abs();
+            println!(
+                "RW{} dead at {onset} s: delay {d:.1} s (|cmd| at onset {cmd_at_onset:.3} N m)",
+                wheel + 1
+            );
+            if cmd_at_onset > 0.02 {
+                assert!(d <= 1.0 + 1e-9, "RW{} at {onset}: delay {d}", wheel + 1);
+            } else {
+                assert!(d <= 2.5, "RW{} at {onset}: delay {d}", wheel + 1);
             }
-        }
-        println!("seed {seed} false-alarm samples {fa}");
-        for o in out
-            .iter()
-            .filter(|o| o.wheels.iter().any(|w| w.decided_now))
-        {
-            for (w, r) in o.wheels.iter().enumerate() {
-                if r.decided_now {
-                    let d = r.diagnosis.unwrap();
-                    println!(
-                        "  t={} wheel {} decided {:?} p={:.3} est={:.3e} probs={:?}",
-                        o.t,
-                        w + 1,
-                        d.decision,
-                        d.probability,
-                        d.estimate,
-                        d.probabilities
-                    );
-                }
+            assert_eq!(false_alarms(&out, &s, &faults), 0);
+            for w in (0..3).filter(|w| *w != wheel) {
+                assert!(
+                    out.iter().all(|o| !o.wheels[w].flagged),
+                    "RW{} flagged wrongly",
+                    w + 1
+                );
             }
         }
     }
 }
 
 #[test]
-fn explore_diagnosis() {
+fn two_simultaneous_dead_wheels_both_flagged_by_memmae_emmae_isolates_at_most_one() {
+    let faults = vec![dead(1, 44.0, 55.0), dead(2, 44.0, 55.0)];
+    for seed in 0..3 {
+        let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 60.0, seed);
+        let out = run_memmae(&s);
+        let d2 = delay(&out, 1, 44.0, 55.0).expect("RW2 flagged");
+        let d3 = delay(&out, 2, 44.0, 55.0).expect("RW3 flagged");
+        assert!(out.iter().any(|o| o.mode == 0b110), "mode RW2+RW3 reached");
+        let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
+        let mut max_wheels = 0;
+        for s in &s {
+            let o = e
+                .step(
+                    s.measurement.t,
+                    &s.measurement.gyro,
+                    &s.measurement.wheel_speed,
+                    &s.cmd,
+                )
+                .unwrap();
+            max_wheels = max_wheels.max(o.mode.count_ones());
+        }
+        println!("seed {seed}: MEMMAE RW2 {d2:.1} s, RW3 {d3:.1} s; EMMAE at most {max_wheels} wheel(s) at once");
+        assert!(max_wheels <= 1);
+        assert_eq!(false_alarms(&out, &s, &faults), 0);
+    }
+}
+
+#[test]
+fn no_false_alarm_on_the_nofault_run() {
+    for seed in 0..5 {
+        let s = simulate(Maneuver::sinusoidal_default(), vec![], 150.0, seed);
+        let out = run_memmae(&s);
+        assert!(out.iter().all(|o| o.mode == 0), "seed {seed}");
+    }
+}
+
+fn decisions(out: &[MemmaeOutput<3, 6>], wheel: usize) -> Vec<(f64, Diagnosis)> {
+    out.iter()
+        .filter(|o| o.wheels[wheel].decided_now)
+        .map(|o| (o.t, o.wheels[wheel].diagnosis.unwrap()))
+        .collect()
+}
+
+#[test]
+fn viscous_fault_is_diagnosed_as_b_with_its_size() {
     let faults = vec![Fault {
         wheel: 0,
         kind: FaultKind::Viscous(4e-4),
         onset: 0.0,
         end: None,
     }];
-    let s = simulate(
-        Maneuver::Target {
-            euler_deg: [40.0, -60.0, 80.0],
-        },
-        faults,
+    for seed in 0..3 {
+        let s = simulate(
+            Maneuver::Target {
+                euler_deg: [40.0, -60.0, 80.0],
+            },
+            faults.clone(),
+            60.0,
+            seed,
+        );
+        let out = run_memmae(&s);
+        let flagged = out
+            .iter()
+            .find(|o| o.wheels[0].flagged)
+            .map(|o| o.t)
+            .expect("RW1 flagged");
+        let b = decisions(&out, 0)
+            .into_iter()
+            .find(|(_, d)| d.decision == Decision::Causes(CauseSet(0b0010)))
+            .expect("decided b");
+        println!("seed {seed}: RW1 flagged at {flagged:.1} s, b decided at {:.1} s, p = {:.3}, b = {:.3e}", b.0, b.1.probability, b.1.estimate);
+        assert!(b.1.probability > 0.9);
+        assert!((b.1.estimate - 4e-4).abs() < 0.2 * 4e-4);
+        assert!(out
+            .iter()
+            .all(|o| !o.wheels[1].flagged && !o.wheels[2].flagged));
+    }
+}
+
+/// A Coulomb rise on RW1 while RW1 spins one way only (momentum bias) is
+/// indistinguishable from a bias torque; when RW1 crosses zero it is not.
+#[test]
+fn coulomb_versus_bias_is_reported_ambiguous_until_data_separate_them() {
+    let fault = vec![Fault {
+        wheel: 0,
+        kind: FaultKind::Coulomb(0.03),
+        onset: 10.0,
+        end: None,
+    }];
+    // ambiguous: RW1 biased to +200 rad/s never crosses zero
+    let s = simulate_from(
+        Maneuver::sinusoidal_default(),
+        fault.clone(),
         60.0,
-        0,
+        2,
+        [200.0, 0.0, 0.0],
+    );
+    assert!(s.iter().all(|x| x.truth.wheel_speed[0] > 50.0));
+    let out = run_memmae(&s);
+    let last = out
+        .iter()
+        .rev()
+        .find_map(|o| o.wheels[0].diagnosis)
+        .expect("diagnosed");
+    println!(
+        "one-way wheel: {:?} p={:?}",
+        last.decision, last.probabilities
+    );
+    assert!(
+        last.plausible.contains(Cause::Coulomb) && last.plausible.contains(Cause::Bias),
+        "{last:?}"
+    );
+    assert!(last.plausible.len() >= 2);
+    // separable: RW1 swings through zero
+    let s = simulate(Maneuver::sinusoidal_default(), fault, 60.0, 2);
+    assert!(
+        s.iter().any(|x| x.truth.wheel_speed[0] > 5.0)
+            && s.iter().any(|x| x.truth.wheel_speed[0] < -5.0)
     );
     let out = run_memmae(&s);
-    for o in out.iter().step_by(10) {
-        let r = &o.wheels[0];
-        println!(
-            "t={:.1} f={} T={:.1} k={:.3} b={:.2e} W={:.1} diag={:?}",
-            o.t,
-            r.flagged,
-            r.statistic,
-            r.kappa,
-            r.beta,
-            s[(o.t * 10.0).round() as usize].truth.wheel_speed[0],
-            r.diagnosis
-                .map(|d| (d.decision, d.probabilities, d.estimate))
-        );
-    }
+    let decided = decisions(&out, 0);
+    println!(
+        "zero-crossing wheel: {:?}",
+        decided
+            .iter()
+            .map(|(t, d)| (t, d.decision, d.estimate))
+            .collect::<Vec<_>>()
+    );
+    let (_, d) = decided.last().expect("decided");
+    assert_eq!(d.decision, Decision::Causes(CauseSet(0b0100)), "{d:?}");
+    assert!(
+        (d.estimate - 0.03).abs() < 0.2 * 0.03,
+        "c estimate {}",
+        d.estimate
+    );
 }
 
 #[test]
-fn explore_emmae() {
-    let faults = vec![
-        dead(0, 14.0, 28.0),
-        dead(1, 44.0, 55.0),
-        dead(2, 44.0, 55.0),
-    ];
-    let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 70.0, 0);
-    let out = run_memmae(&s);
-    let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
-    let eo: Vec<_> = s
-        .iter()
-        .map(|s| {
-            e.step(
-                s.measurement.t,
-                &s.measurement.gyro,
-                &s.measurement.wheel_speed,
-                &s.cmd,
-            )
-            .unwrap()
-        })
-        .collect();
-    for k in (0..eo.len()).step_by(5) {
-        println!(
-            "t={:.1} memmae mode={:03b} emmae wheel={:?} p={:?}",
-            eo[k].t,
-            out[k].mode,
-            eo[k].flagged_wheel.map(|w| w + 1),
-            eo[k].probabilities.map(|p| (p * 100.0).round() / 100.0)
-        );
+fn missing_samples_are_skipped_counted_and_raise_no_alarm() {
+    let mut s = simulate(Maneuver::sinusoidal_default(), vec![], 60.0, 3);
+    for k in (50..s.len()).step_by(37) {
+        s[k].measurement.wheel_speed[k % 3] = f64::NAN;
     }
-    let _ = Decision::Pending;
-}
-
-#[test]
-fn explore_trace() {
-    let faults = vec![
-        dead(0, 14.0, 28.0),
-        dead(1, 44.0, 55.0),
-        dead(2, 44.0, 55.0),
-    ];
-    let s = simulate(Maneuver::sinusoidal_default(), faults, 60.0, 0);
     let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
-    for s in &s {
+    for x in &s {
+        let o = m
+            .step(
+                x.measurement.t,
+                &x.measurement.gyro,
+                &x.measurement.wheel_speed,
+                &x.cmd,
+            )
+            .unwrap();
+        assert_eq!(o.mode, 0);
+    }
+    assert_eq!(m.skipped(), (50..s.len()).step_by(37).count() as u64);
+}
+
+#[test]
+fn pyramid_of_four_detects_a_dead_wheel() {
+    let faults = vec![Fault {
+        wheel: 3,
+        kind: FaultKind::Dead,
+        onset: 20.0,
+        end: Some(35.0),
+    }];
+    let sim = Simulator::new(Spacecraft::pyramid4(), SimConfig::default(), faults).unwrap();
+    let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+    let mut m =
+        memmae::estimators::Memmae4::new(Spacecraft::pyramid4(), MemmaeConfig::default()).unwrap();
+    let mut first = None;
+    let mut wrong = false;
+    lp.run(500, |s| {
         let o = m
             .step(
                 s.measurement.t,
@@ -191,20 +306,12 @@ fn explore_trace() {
                 &s.cmd,
             )
             .unwrap();
-        if o.t > 43.0 && o.t < 52.0 && ((o.t * 10.0).round() as i64) % 3 == 0 {
-            let p = m.detector(2).covariance();
-            println!(
-                "t={:.1} cmd={:.4} W={:.2} T={:.1} k={:.3} b={:.2e} P=[{:.2e} {:.2e} {:.2e}]",
-                o.t,
-                s.cmd[2],
-                s.truth.wheel_speed[2],
-                o.wheels[2].statistic,
-                o.wheels[2].kappa,
-                o.wheels[2].beta,
-                p[(0, 0)],
-                p[(0, 1)],
-                p[(1, 1)]
-            );
+        if o.wheels[3].flagged && first.is_none() && o.t >= 20.0 {
+            first = Some(o.t - 20.0);
         }
-    }
+        wrong |= o.wheels[..3].iter().any(|w| w.flagged);
+    });
+    println!("pyramid RW4 delay {first:?}");
+    assert!(first.is_some_and(|d| d < 2.5));
+    assert!(!wrong);
 }

@@ -7,6 +7,7 @@ EMMAE) with a Python API. Units are SI; wheels are numbered from 1.
 from __future__ import annotations
 
 from . import _core
+from ._core import Emmae, EmmaeStep, Memmae, MemmaeStep, Rls
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
@@ -17,11 +18,16 @@ __version__: str = _core.__version__
 __all__ = [
     "SCENARIOS",
     "ConfigError",
+    "Emmae",
+    "EmmaeStep",
     "FaultSpec",
     "InputError",
     "Maneuver",
+    "Memmae",
     "MemmaeError",
+    "MemmaeStep",
     "NumericalError",
+    "Rls",
     "Scenario",
     "SensorConfig",
     "SimRun",

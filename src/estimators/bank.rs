@@ -149,6 +149,9 @@ impl BankConfig {
     }
 }
 
+/// Filters at or below this multiple of the floor restart from the best one.
+const RESTART_FACTOR: f64 = 2.0;
+
 /// `H` filters over state size `SS` and observation size `OS`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
@@ -251,8 +254,32 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         }
         if z.is_some() {
             self.reweigh();
+            self.restart_losers();
         }
         Ok(())
+    }
+
+    /// Filters whose probability sits at the floor restart their common
+    /// states `[ω, W]` (and that block of `P`) from the most probable filter,
+    /// keeping their own parameter. A filter that has been wrong for a while
+    /// would otherwise carry a stale state, and when its hypothesis becomes
+    /// true (a fault ends, another starts) it would need many samples to
+    /// converge before its likelihood could win. Restarted this way its
+    /// likelihood at the next sample is the one-step test of its own model.
+    fn restart_losers(&mut self) {
+        let (best, _) = self.best();
+        let x = self.filters[best].x.fixed_rows::<OS>(0).into_owned();
+        let p = self.filters[best].p.fixed_view::<OS, OS>(0, 0).into_owned();
+        for k in 0..H {
+            if k != best && self.prob[k] <= RESTART_FACTOR * self.floor {
+                let f = &mut self.filters[k];
+                f.x.fixed_rows_mut::<OS>(0).copy_from(&x);
+                let var = f.p[(SS - 1, SS - 1)];
+                f.p = SMatrix::zeros();
+                f.p.fixed_view_mut::<OS, OS>(0, 0).copy_from(&p);
+                f.p[(SS - 1, SS - 1)] = var;
+            }
+        }
     }
 
     fn reweigh(&mut self) {
