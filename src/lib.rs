@@ -1,6 +1,8 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// Index loops mirror the equations (sums over wheels and hypotheses).
+#![allow(clippy::needless_range_loop)]
 #![doc = include_str!("../README.md")]
 
 pub mod error;

@@ -315,3 +315,86 @@ fn pyramid_of_four_detects_a_dead_wheel() {
     assert!(first.is_some_and(|d| d < 2.5));
     assert!(!wrong);
 }
+
+#[test]
+fn bank_covariances_stay_symmetric_positive_definite_over_a_million_steps() {
+    use memmae::estimators::{Bank, BankConfig, Hypothesis};
+    use memmae::models::WheelHealth;
+    use nalgebra::SMatrix;
+    let sc = Spacecraft::reference();
+    let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+    let r = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([
+        1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3,
+    ]));
+    let hyps = [
+        Hypothesis::NoFault,
+        Hypothesis::Cause {
+            wheel: 0,
+            cause: Cause::MotorConstant,
+        },
+        Hypothesis::Cause {
+            wheel: 1,
+            cause: Cause::Viscous,
+        },
+        Hypothesis::Cause {
+            wheel: 2,
+            cause: Cause::Coulomb,
+        },
+        Hypothesis::DeliveredTorque { wheel: 0 },
+    ];
+    let mut bank = Bank::<7, 6, 5>::new(
+        &sc,
+        &BankConfig::default(),
+        hyps,
+        &SVector::from([0.0, 0.0, 0.0, 10.0, -5.0, 0.0]),
+        &r,
+        0.1,
+    );
+    // deterministic pseudo-noise (xorshift) so the filters see new data each step
+    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut noise = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state as f64 / u64::MAX as f64) - 0.5
+    };
+    let mut speeds = [10.0, -5.0, 0.0];
+    for k in 0..1_000_000u32 {
+        let t = k as f64 * 0.1;
+        let u = SVector::from([
+            0.05 * (0.2 * t).sin(),
+            0.03 * (0.13 * t).cos(),
+            0.02 * (0.07 * t).sin(),
+        ]);
+        for i in 0..3 {
+            speeds[i] += u[i] / 0.01 * 0.1 * 0.999;
+            speeds[i] = speeds[i].clamp(-400.0, 400.0);
+        }
+        let z = SVector::from([
+            1e-5 * noise(),
+            1e-5 * noise(),
+            1e-5 * noise(),
+            speeds[0] + 0.1 * noise(),
+            speeds[1] + 0.1 * noise(),
+            speeds[2] + 0.1 * noise(),
+        ]);
+        bank.step(&sc, &base, &u, 0.1, Some(&z), &r).unwrap();
+        if k % 10_000 == 0 || k == 999_999 {
+            for f in bank.filters() {
+                assert_eq!(f.p, f.p.transpose(), "step {k}: asymmetric");
+                let eig = f.p.symmetric_eigenvalues();
+                assert!(
+                    eig.min() >= -1e-12 * eig.max().max(1e-300),
+                    "step {k}: eigenvalue {}",
+                    eig.min()
+                );
+                assert!(
+                    f.p.diagonal().iter().take(6).all(|d| *d > 0.0),
+                    "step {k}: state variance not positive"
+                );
+            }
+            let sum: f64 = bank.probabilities().iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,109 @@
+"""Estimators from Python: streaming == batch, construction, errors, dropouts."""
+
+from __future__ import annotations
+
+import math
+
+import memmae
+import numpy as np
+import pytest
+from memmae import Emmae, InputError, Memmae, SpacecraftConfig, get_scenario
+
+
+@pytest.fixture(scope="module")
+def comparison() -> memmae.SimRun:
+    return memmae.simulate(get_scenario("comparison"), seed=4)
+
+
+def test_memmae_step_and_run_agree(comparison: memmae.SimRun) -> None:
+    r = comparison
+    a, b = Memmae(r.spacecraft), Memmae(r.spacecraft)
+    steps = [a.step(r.t[k], r.gyro[k], r.wheel_speed[k], r.cmd[k]) for k in range(len(r.t))]
+    batch = b.run(r.t, r.gyro, r.wheel_speed, r.cmd)
+    assert np.array_equal(batch["flagged"], np.array([s.flagged for s in steps]))
+    assert batch["statistic"].tobytes() == np.array([s.statistic for s in steps]).tobytes()
+    streamed_events = [(s.t, *e) for s in steps for e in s.events]
+    assert streamed_events == batch["events"]
+    # the run finds both simultaneous faults and decides cause K (dead motor)
+    flagged_during = batch["flagged"][(r.t >= 46) & (r.t < 55)]
+    assert flagged_during[:, 1].any() and flagged_during[:, 2].any()
+    diagnosed = [e for e in batch["events"] if e[2] == "diagnosed"]
+    assert {e[1] for e in diagnosed if e[3] == "K"} == {1, 2, 3}
+
+
+def test_emmae_step_and_run_agree_and_isolate_one_wheel(comparison: memmae.SimRun) -> None:
+    r = comparison
+    a, b = Emmae(r.spacecraft), Emmae(r.spacecraft)
+    steps = [a.step(r.t[k], r.gyro[k], r.wheel_speed[k], r.cmd[k]) for k in range(len(r.t))]
+    batch = b.run(r.t, r.gyro, r.wheel_speed, r.cmd)
+    assert batch["probabilities"].tobytes() == np.array([s.probabilities for s in steps]).tobytes()
+    assert a.hypotheses == ["none", "RW1", "RW2", "RW3"]
+    assert all(len(s.faulty_wheels) <= 1 for s in steps)
+    full = Emmae(r.spacecraft, full=True)
+    assert len(full.hypotheses) == 13 and full.hypotheses[1] == "RW1:K"
+    s = full.step(0.0, r.gyro[0], r.wheel_speed[0], r.cmd[0])
+    assert len(s.probabilities) == 13 and math.isclose(sum(s.probabilities), 1.0)
+
+
+def test_result_objects_have_dicts() -> None:
+    m = Memmae(SpacecraftConfig.reference())
+    s = m.step(0.0, [0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0])
+    d = s.to_dict()
+    assert d["flagged"] == [False, False, False] and d["fault_mode"] == 0
+    assert d["fused_state"] == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0]
+
+
+def test_bad_arguments_name_the_argument() -> None:
+    m = Memmae(SpacecraftConfig.reference())
+    with pytest.raises(InputError, match="wheel_speeds"):
+        m.step(0.0, [0, 0, 0], [0, 0], [0, 0, 0])
+    with pytest.raises(InputError, match="gyro"):
+        m.step(0.0, "abc", [0, 0, 0], [0, 0, 0])
+    with pytest.raises(InputError, match="wheel_cmds"):
+        m.step(0.0, [0, 0, 0], [0, 0, 0], [0, np.nan, 0])
+    m.step(1.0, [0, 0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(InputError, match="time must increase"):
+        m.step(1.0, [0, 0, 0], [0, 0, 0], [0, 0, 0])
+    with pytest.raises(memmae.ConfigError, match="false_alarm"):
+        Memmae(SpacecraftConfig.reference(), false_alarm=2.0)
+    with pytest.raises(memmae.ConfigError, match="forgetting_factor"):
+        Memmae(SpacecraftConfig.reference(), forgetting_factor=1.5)
+    with pytest.raises(InputError, match="spacecraft"):
+        Memmae("reference")
+    b = Memmae(SpacecraftConfig.reference())
+    t = np.array([0.0, 0.1, 0.1])
+    with pytest.raises(InputError, match="row 2"):
+        b.run(t, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(InputError, match="gyro"):
+        b.run(t, np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
+
+
+def test_nan_samples_are_skipped_and_counted(comparison: memmae.SimRun) -> None:
+    r = comparison
+    speeds = r.wheel_speed.copy()
+    speeds[10:140:13, 0] = np.nan  # dropouts before the first fault
+    m = Memmae(r.spacecraft)
+    out = m.run(r.t[:140], r.gyro[:140], speeds[:140], r.cmd[:140])
+    assert m.skipped == len(range(10, 140, 13))
+    assert not out["flagged"].any()
+    assert out["skipped"].sum() == m.skipped
+
+
+def test_pyramid_and_config_noise() -> None:
+    cfg = SpacecraftConfig.pyramid4()
+    run = memmae.simulate(get_scenario("detection"), cfg, duration=40)
+    out = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    assert out["flagged"].shape == (len(run.t), 4)
+    window = (run.t >= 16.5) & (run.t < 30)
+    assert out["flagged"][window, 0].all()
+    assert not out["flagged"][run.t < 15, :].any()
+
+
+def test_rls_recovers_parameters() -> None:
+    r = memmae.Rls([0.0, 0.0], forgetting_factor=1.0, delta=1e-9)
+    for k in range(50):
+        x = [math.sin(0.3 * k), 1.0]
+        r.step(x, 0.5 * x[0] - 0.25)
+    assert r.theta == pytest.approx([0.5, -0.25], abs=1e-9)
+    with pytest.raises(InputError, match="theta0"):
+        memmae.Rls([0.0] * 5)
