@@ -16,7 +16,7 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::bank::{Bank, BankConfig};
-use super::memmae::{measurement_noise, observation, CAUSES};
+use super::memmae::{measurement_noise, observation, validate_sensors, CAUSES};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
 use super::Cause;
 use crate::error::{ensure, Error, Result};
@@ -129,24 +129,7 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
             0,
             "must be in (0, 1)",
         )?;
-        ensure(
-            cfg.gyro_noise.is_finite() && cfg.gyro_noise > 0.0,
-            "gyro_noise",
-            0,
-            "must be positive",
-        )?;
-        ensure(
-            cfg.wheel_speed_noise.is_finite() && cfg.wheel_speed_noise > 0.0,
-            "wheel_speed_noise",
-            0,
-            "must be positive",
-        )?;
-        ensure(
-            cfg.dt.is_finite() && cfg.dt > 0.0,
-            "dt",
-            0,
-            "must be positive",
-        )?;
+        validate_sensors(cfg.gyro_noise, cfg.wheel_speed_noise, cfg.dt)?;
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
         Ok(Self {
             r: measurement_noise(cfg.gyro_noise, cfg.wheel_speed_noise),

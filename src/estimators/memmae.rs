@@ -195,25 +195,21 @@ impl MemmaeConfig {
             0,
             "must be in (0.5, 1)",
         )?;
-        ensure(
-            self.gyro_noise.is_finite() && self.gyro_noise > 0.0,
-            "gyro_noise",
-            0,
-            "must be positive",
-        )?;
-        ensure(
-            self.wheel_speed_noise.is_finite() && self.wheel_speed_noise > 0.0,
-            "wheel_speed_noise",
-            0,
-            "must be positive",
-        )?;
-        ensure(
-            self.dt.is_finite() && self.dt > 0.0,
-            "dt",
-            0,
-            "must be positive",
-        )
+        validate_sensors(self.gyro_noise, self.wheel_speed_noise, self.dt)
     }
+}
+
+/// Checks the sensor noise and sample time shared by MEMMAE and EMMAE.
+pub(crate) fn validate_sensors(gyro_noise: f64, wheel_speed_noise: f64, dt: f64) -> Result<()> {
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    ensure(pos(gyro_noise), "gyro_noise", 0, "must be positive")?;
+    ensure(
+        pos(wheel_speed_noise),
+        "wheel_speed_noise",
+        0,
+        "must be positive",
+    )?;
+    ensure(pos(dt), "dt", 0, "must be positive")
 }
 
 /// The measurement noise covariance `R = diag(σ_ω², σ_W²)`.

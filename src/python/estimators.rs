@@ -87,6 +87,62 @@ fn matrix_arg<'py>(
     Ok(v)
 }
 
+/// Arrays of a batch `run()`, checked and copied out of numpy.
+struct BatchInput {
+    t: Vec<f64>,
+    gyro: Array2<f64>,
+    speeds: Array2<f64>,
+    cmds: Array2<f64>,
+    n: usize,
+}
+
+impl BatchInput {
+    fn new(
+        t: &PyReadonlyArray1<'_, f64>,
+        gyro: &PyReadonlyArray2<'_, f64>,
+        wheel_speeds: &PyReadonlyArray2<'_, f64>,
+        wheel_cmds: &PyReadonlyArray2<'_, f64>,
+        n: usize,
+    ) -> PyResult<Self> {
+        let t = t.as_array().to_vec();
+        let rows = t.len();
+        Ok(Self {
+            gyro: matrix_arg(gyro, "gyro", rows, 3)?.to_owned(),
+            speeds: matrix_arg(wheel_speeds, "wheel_speeds", rows, n)?.to_owned(),
+            cmds: matrix_arg(wheel_cmds, "wheel_cmds", rows, n)?.to_owned(),
+            t,
+            n,
+        })
+    }
+
+    /// Calls `step` on every row (the same per-sample path as streaming);
+    /// the error carries the 0-based row.
+    fn run<R>(
+        &self,
+        mut step: impl FnMut(f64, &[f64; 8], &[f64; 8], &[f64; 8]) -> crate::Result<R>,
+    ) -> Result<Vec<R>, (usize, crate::Error)> {
+        let mut out = Vec::with_capacity(self.t.len());
+        let (mut g, mut w, mut c) = ([0.0; 8], [0.0; 8], [0.0; 8]);
+        for (k, &t) in self.t.iter().enumerate() {
+            for j in 0..3 {
+                g[j] = self.gyro[[k, j]];
+            }
+            for j in 0..self.n {
+                w[j] = self.speeds[[k, j]];
+                c[j] = self.cmds[[k, j]];
+            }
+            out.push(step(t, &g, &w, &c).map_err(|e| (k, e))?);
+        }
+        Ok(out)
+    }
+}
+
+/// A batch error as an `InputError` naming the row.
+fn row_error(py: Python<'_>, (k, e): (usize, crate::Error)) -> PyErr {
+    let err: PyErr = e.into();
+    input_error(format!("row {k}: {}", err.value(py)))
+}
+
 // ---------------------------------------------------------------- MEMMAE
 
 /// MEMMAE of any supported wheel count.
@@ -468,35 +524,14 @@ impl PyMemmae {
         wheel_cmds: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let n = self.n;
-        let tv = t.as_array().to_vec();
-        let rows = tv.len();
-        let g = matrix_arg(&gyro, "gyro", rows, 3)?.to_owned();
-        let w = matrix_arg(&wheel_speeds, "wheel_speeds", rows, n)?.to_owned();
-        let c = matrix_arg(&wheel_cmds, "wheel_cmds", rows, n)?.to_owned();
+        let input = BatchInput::new(&t, &gyro, &wheel_speeds, &wheel_cmds, n)?;
         let inner = &mut self.inner;
-        let result: Result<Vec<MemmaeRow>, (usize, crate::Error)> = py.detach(move || {
-            let mut out = Vec::with_capacity(rows);
-            let mut gb = [0.0; 8];
-            let mut wb = [0.0; 8];
-            let mut cb = [0.0; 8];
-            for k in 0..rows {
-                for j in 0..3 {
-                    gb[j] = g[[k, j]];
-                }
-                for j in 0..n {
-                    wb[j] = w[[k, j]];
-                    cb[j] = c[[k, j]];
-                }
-                let r =
-                    dispatch!(AnyMemmae, &mut *inner, m => step_memmae(m, tv[k], &gb, &wb, &cb));
-                out.push(r.map_err(|e| (k, e))?);
-            }
-            Ok(out)
+        let result = py.detach(move || {
+            input.run(
+                |t, g, w, c| dispatch!(AnyMemmae, &mut *inner, m => step_memmae(m, t, g, w, c)),
+            )
         });
-        let rows_out = result.map_err(|(k, e)| {
-            let err: PyErr = e.into();
-            input_error(format!("row {k}: {}", err.value(py)))
-        })?;
+        let rows_out = result.map_err(|e| row_error(py, e))?;
         let m = rows_out.len();
         let d = PyDict::new(py);
         let t_out: Vec<f64> = rows_out.iter().map(|r| r.t).collect();
@@ -833,33 +868,12 @@ impl PyEmmae {
         wheel_speeds: PyReadonlyArray2<'py, f64>,
         wheel_cmds: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let n = self.n;
-        let tv = t.as_array().to_vec();
-        let rows = tv.len();
-        let g = matrix_arg(&gyro, "gyro", rows, 3)?.to_owned();
-        let w = matrix_arg(&wheel_speeds, "wheel_speeds", rows, n)?.to_owned();
-        let c = matrix_arg(&wheel_cmds, "wheel_cmds", rows, n)?.to_owned();
+        let input = BatchInput::new(&t, &gyro, &wheel_speeds, &wheel_cmds, self.n)?;
         let inner = &mut self.inner;
-        let result: Result<Vec<EmmaeRow>, (usize, crate::Error)> = py.detach(move || {
-            let mut out = Vec::with_capacity(rows);
-            let (mut gb, mut wb, mut cb) = ([0.0; 8], [0.0; 8], [0.0; 8]);
-            for k in 0..rows {
-                for j in 0..3 {
-                    gb[j] = g[[k, j]];
-                }
-                for j in 0..n {
-                    wb[j] = w[[k, j]];
-                    cb[j] = c[[k, j]];
-                }
-                let r = dispatch_emmae!(&mut *inner, m => step_emmae(m, tv[k], &gb, &wb, &cb));
-                out.push(r.map_err(|e| (k, e))?);
-            }
-            Ok(out)
+        let result = py.detach(move || {
+            input.run(|t, g, w, c| dispatch_emmae!(&mut *inner, m => step_emmae(m, t, g, w, c)))
         });
-        let rows_out = result.map_err(|(k, e)| {
-            let err: PyErr = e.into();
-            input_error(format!("row {k}: {}", err.value(py)))
-        })?;
+        let rows_out = result.map_err(|e| row_error(py, e))?;
         let m = rows_out.len();
         let h = rows_out.first().map_or(0, |r| r.probabilities.len());
         let d = PyDict::new(py);
