@@ -24,7 +24,7 @@ $(BUILT): $(DEPS) $(SOURCES)
 install: $(BUILT)
 
 demo: install
-	for s in slew pointing detection diagnosis comparison nofault; do $(VENV)/bin/memmae simulate --scenario $$s --out out/$$s || exit 1; done
+	$(VENV)/bin/memmae reproduce all --out out
 
 rust-test:
 	cargo test --release --locked

@@ -70,6 +70,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .reproduce import SCENARIO_NAMES, reproduce, write_report
+
+    names = SCENARIO_NAMES if args.scenario == "all" else (args.scenario,)
+    out: Path = args.out
+    results = {}
+    for name in tqdm(names, desc="reproduce", unit="scenario", disable=None):
+        results[name] = reproduce(name, seed=args.seed, out=out)
+    report = write_report(results, out)
+    print(f"wrote {', '.join(str(out / n) for n in names)} and {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -88,6 +103,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--spacecraft", default="reference", help="reference, pyramid4 or FILE.toml")
     s.add_argument("--out", required=True, type=Path, help="output folder")
     s.set_defaults(func=_cmd_simulate)
+
+    r = sub.add_parser(
+        "reproduce", help="reproduce the paper's scenarios: metrics, figures, report"
+    )
+    r.add_argument("scenario", choices=["slew", "detection", "diagnosis", "comparison", "all"])
+    r.add_argument("--seed", type=_non_negative_int, default=0)
+    r.add_argument("--out", required=True, type=Path, help="output folder")
+    r.set_defaults(func=_cmd_reproduce)
     return p
 
 

@@ -1,0 +1,133 @@
+"""FDD metrics of SPEC section 8, computed from flag arrays and the truth.
+
+- Detection delay: first time at or after a fault's onset (and before its
+  end) at which the wheel is flagged, minus the onset; an event's delay is the
+  largest over its wheels, ``None`` if a wheel was missed.
+- False alarm: a flag episode (rising edge) on a healthy wheel outside the
+  2 s window after a fault on that wheel ended. Counted in episodes, and as a
+  rate per hour of healthy wheel time.
+- Isolation accuracy: fraction of samples, outside 3 s after each
+  transition of the true faulty set, where the flagged set equals it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .scenarios import FaultSpec
+
+__all__ = ["FaultEvent", "detection_metrics", "fault_events"]
+
+#: SPEC 8: flags within this time after a fault on the wheel ended are not false alarms.
+CLEAR_GRACE_S = 2.0
+#: SPEC 8: samples within this time after a transition are left out of isolation accuracy.
+TRANSITION_GUARD_S = 3.0
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """Faults sharing onset and end: one event of the scenario (wheels 1-based)."""
+
+    wheels: tuple[int, ...]
+    onset: float
+    end: float | None
+
+
+def fault_events(faults: Sequence[FaultSpec]) -> list[FaultEvent]:
+    """Groups a fault schedule into events, in onset order."""
+    groups: dict[tuple[float, float | None], list[int]] = {}
+    for f in faults:
+        groups.setdefault((f.onset, f.end), []).append(f.wheel)
+    return [
+        FaultEvent(tuple(sorted(set(w))), onset, end)
+        for (onset, end), w in sorted(groups.items(), key=lambda kv: kv[0][0])
+    ]
+
+
+def _rising_edges(x: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(x & ~np.concatenate(([False], x[:-1])))
+
+
+def detection_metrics(
+    t: np.ndarray,
+    flagged: np.ndarray,
+    faulty: np.ndarray,
+    faults: Sequence[FaultSpec],
+) -> dict[str, Any]:
+    """Events, false alarms and isolation accuracy of one method on one run.
+
+    ``flagged`` and ``faulty`` are (n, N) boolean arrays (rows are samples).
+    """
+    t = np.asarray(t, dtype=float)
+    flagged = np.asarray(flagged, dtype=bool)
+    faulty = np.asarray(faulty, dtype=bool)
+    n_wheels = flagged.shape[1]
+    end_t = float(t[-1]) if len(t) else 0.0
+    events = []
+    for ev in fault_events(faults):
+        end = end_t + 1e-9 if ev.end is None else ev.end
+        window = (t >= ev.onset - 1e-9) & (t < end)
+        flagged_at: dict[str, float | None] = {}
+        for w in ev.wheels:
+            hit = np.flatnonzero(window & flagged[:, w - 1])
+            flagged_at[str(w)] = float(t[hit[0]]) if len(hit) else None
+        delays = [None if v is None else v - ev.onset for v in flagged_at.values()]
+        target = np.zeros(n_wheels, dtype=bool)
+        target[[w - 1 for w in ev.wheels]] = True
+        isolated = (
+            bool(np.any(np.all(flagged[window] == target, axis=1))) if window.any() else False
+        )
+        cleared_at = None
+        if ev.end is not None:
+            after = np.flatnonzero((t >= ev.end) & ~flagged[:, target].any(axis=1))
+            cleared_at = float(t[after[0]]) if len(after) else None
+        events.append(
+            {
+                "wheels": list(ev.wheels),
+                "onset": ev.onset,
+                "end": ev.end,
+                "flagged_at": flagged_at,
+                "delay": None if any(d is None for d in delays) else round(max(delays), 10),
+                "isolated": isolated,
+                "cleared_at": cleared_at,
+            }
+        )
+    # false alarms: rising edges on a healthy wheel outside the grace window
+    false_alarms = 0
+    healthy_samples = 0
+    for w in range(n_wheels):
+        grace = faulty[:, w].copy()
+        for f in faults:
+            if f.wheel - 1 == w and f.end is not None:
+                grace |= (t >= f.end) & (t < f.end + CLEAR_GRACE_S)
+        healthy = ~grace
+        healthy_samples += int(healthy.sum())
+        for k in _rising_edges(flagged[:, w]):
+            if healthy[k]:
+                false_alarms += 1
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    healthy_hours = healthy_samples * dt / 3600.0
+    # isolation accuracy
+    changes = np.flatnonzero(np.any(faulty[1:] != faulty[:-1], axis=1)) + 1
+    keep = np.ones(len(t), dtype=bool)
+    for k in changes:
+        keep &= ~((t >= t[k]) & (t < t[k] + TRANSITION_GUARD_S))
+    match = np.all(flagged == faulty, axis=1)
+    iso = float(match[keep].mean()) if keep.any() else math.nan
+    delays = [e["delay"] for e in events]
+    return {
+        "events": events,
+        "false_alarms": false_alarms,
+        "false_alarms_per_hour": false_alarms / healthy_hours if healthy_hours > 0 else 0.0,
+        "max_delay": None
+        if not delays or any(d is None for d in delays)
+        else max(d for d in delays if d is not None),
+        "missed": sum(d is None for d in delays),
+        "isolation_accuracy": iso,
+        "max_simultaneous": int(flagged.sum(axis=1).max()) if len(t) else 0,
+    }

@@ -1,0 +1,100 @@
+"""Figures like the paper's (matplotlib, PNG). Axes carry units; wheels are RW1..RWN."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "plot_attitude",
+    "plot_cause_probabilities",
+    "plot_fault_modes",
+    "plot_wheel_speeds",
+]
+
+RPM_PER_RAD_S = 30.0 / np.pi
+
+
+def _figure(rows: int = 1) -> tuple[Any, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 3.2 * rows), sharex=True, squeeze=False)
+    return fig, axes[:, 0]
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_attitude(
+    t: np.ndarray, euler_deg: np.ndarray, rates: np.ndarray, path: Path, title: str
+) -> Path:
+    """Euler angles (deg) and body rates (deg/s) over time (paper Figs. 4-5, 9)."""
+    fig, (a, b) = _figure(2)
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        a.plot(t, euler_deg[:, i], label=name)
+        b.plot(t, np.degrees(rates[:, i]), label=f"$\\omega_{'xyz'[i]}$")
+    a.set_ylabel("Euler angle (deg)")
+    b.set_ylabel("body rate (deg/s)")
+    b.set_xlabel("time (s)")
+    a.set_title(title)
+    for ax in (a, b):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+    return _save(fig, path)
+
+
+def plot_wheel_speeds(t: np.ndarray, speeds: np.ndarray, path: Path, title: str) -> Path:
+    """Wheel speeds (rpm) over time (paper Figs. 6-7, 10, 12)."""
+    fig, (a,) = _figure(1)
+    for i in range(speeds.shape[1]):
+        a.plot(t, speeds[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
+    a.set_xlabel("time (s)")
+    a.set_ylabel("wheel speed (rpm)")
+    a.set_title(title)
+    a.grid(alpha=0.3)
+    a.legend(loc="best")
+    return _save(fig, path)
+
+
+def plot_fault_modes(t: np.ndarray, modes: dict[str, np.ndarray], path: Path, title: str) -> Path:
+    """Fault mode over time, true and detected (paper Figs. 8, 13)."""
+    fig, axes = _figure(len(modes) - 1 if len(modes) > 2 else 1)
+    names = list(modes)
+    true_name = names[0]
+    for ax, name in zip(axes, names[1:]):
+        ax.step(t, modes[true_name], where="post", color="tab:blue", lw=2.5, label=true_name)
+        ax.step(t, modes[name], where="post", color="tab:red", lw=1.2, label=name)
+        ax.set_ylabel("fault mode (Table 2)")
+        ax.set_yticks(range(7))
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time (s)")
+    return _save(fig, path)
+
+
+def plot_cause_probabilities(
+    t: np.ndarray, probabilities: np.ndarray, path: Path, title: str
+) -> Path:
+    """Cause probabilities of one wheel's bank over time (paper Fig. 11)."""
+    fig, (a,) = _figure(1)
+    for j, name in enumerate(("no fault", "K", "b", "c", "bias")):
+        a.plot(t, probabilities[:, j], label=name)
+    a.set_xlabel("time (s)")
+    a.set_ylabel("probability")
+    a.set_ylim(-0.02, 1.02)
+    a.set_title(title)
+    a.grid(alpha=0.3)
+    a.legend(loc="best")
+    return _save(fig, path)

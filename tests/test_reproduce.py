@@ -1,0 +1,83 @@
+"""The paper's claims (issue: reproduce), on the default seed and five others."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from memmae.cli import main
+from memmae.reproduce import reproduce
+
+SEEDS = [0, 1, 2, 3, 4, 5]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_slew_claim(seed: int) -> None:
+    m = reproduce("slew", seed=seed, figures=False)
+    assert m["settle_time"] is not None and m["settle_time"] < 30.0
+    assert m["peak_wheel_rpm"] < 2500.0
+    assert m["final_error_deg"] < 0.5
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_detection_claim(seed: int) -> None:
+    m = reproduce("detection", seed=seed, figures=False)["methods"]["memmae"]
+    assert len(m["events"]) == 4
+    for ev in m["events"]:
+        assert ev["isolated"], ev
+        assert ev["delay"] is not None and ev["delay"] < 2.0, ev
+        assert ev["cleared_at"] is not None and ev["cleared_at"] - ev["end"] <= 2.0, ev
+    assert m["false_alarms"] == 0
+    assert m["max_delay"] < 2.0
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_diagnosis_claim(seed: int) -> None:
+    m = reproduce("diagnosis", seed=seed, figures=False)["methods"]["memmae"]
+    assert m["events"][0]["flagged_at"]["1"] is not None
+    assert m["cause"] == "b"
+    assert m["cause_probability"] > 0.9
+    assert abs(m["estimate"] - 4e-4) < 0.2 * 4e-4
+    assert m["false_alarms"] == 0
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_comparison_claim(seed: int) -> None:
+    methods = reproduce("comparison", seed=seed, figures=False)["methods"]
+    mem, emm = methods["memmae"], methods["emmae"]
+    single, double = mem["events"]
+    assert single["flagged_at"]["1"] is not None
+    assert double["flagged_at"]["2"] is not None and double["flagged_at"]["3"] is not None
+    assert emm["max_simultaneous"] <= 1
+    assert not emm["events"][1]["isolated"]
+    for ev in (single, double):
+        assert {d["cause"] for d in ev["diagnosis"].values()} == {"K"}, ev
+    # MEMMAE runs far fewer EKF steps than EMMAE on the same run
+    assert mem["ekf_steps"] < emm["ekf_steps"]
+
+
+def test_reproduce_all_writes_metrics_figures_and_report(tmp_path: Path) -> None:
+    import matplotlib.image as mpimg
+
+    assert main(["reproduce", "all", "--out", str(tmp_path)]) == 0
+    report = (tmp_path / "report.md").read_text()
+    for heading in ("## Slew", "## Detection", "## Diagnosis", "## EMMAE vs MEMMAE"):
+        assert heading in report
+    assert "17.60 s" in report and "14.5 s" in report
+    for name in ("slew", "detection", "diagnosis", "comparison"):
+        metrics = json.loads((tmp_path / name / "metrics.json").read_text())
+        assert metrics["scenario"] == name and metrics["seed"] == 0
+        assert metrics["figures"]
+        for fig in metrics["figures"]:
+            img = mpimg.imread(tmp_path / name / fig)
+            # a real plot: many distinct pixel values, not a blank canvas
+            assert img.shape[0] > 200 and img.shape[1] > 400
+            assert np.unique(img.reshape(-1, img.shape[-1]), axis=0).shape[0] > 50
+            assert img[..., :3].std() > 0.05
+
+
+def test_reproduce_rejects_unknown_scenario(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "landing", "--out", "x"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
