@@ -107,3 +107,26 @@ def test_rls_recovers_parameters() -> None:
     assert r.theta == pytest.approx([0.5, -0.25], abs=1e-9)
     with pytest.raises(InputError, match="theta0"):
         memmae.Rls([0.0] * 5)
+
+
+def test_toml_tables_tune_the_estimators(tmp_path) -> None:
+    text = (
+        "[detector]\nfalse_alarm = 1e-8\nconfirm_samples = 3\n"
+        "[diagnoser]\nprobability_floor = 1e-3\n"
+    )
+    cfg = SpacecraftConfig.from_toml(text)
+    assert cfg.detector == {"false_alarm": 1e-8, "confirm_samples": 3}
+    p = tmp_path / "sc.toml"
+    cfg.save(p)
+    assert SpacecraftConfig.load(p) == cfg
+    run = memmae.simulate(get_scenario("comparison"), duration=20)
+    strict = memmae.make_estimator(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    default = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    first = lambda r: run.t[np.flatnonzero(r["flagged"][:, 0])[0]]  # noqa: E731
+    # three confirmations instead of two: one sample later
+    assert first(strict) == pytest.approx(first(default) + 0.1)
+    assert len(memmae.make_estimator(cfg, "emmae-full").hypotheses) == 13
+    with pytest.raises(memmae.ConfigError, match="detector.speed"):
+        SpacecraftConfig.from_toml("[detector]\nspeed = 3\n")
+    with pytest.raises(memmae.ConfigError, match="method"):
+        memmae.make_estimator(cfg, "kalman")

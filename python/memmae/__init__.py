@@ -10,6 +10,7 @@ from . import _core
 from ._core import Emmae, EmmaeStep, Memmae, MemmaeStep, Rls
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
+from .estimators import make_estimator
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
 from .simulation import SimRun, Simulator, simulate
 
@@ -37,5 +38,6 @@ __all__ = [
     "WheelConfig",
     "__version__",
     "get_scenario",
+    "make_estimator",
     "simulate",
 ]

@@ -221,10 +221,20 @@ class SpacecraftConfig:
             if "gyro_bias" in s:
                 sargs["gyro_bias"] = _vector3(s["gyro_bias"], "sensors.gyro_bias")
             kwargs["sensors"] = SensorConfig(**sargs)
-        for table in ("detector", "diagnoser"):
+        from .estimators import DETECTOR_KEYS, DIAGNOSER_KEYS
+
+        for table, allowed in (("detector", DETECTOR_KEYS), ("diagnoser", DIAGNOSER_KEYS)):
             if table in doc:
                 _check_table(doc[table], table)
-                kwargs[table] = dict(doc[table])
+                _check_keys(doc[table], set(allowed), table + ".")
+                kwargs[table] = {
+                    k: (
+                        v
+                        if isinstance(v, int) and not isinstance(v, bool)
+                        else _number(v, f"{table}.{k}")
+                    )
+                    for k, v in doc[table].items()
+                }
         return cls(**kwargs)
 
     @classmethod
