@@ -9,10 +9,12 @@ from __future__ import annotations
 from . import _core
 from ._core import Emmae, EmmaeStep, Memmae, MemmaeStep, Rls
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
+from .diagnose import StreamingDiagnoser, diagnose
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
 from .estimators import make_estimator
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
 from .simulation import SimRun, Simulator, simulate
+from .telemetry import Telemetry, read_telemetry
 
 __version__: str = _core.__version__
 
@@ -33,11 +35,15 @@ __all__ = [
     "SensorConfig",
     "SimRun",
     "Simulator",
+    "StreamingDiagnoser",
     "SpacecraftConfig",
+    "Telemetry",
     "TelemetryError",
     "WheelConfig",
     "__version__",
+    "diagnose",
     "get_scenario",
     "make_estimator",
+    "read_telemetry",
     "simulate",
 ]

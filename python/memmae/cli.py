@@ -85,6 +85,35 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _probability(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability, got {s!r}") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1), got {s!r}")
+    return v
+
+
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    from .config import SpacecraftConfig
+    from .diagnose import diagnose
+    from .telemetry import read_telemetry
+
+    cfg = SpacecraftConfig.load(args.config)
+    tel = read_telemetry(args.telemetry, wheels=cfg.wheel_count)
+    options = {}
+    if args.false_alarm is not None:
+        if args.method != "memmae":
+            raise MemmaeError("--false-alarm: applies to --method memmae only")
+        options["false_alarm"] = args.false_alarm
+    result = diagnose(tel, cfg, args.method, **options)
+    result.write(args.out)
+    for line in result.summary():
+        print(line)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -111,6 +140,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=_non_negative_int, default=0)
     r.add_argument("--out", required=True, type=Path, help="output folder")
     r.set_defaults(func=_cmd_reproduce)
+
+    d = sub.add_parser("diagnose", help="diagnose recorded telemetry (CSV or Parquet)")
+    d.add_argument("telemetry", type=Path, help="telemetry .csv or .parquet (SPEC 7 columns)")
+    d.add_argument("--config", required=True, type=Path, help="spacecraft .toml")
+    d.add_argument("--method", choices=["memmae", "emmae", "emmae-full"], default="memmae")
+    d.add_argument(
+        "--false-alarm", type=_probability, default=None, help="per-sample false-alarm probability"
+    )
+    d.add_argument("--out", required=True, type=Path, help="output folder")
+    d.set_defaults(func=_cmd_diagnose)
     return p
 
 

@@ -98,3 +98,39 @@ def plot_cause_probabilities(
     a.grid(alpha=0.3)
     a.legend(loc="best")
     return _save(fig, path)
+
+
+def plot_diagnosis(diag: Any, path: Path) -> Path:
+    """``memmae diagnose`` report: speeds and commands, flags, cause probabilities."""
+    tel = diag.telemetry
+    fig, (a, b, c, d) = _figure(4)
+    for i in range(tel.wheel_count):
+        a.plot(tel.t, tel.wheel_speed[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
+        b.plot(tel.t, tel.cmd[:, i], label=f"RW{i + 1}")
+        c.step(tel.t, diag.status[f"rw{i + 1}_flagged"] * (i + 1), where="post", label=f"RW{i + 1}")
+    a.set_ylabel("wheel speed (rpm)")
+    b.set_ylabel("command (N m)")
+    c.set_ylabel("flagged wheel")
+    c.set_yticks(range(tel.wheel_count + 1))
+    if diag.method == "memmae":
+        probs = diag.result["probabilities"]
+        names = ("no fault", "K", "b", "c", "bias")
+        for i in range(tel.wheel_count):
+            if np.isfinite(probs[:, i, 0]).any():
+                for j in range(1, 5):
+                    d.plot(tel.t, probs[:, i, j], label=f"RW{i + 1} {names[j]}")
+        d.set_ylabel("cause probability")
+    else:
+        p = diag.result["probabilities"]
+        for j in range(p.shape[1]):
+            d.plot(tel.t, p[:, j], label=f"hypothesis {j}")
+        d.set_ylabel("hypothesis probability")
+    d.set_ylim(-0.02, 1.02)
+    d.set_xlabel("time (s)")
+    a.set_title(f"memmae diagnose ({diag.method}): {Path(tel.source).name}")
+    for ax in (a, b, c, d):
+        ax.grid(alpha=0.3)
+        handles, _ = ax.get_legend_handles_labels()
+        if handles:
+            ax.legend(loc="upper right", fontsize="small", ncol=4)
+    return _save(fig, path)

@@ -180,8 +180,8 @@ class SimRun:
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)
         paths = [d / "telemetry.csv", d / "truth.csv", d / "spacecraft.toml"]
-        # 17 significant digits: a float written and read back is the same float.
-        self.telemetry_frame().to_csv(paths[0], index=False, float_format="%.17g")
-        self.truth_frame().to_csv(paths[1], index=False, float_format="%.17g")
+        # pandas writes the shortest repr that reads back as the same float.
+        self.telemetry_frame().to_csv(paths[0], index=False)
+        self.truth_frame().to_csv(paths[1], index=False)
         self.spacecraft.save(paths[2])
         return paths

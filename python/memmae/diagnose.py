@@ -1,0 +1,156 @@
+"""Diagnosing recorded telemetry: events, per-sample status, a figure and a
+human summary (``memmae diagnose``).
+
+Works on any telemetry in the SPEC 7 format with the spacecraft
+configuration beside it; nothing about the truth is used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import SpacecraftConfig
+from .estimators import make_estimator
+from .telemetry import Telemetry
+
+__all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
+
+EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate"]
+CAUSE_UNITS = {"K": "N m/A", "b": "N m s/rad", "c": "N m", "bias": "N m"}
+
+
+@dataclass
+class Diagnosis:
+    """What :func:`diagnose` found."""
+
+    method: str
+    events: list[tuple[float, int, str, str | None, float | None, float | None]]
+    status: Any  # pandas.DataFrame
+    result: dict[str, Any]
+    telemetry: Telemetry
+    skipped: int
+
+    def events_frame(self) -> Any:
+        """``events.csv`` as a DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.events, columns=EVENT_COLUMNS)
+
+    def summary(self) -> list[str]:
+        """One line per wheel event, for people."""
+        lines = []
+        for t, wheel, event, cause, p, est in self.events:
+            if event == "flagged":
+                lines.append(f"RW{wheel} flagged at {t:.2f} s")
+            elif event == "cleared":
+                lines.append(f"RW{wheel} cleared at {t:.2f} s")
+            elif cause == "none":
+                lines.append(f"RW{wheel} at {t:.2f} s: no fault after all (p={p:.2f})")
+            else:
+                text = f"RW{wheel} at {t:.2f} s: cause {cause} (p={p:.2f})"
+                if est is not None and cause in CAUSE_UNITS:
+                    text += f", {cause} estimate {est:.3g} {CAUSE_UNITS[cause]}"
+                    if cause == "K" and abs(est) < 0.1 * 0.04:
+                        text += " -> no response"
+                lines.append(text)
+        if not lines:
+            lines.append("no wheel flagged")
+        tel = self.telemetry
+        lines.append(
+            f"{len(tel)} samples at dt = {tel.dt:g} s, {tel.gaps} gaps "
+            f"({tel.missing_samples} samples missing), {tel.nan_rows} rows with NaN "
+            f"skipped by the {self.method} estimator"
+        )
+        return lines
+
+    def write(self, out: str | Path) -> list[Path]:
+        """``events.csv``, ``status.csv`` and ``report.png`` into ``out``."""
+        from .plots import plot_diagnosis
+
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        paths = [d / "events.csv", d / "status.csv", d / "report.png"]
+        self.events_frame().to_csv(paths[0], index=False)
+        self.status.to_csv(paths[1], index=False)
+        plot_diagnosis(self, paths[2])
+        return paths
+
+
+def _emmae_events(t: np.ndarray, r: dict[str, Any]) -> list[tuple]:
+    """Flag / clear / cause events from EMMAE's declared wheel per sample."""
+    events: list[tuple] = []
+    w = r["flagged_wheel"]
+    prev = 0
+    for k in range(len(t)):
+        if w[k] != prev:
+            if prev:
+                events.append((float(t[k]), int(prev), "cleared", None, None, None))
+            if w[k]:
+                events.append((float(t[k]), int(w[k]), "flagged", None, None, None))
+                cause = r["cause"][k]
+                if cause is not None:
+                    p = float(r["probabilities"][k, r["best"][k]])
+                    events.append(
+                        (float(t[k]), int(w[k]), "diagnosed", cause, p, float(r["estimate"][k]))
+                    )
+            prev = w[k]
+    return events
+
+
+def diagnose(
+    telemetry: Telemetry,
+    config: SpacecraftConfig,
+    method: str = "memmae",
+    **options: Any,
+) -> Diagnosis:
+    """Runs the estimator over the whole telemetry in Rust."""
+    import pandas as pd
+
+    est = make_estimator(config, method, **options)
+    tel = telemetry
+    r = est.run(tel.t, tel.gyro, tel.wheel_speed, tel.cmd)
+    n = tel.wheel_count
+    cols: dict[str, Any] = {"t": tel.t}
+    if method == "memmae":
+        events = [tuple(e) for e in r["events"]]
+        cols["mode"] = r["mode"]
+        for i in range(n):
+            cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
+        for i in range(n):
+            cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
+        skipped = int(est.skipped)
+    else:
+        events = _emmae_events(tel.t, r)
+        w = r["flagged_wheel"]
+        cols["mode"] = np.where(w > 0, 1 << np.maximum(w - 1, 0), 0)
+        for i in range(n):
+            cols[f"rw{i + 1}_flagged"] = (w == i + 1).astype(np.int8)
+        for j, h in enumerate(est.hypotheses):
+            cols[f"p_{h.replace(':', '_')}"] = r["probabilities"][:, j]
+        skipped = int(tel.nan_rows)
+    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, skipped)
+
+
+class StreamingDiagnoser:
+    """Feed telemetry rows as they arrive (onboard-like use).
+
+    ``feed(t, gyro, wheel_speeds, wheel_cmds)`` returns the step result of
+    the underlying ``Memmae`` (or ``Emmae``); events accumulate in
+    :attr:`events` exactly as :func:`diagnose` writes them for MEMMAE.
+    """
+
+    def __init__(self, config: SpacecraftConfig, method: str = "memmae", **options: Any) -> None:
+        self.method = method
+        self.estimator = make_estimator(config, method, **options)
+        self.events: list[tuple] = []
+
+    def feed(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Any:
+        """One row."""
+        step = self.estimator.step(t, gyro, wheel_speeds, wheel_cmds)
+        if self.method == "memmae":
+            self.events.extend((step.t, *e) for e in step.events)
+        return step
