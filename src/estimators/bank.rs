@@ -164,11 +164,6 @@ pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
     substeps: u32,
 }
 
-/// The observation matrix `[I 0]`.
-fn observation<const SS: usize, const OS: usize>() -> SMatrix<f64, OS, SS> {
-    SMatrix::from_fn(|r, c| if r == c { 1.0 } else { 0.0 })
-}
-
 impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// A bank started at the measured state `z0 = [gyro, tachometers]`, each
     /// filter's parameter at its nominal value with the prior spread of `cfg`.
@@ -235,7 +230,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         z: Option<&SVector<f64, OS>>,
         r: &SMatrix<f64, OS, OS>,
     ) -> Result<()> {
-        let h = observation::<SS, OS>();
+        let r_diag = r.diagonal();
         for k in 0..H {
             let model = FilterModel {
                 sc,
@@ -244,10 +239,9 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             };
             let f = &mut self.filters[k];
             let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
-            f.predict(xn, &fm, &SMatrix::from_diagonal(&self.q[k]));
+            f.predict_diagonal(xn, &fm, &self.q[k]);
             if let Some(z) = z {
-                let z_pred = f.x.fixed_rows::<OS>(0).into_owned();
-                let inn = f.update(z, &z_pred, &h, r)?;
+                let inn = f.update_leading(z, &r_diag)?;
                 self.log_likelihood[k] = inn.log_likelihood;
             }
             f.x[SS - 1] = self.hypotheses[k].clamp_parameter(f.x[SS - 1]);

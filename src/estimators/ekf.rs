@@ -61,6 +61,84 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         self.p = (p + p.transpose()) * 0.5;
     }
 
+    /// Time update with a diagonal process noise `Q = diag(q)`.
+    pub fn predict_diagonal(
+        &mut self,
+        x_next: SVector<f64, SS>,
+        f: &SMatrix<f64, SS, SS>,
+        q: &SVector<f64, SS>,
+    ) {
+        self.x = x_next;
+        let mut p = f * self.p * f.transpose();
+        for i in 0..SS {
+            p[(i, i)] += q[i];
+        }
+        self.p = (p + p.transpose()) * 0.5;
+    }
+
+    /// Measurement update when the observation is the first `OS` states,
+    /// `h(x) = [I 0] x`, with independent noise `R = diag(r)`. The same
+    /// Joseph-form update as [`Self::update`], computed without forming `H`:
+    /// `A P Aᵀ` with `A = I − L H` is `P − L P₁` followed by `− (·)₁ Lᵀ`,
+    /// where `(·)₁` takes the first `OS` rows or columns.
+    pub fn update_leading(
+        &mut self,
+        z: &SVector<f64, OS>,
+        r: &SVector<f64, OS>,
+    ) -> Result<Innovation<OS>> {
+        let residual = z - self.x.fixed_rows::<OS>(0);
+        let mut s = self.p.fixed_view::<OS, OS>(0, 0).into_owned();
+        for i in 0..OS {
+            s[(i, i)] += r[i];
+        }
+        let s = (s + s.transpose()) * 0.5;
+        let chol = s.cholesky().ok_or(Error::NotPositiveDefinite {
+            what: "innovation covariance",
+        })?;
+        // Lᵀ = S⁻¹ (H P) = S⁻¹ P₁
+        let gain = chol
+            .solve(&self.p.fixed_view::<OS, SS>(0, 0).into_owned())
+            .transpose();
+        self.x += gain * residual;
+        let ap = self.p - gain * self.p.fixed_view::<OS, SS>(0, 0);
+        let mut p = ap - ap.fixed_view::<SS, OS>(0, 0) * gain.transpose();
+        let mut gr = gain;
+        for j in 0..OS {
+            gr.column_mut(j).scale_mut(r[j]);
+        }
+        p += gr * gain.transpose();
+        self.p = (p + p.transpose()) * 0.5;
+        self.finish(residual, s, &chol)
+    }
+
+    fn finish(
+        &self,
+        residual: SVector<f64, OS>,
+        s: SMatrix<f64, OS, OS>,
+        chol: &nalgebra::Cholesky<f64, nalgebra::Const<OS>>,
+    ) -> Result<Innovation<OS>> {
+        if self
+            .p
+            .diagonal()
+            .iter()
+            .any(|d| !(d.is_finite() && *d >= 0.0))
+            || self.x.iter().any(|v| !v.is_finite())
+        {
+            return Err(Error::NotPositiveDefinite {
+                what: "state covariance",
+            });
+        }
+        let l = chol.l();
+        let log_det: f64 = (0..OS).map(|i| libm::log(l[(i, i)])).sum::<f64>() * 2.0;
+        let white = l.solve_lower_triangular(&residual).unwrap_or(residual);
+        let log_likelihood = -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI);
+        Ok(Innovation {
+            residual,
+            covariance: s,
+            log_likelihood,
+        })
+    }
+
     /// Measurement update with predicted observation `z_pred = h(x⁻)` and
     /// observation Jacobian `h` (eq. 9, Joseph form).
     pub fn update(
@@ -83,27 +161,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         let i_lh = SMatrix::<f64, SS, SS>::identity() - gain * h;
         let p = i_lh * self.p * i_lh.transpose() + gain * r * gain.transpose();
         self.p = (p + p.transpose()) * 0.5;
-        debug_assert!((self.p - self.p.transpose()).abs().max() == 0.0);
-        if self
-            .p
-            .diagonal()
-            .iter()
-            .any(|d| !(d.is_finite() && *d >= 0.0))
-            || self.x.iter().any(|v| !v.is_finite())
-        {
-            return Err(Error::NotPositiveDefinite {
-                what: "state covariance",
-            });
-        }
-        let l = chol.l();
-        let log_det: f64 = (0..OS).map(|i| libm::log(l[(i, i)])).sum::<f64>() * 2.0;
-        let white = l.solve_lower_triangular(&residual).unwrap_or(residual);
-        let log_likelihood = -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI);
-        Ok(Innovation {
-            residual,
-            covariance: s,
-            log_likelihood,
-        })
+        self.finish(residual, s, &chol)
     }
 }
 
@@ -153,6 +211,28 @@ mod tests {
             assert!((ekf.p - p).abs().max() < 1e-10, "step {k}");
             assert!((inn.log_likelihood - ll).abs() < 1e-9, "step {k}");
         }
+    }
+
+    #[test]
+    fn leading_update_equals_the_general_update() {
+        let h = SMatrix::<f64, 2, 3>::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+        let r = Vector2::new(0.04, 0.01);
+        let p0 = Matrix3::new(2.0, 0.3, 0.1, 0.3, 1.0, -0.2, 0.1, -0.2, 0.5);
+        let mut a = Ekf::<3, 2>::new(Vector3::new(1.0, 2.0, 3.0), p0);
+        let mut b = a.clone();
+        let z = Vector2::new(1.3, 1.7);
+        let ia = a
+            .update(&z, &(h * a.x), &h, &Matrix2::from_diagonal(&r))
+            .unwrap();
+        let ib = b.update_leading(&z, &r).unwrap();
+        assert!((a.x - b.x).abs().max() < 1e-14);
+        assert!((a.p - b.p).abs().max() < 1e-14);
+        assert!((ia.log_likelihood - ib.log_likelihood).abs() < 1e-13);
+        let f = Matrix3::new(1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, 0.0, 1.0);
+        let q = Vector3::new(1e-3, 2e-3, 3e-3);
+        a.predict(f * a.x, &f, &Matrix3::from_diagonal(&q));
+        b.predict_diagonal(f * b.x, &f, &q);
+        assert!((a.p - b.p).abs().max() < 1e-14);
     }
 
     #[test]

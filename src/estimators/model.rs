@@ -26,11 +26,9 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::Cause;
-use crate::math::{skew, smooth_sign};
-use crate::models::dynamics::{body_acceleration, wheel_torques};
-use crate::models::wheel::{
-    commanded_current, friction_torque, friction_torque_derivative, motor_torque,
-};
+use crate::math::skew;
+use crate::models::dynamics::body_acceleration;
+use crate::models::wheel::{commanded_current, friction_parts, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -148,52 +146,60 @@ impl<const N: usize> FilterModel<'_, N> {
     ) -> (SVector<f64, N>, SVector<f64, N>, SVector<f64, N>) {
         let sc = self.sc;
         let eps = sc.sign_eps();
-        let mut tau = wheel_torques(sc, speed, u, self.base);
-        let mut d_speed = SVector::<f64, N>::from_fn(|i, _| {
-            let h = &self.base[i];
-            -friction_torque_derivative(&sc.wheels()[i], h.viscous, h.coulomb, speed[i], eps)
-        });
+        let target = self.hypothesis.wheel();
+        let mut tau = SVector::<f64, N>::zeros();
+        let mut d_speed = SVector::<f64, N>::zeros();
         let mut d_theta = SVector::<f64, N>::zeros();
-        if let Some(j) = self.hypothesis.wheel() {
-            let p = &sc.wheels()[j];
-            let w = speed[j];
-            let mut h = WheelHealth::nominal(p);
-            let drive = p.motor_constant * commanded_current(p, u[j]);
-            let (t, dt) = match self.hypothesis {
-                Hypothesis::DeliveredTorque { .. } => (
-                    theta - friction_torque(p, h.viscous, h.coulomb, w, eps),
-                    1.0,
-                ),
-                Hypothesis::Cause { cause, .. } => {
-                    let dt = match cause {
-                        Cause::MotorConstant => {
-                            h.motor_scale = theta;
-                            drive
-                        }
-                        Cause::Viscous => {
-                            h.viscous = theta;
-                            -w
-                        }
-                        Cause::Coulomb => {
-                            h.coulomb = theta;
-                            -smooth_sign(w, eps)
-                        }
-                        Cause::Bias => {
-                            h.bias = theta;
-                            1.0
-                        }
-                    };
-                    (
-                        motor_torque(p, &h, u[j], w)
-                            - friction_torque(p, h.viscous, h.coulomb, w, eps),
-                        dt,
-                    )
+        for i in 0..N {
+            let p = &sc.wheels()[i];
+            let w = speed[i];
+            let mut h = self.base[i];
+            // what θ replaces on the hypothesis wheel, and ∂τ/∂θ before the sign is known
+            let mut delivered = None;
+            let mut coulomb = false;
+            if target == Some(i) {
+                h = WheelHealth::nominal(p);
+                match self.hypothesis {
+                    Hypothesis::DeliveredTorque { .. } => {
+                        delivered = Some(theta);
+                        d_theta[i] = 1.0;
+                    }
+                    Hypothesis::Cause {
+                        cause: Cause::MotorConstant,
+                        ..
+                    } => {
+                        h.motor_scale = theta;
+                        d_theta[i] = p.motor_constant * commanded_current(p, u[i]);
+                    }
+                    Hypothesis::Cause {
+                        cause: Cause::Viscous,
+                        ..
+                    } => {
+                        h.viscous = theta;
+                        d_theta[i] = -w;
+                    }
+                    Hypothesis::Cause {
+                        cause: Cause::Coulomb,
+                        ..
+                    } => {
+                        h.coulomb = theta;
+                        coulomb = true;
+                    }
+                    Hypothesis::Cause {
+                        cause: Cause::Bias, ..
+                    } => {
+                        h.bias = theta;
+                        d_theta[i] = 1.0;
+                    }
+                    Hypothesis::NoFault => {}
                 }
-                Hypothesis::NoFault => unreachable!("NoFault has no wheel"),
-            };
-            tau[j] = t;
-            d_speed[j] = -friction_torque_derivative(p, h.viscous, h.coulomb, w, eps);
-            d_theta[j] = dt;
+            }
+            let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
+            if coulomb {
+                d_theta[i] = -sign;
+            }
+            tau[i] = delivered.unwrap_or_else(|| motor_torque(p, &h, u[i], w)) - f;
+            d_speed[i] = -df;
         }
         (tau, d_speed, d_theta)
     }

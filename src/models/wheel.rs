@@ -6,7 +6,27 @@
 
 use super::faults::WheelHealth;
 use super::spacecraft::WheelParams;
-use crate::math::{smooth_sign, smooth_sign_derivative};
+use crate::math::smooth_sign;
+
+/// Friction torque (paper eq. 5), its derivative with respect to the
+/// speed, and the smooth sign `s(W)`, sharing one `tanh` and one `exp`.
+pub fn friction_parts(
+    p: &WheelParams,
+    viscous: f64,
+    coulomb: f64,
+    speed: f64,
+    sign_eps: f64,
+) -> (f64, f64, f64) {
+    let s = smooth_sign(speed, sign_eps);
+    let x = speed / p.stribeck_speed;
+    let stribeck = p.stribeck * libm::exp(-x * x);
+    let f = viscous * speed + s * (coulomb + stribeck);
+    let ds = (1.0 - s * s) / sign_eps;
+    let df = viscous
+        + ds * (coulomb + stribeck)
+        + s * stribeck * (-2.0 * speed / (p.stribeck_speed * p.stribeck_speed));
+    (f, df, s)
+}
 
 /// Friction torque opposing the wheel's rotation, N m (paper eq. 5).
 pub fn friction_torque(
@@ -16,8 +36,7 @@ pub fn friction_torque(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    let x = speed / p.stribeck_speed;
-    viscous * speed + smooth_sign(speed, sign_eps) * (coulomb + p.stribeck * libm::exp(-x * x))
+    friction_parts(p, viscous, coulomb, speed, sign_eps).0
 }
 
 /// Derivative of [`friction_torque`] with respect to the wheel speed.
@@ -28,13 +47,7 @@ pub fn friction_torque_derivative(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    let x = speed / p.stribeck_speed;
-    let stribeck = p.stribeck * libm::exp(-x * x);
-    viscous
-        + smooth_sign_derivative(speed, sign_eps) * (coulomb + stribeck)
-        + smooth_sign(speed, sign_eps)
-            * stribeck
-            * (-2.0 * speed / (p.stribeck_speed * p.stribeck_speed))
+    friction_parts(p, viscous, coulomb, speed, sign_eps).1
 }
 
 /// Current the driver commands for a torque command, after the current limit, A.
