@@ -45,7 +45,10 @@ lint: install
 
 test: rust-test nostd python-test lint
 
+# benchmarks (not part of `make test`): criterion, then the Python side with
+# the optional comparison packages (FilterPy, numba) from requirements-bench.lock
 bench: install
+	$(PY) -m pip install --quiet -r requirements-bench.lock
 	cargo bench --bench estimators
 	$(VENV)/bin/memmae bench --json out/bench.json
 

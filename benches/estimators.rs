@@ -1,124 +1,250 @@
-//! Criterion benches of one `step()` of each estimator and of the simulator
-//! (quick numbers for the estimation issue; the benchmarks issue extends
-//! them to N = 4, 6, 8). Run: `cargo bench --bench estimators`.
+//! Criterion benches of one `step()` of each estimator and of the simulator,
+//! for N = 3, 4, 6 and 8 wheels, so the growth of cost with N is visible.
+//! Run: `cargo bench --bench estimators` (see BENCHMARKS.md).
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use memmae::estimators::{Emmae3, EmmaeConfig, EmmaeFull3, Memmae3, MemmaeConfig};
-use memmae::models::{FaultKind, Spacecraft};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use memmae::estimators::{
+    Cause, Ekf, Emmae, EmmaeConfig, FilterModel, Hypothesis, Memmae, MemmaeConfig, Rls,
+};
+use memmae::models::spacecraft::pyramid_axes;
+use memmae::models::{FaultKind, Spacecraft, WheelHealth, WheelParams};
 use memmae::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
-use nalgebra::{SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-fn samples(faults: Vec<Fault>) -> Vec<Sample<3>> {
-    let sim = Simulator::new(Spacecraft::reference(), SimConfig::default(), faults).unwrap();
+/// N wheels: the reference triad, the pyramid, or N axes on the pyramid's
+/// cone at equal azimuths.
+fn spacecraft<const N: usize>() -> Spacecraft<N> {
+    let axes: [Vector3<f64>; N] = match N {
+        3 => core::array::from_fn(|i| Vector3::ith(i, 1.0)),
+        4 => core::array::from_fn(|i| pyramid_axes()[i]),
+        _ => core::array::from_fn(|i| {
+            let tilt = (1.0f64 / 3.0f64.sqrt()).acos();
+            let az = 2.0 * std::f64::consts::PI * i as f64 / N as f64;
+            Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos())
+        }),
+    };
+    Spacecraft::new(
+        Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)),
+        axes.map(WheelParams::reference),
+        0.05,
+    )
+    .unwrap()
+}
+
+fn samples<const N: usize>(dead: &[usize], count: usize) -> Vec<Sample<N>> {
+    let faults = dead
+        .iter()
+        .map(|&w| Fault {
+            wheel: w,
+            kind: FaultKind::Dead,
+            onset: 0.0,
+            end: None,
+        })
+        .collect();
+    let sim = Simulator::new(spacecraft::<N>(), SimConfig::default(), faults).unwrap();
     let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-    let mut out = Vec::new();
-    lp.run(1501, |s| out.push(*s));
+    let mut out = Vec::with_capacity(count);
+    lp.run(count, |s| out.push(*s));
     out
 }
 
-const WARM: usize = 100;
+const WARM: usize = 50;
 
-fn warm(samples: &[Sample<3>]) -> Memmae3 {
-    let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
-    for s in &samples[..WARM] {
-        m.step(
-            s.measurement.t,
-            &s.measurement.gyro,
-            &s.measurement.wheel_speed,
-            &s.cmd,
-        )
-        .unwrap();
+/// Times only `step` calls on recorded samples, rebuilding (untimed) the
+/// estimator when the recording wraps, so time never goes backwards.
+fn timed_steps<E, R>(
+    iters: u64,
+    len: usize,
+    mut build: impl FnMut() -> E,
+    mut step: impl FnMut(&mut E, usize) -> R,
+) -> Duration {
+    let warm = |e: &mut E, step: &mut dyn FnMut(&mut E, usize) -> R| {
+        for k in 0..WARM {
+            black_box(step(e, k));
+        }
+    };
+    let mut total = Duration::ZERO;
+    let mut e = build();
+    warm(&mut e, &mut step);
+    let mut k = WARM;
+    for _ in 0..iters {
+        if k == len {
+            e = build();
+            warm(&mut e, &mut step);
+            k = WARM;
+        }
+        let t0 = Instant::now();
+        black_box(step(&mut e, k));
+        total += t0.elapsed();
+        k += 1;
     }
-    m
+    total
+}
+
+macro_rules! bench_wheels {
+    ($c:expr, $n:literal, $ss:literal, $os:literal, $h:literal, $hf:literal) => {{
+        let c: &mut Criterion = $c;
+        let sc = spacecraft::<$n>();
+        let nominal = samples::<$n>(&[], 600);
+        let one = samples::<$n>(&[0], 600);
+        let two = samples::<$n>(&[0, 1], 600);
+
+        // one augmented EKF predict + update (the viscous hypothesis on RW1)
+        c.bench_with_input(
+            BenchmarkId::new(
+                "ekf predict+update",
+                format!("N={} state={} obs={}", $n, $ss, $os),
+            ),
+            &$n,
+            |b, _| {
+                let base: [WheelHealth; $n] =
+                    core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+                let model = FilterModel {
+                    sc: &sc,
+                    base: &base,
+                    hypothesis: Hypothesis::Cause {
+                        wheel: 0,
+                        cause: Cause::Viscous,
+                    },
+                };
+                let q = SVector::<f64, $ss>::from_element(1e-8);
+                let r = SVector::<f64, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
+                let mut k = 0usize;
+                let mut ekf = Ekf::<$ss, $os>::new(SVector::zeros(), SMatrix::identity() * 1e-3);
+                b.iter(|| {
+                    let s = &nominal[k % nominal.len()];
+                    k += 1;
+                    if k % nominal.len() == 0 {
+                        ekf = Ekf::new(SVector::zeros(), SMatrix::identity() * 1e-3);
+                    }
+                    let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, 1);
+                    ekf.predict_diagonal(xn, &f, &q);
+                    let z = SVector::<f64, $os>::from_iterator(
+                        s.measurement
+                            .gyro
+                            .iter()
+                            .chain(s.measurement.wheel_speed.iter())
+                            .copied(),
+                    );
+                    black_box(ekf.update_leading(&z, &r).unwrap());
+                })
+            },
+        );
+        let cfg = MemmaeConfig::default();
+        let run = |m: &mut Memmae<$n, $ss, $os>, s: &Sample<$n>| {
+            m.step(
+                s.measurement.t,
+                &s.measurement.gyro,
+                &s.measurement.wheel_speed,
+                &s.cmd,
+            )
+            .unwrap()
+        };
+        for (label, data) in [
+            ("nominal", &nominal),
+            ("one flagged", &one),
+            ("two flagged", &two),
+        ] {
+            c.bench_with_input(
+                BenchmarkId::new(format!("memmae step {label}"), format!("N={}", $n)),
+                &$n,
+                |b, _| {
+                    b.iter_custom(|iters| {
+                        timed_steps(
+                            iters,
+                            data.len(),
+                            || Memmae::<$n, $ss, $os>::new(sc.clone(), cfg).unwrap(),
+                            |m, k| run(m, &data[k]).ekf_steps,
+                        )
+                    })
+                },
+            );
+        }
+        let ecfg = EmmaeConfig::default();
+        c.bench_with_input(
+            BenchmarkId::new(format!("emmae step ({} filters)", $h), format!("N={}", $n)),
+            &$n,
+            |b, _| {
+                b.iter_custom(|iters| {
+                    timed_steps(
+                        iters,
+                        nominal.len(),
+                        || Emmae::<$n, $ss, $os, $h>::new(sc.clone(), ecfg).unwrap(),
+                        |e, k| {
+                            let s = &nominal[k];
+                            e.step(
+                                s.measurement.t,
+                                &s.measurement.gyro,
+                                &s.measurement.wheel_speed,
+                                &s.cmd,
+                            )
+                            .unwrap()
+                            .ekf_steps
+                        },
+                    )
+                })
+            },
+        );
+        c.bench_with_input(
+            BenchmarkId::new(
+                format!("emmae full step ({} filters)", $hf),
+                format!("N={}", $n),
+            ),
+            &$n,
+            |b, _| {
+                b.iter_custom(|iters| {
+                    timed_steps(
+                        iters,
+                        nominal.len(),
+                        || Emmae::<$n, $ss, $os, $hf>::new(sc.clone(), ecfg).unwrap(),
+                        |e, k| {
+                            let s = &nominal[k];
+                            e.step(
+                                s.measurement.t,
+                                &s.measurement.gyro,
+                                &s.measurement.wheel_speed,
+                                &s.cmd,
+                            )
+                            .unwrap()
+                            .ekf_steps
+                        },
+                    )
+                })
+            },
+        );
+        c.bench_with_input(
+            BenchmarkId::new("simulator control step", format!("N={}", $n)),
+            &$n,
+            |b, _| {
+                let sim = Simulator::new(sc.clone(), SimConfig::default(), vec![]).unwrap();
+                let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+                b.iter(|| black_box(lp.step(None)))
+            },
+        );
+    }};
 }
 
 fn bench(c: &mut Criterion) {
-    let nominal = samples(vec![]);
-    let faulty = samples(vec![Fault {
-        wheel: 0,
-        kind: FaultKind::Dead,
-        onset: 0.0,
-        end: None,
-    }]);
-
-    // Nominal: a healthy wheel set at rest (no bank runs; the cost does not
-    // depend on the values).
-    c.bench_function("memmae3 step nominal", |b| {
-        let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
-        let (g, w, u) = (
-            Vector3::zeros(),
-            SVector::from([10.0, -5.0, 3.0]),
-            SVector::zeros(),
-        );
+    c.bench_function("rls step (2 parameters)", |b| {
+        let mut rls = Rls::<2>::new(Vector2::new(1.0, 0.0), 1e-4, 0.7).unwrap();
         let mut k = 0u64;
         b.iter(|| {
             k += 1;
-            black_box(m.step(k as f64 * 0.1, &g, &w, &u).unwrap())
+            let u = ((k % 100) as f64 - 50.0) * 1e-3;
+            black_box(rls.update(&Vector2::new(u, 1.0), u * 0.9).unwrap())
         })
     });
-    // One wheel flagged: RW1 dead from t = 0; only the step calls are timed,
-    // and the estimator is rebuilt (untimed) when the recorded run wraps.
-    c.bench_function("memmae3 step one wheel flagged", |b| {
-        b.iter_custom(|iters| {
-            let mut total = Duration::ZERO;
-            let mut m = warm(&faulty);
-            let mut k = WARM;
-            for _ in 0..iters {
-                if k == faulty.len() {
-                    m = warm(&faulty);
-                    k = WARM;
-                }
-                let s = &faulty[k];
-                k += 1;
-                let t0 = Instant::now();
-                let o = m
-                    .step(
-                        s.measurement.t,
-                        &s.measurement.gyro,
-                        &s.measurement.wheel_speed,
-                        &s.cmd,
-                    )
-                    .unwrap();
-                total += t0.elapsed();
-                assert_eq!(black_box(o).ekf_steps, 5);
-            }
-            total
-        })
-    });
-    c.bench_function("emmae3 step (4 filters)", |b| {
-        let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
-        let mut k = 0usize;
-        b.iter(|| {
-            let s = &nominal[k % nominal.len()];
-            let t = k as f64 * 0.1;
-            k += 1;
-            black_box(
-                e.step(t, &s.measurement.gyro, &s.measurement.wheel_speed, &s.cmd)
-                    .unwrap(),
-            );
-        })
-    });
-    c.bench_function("emmae3 full step (13 filters)", |b| {
-        let mut e = EmmaeFull3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
-        let mut k = 0usize;
-        b.iter(|| {
-            let s = &nominal[k % nominal.len()];
-            let t = k as f64 * 0.1;
-            k += 1;
-            black_box(
-                e.step(t, &s.measurement.gyro, &s.measurement.wheel_speed, &s.cmd)
-                    .unwrap(),
-            );
-        })
-    });
-    c.bench_function("simulator control step (10 RK4 sub-steps)", |b| {
-        let sim = Simulator::new(Spacecraft::reference(), SimConfig::default(), vec![]).unwrap();
-        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-        b.iter(|| black_box(lp.step(None)))
-    });
+    bench_wheels!(c, 3, 7, 6, 4, 13);
+    bench_wheels!(c, 4, 8, 7, 5, 17);
+    bench_wheels!(c, 6, 10, 9, 7, 25);
+    bench_wheels!(c, 8, 12, 11, 9, 33);
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(2));
+    targets = bench
+}
 criterion_main!(benches);

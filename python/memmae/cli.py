@@ -114,6 +114,19 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .benchmark import run_benchmarks, write_json
+
+    res = run_benchmarks(quick=args.quick)
+    width = max(len(k) for k in res)
+    for k, v in res.items():
+        text = "null" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
+        print(f"{k:<{width}}  {text}")
+    if args.json is not None:
+        write_json(res, args.json)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -150,6 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.add_argument("--out", required=True, type=Path, help="output folder")
     d.set_defaults(func=_cmd_diagnose)
+
+    b = sub.add_parser(
+        "bench", help="time the estimators from Python and the same bank in NumPy/FilterPy/numba"
+    )
+    b.add_argument("--quick", action="store_true", help="fewer repetitions")
+    b.add_argument("--json", type=Path, default=None, help="write the results to this JSON file")
+    b.set_defaults(func=_cmd_bench)
     return p
 
 

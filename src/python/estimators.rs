@@ -11,7 +11,9 @@ use pyo3::types::{PyDict, PyList};
 use super::dispatch;
 use super::errors::input_error;
 use super::spacecraft::{AnySpacecraft, PySpacecraft};
-use crate::estimators::memmae::{CauseSet, Decision, Memmae, MemmaeConfig, MemmaeOutput};
+use crate::estimators::memmae::{
+    CauseSet, Decision, Diagnosis, Memmae, MemmaeConfig, MemmaeOutput,
+};
 use crate::estimators::{
     BankConfig, DetectorConfig, Emmae, EmmaeConfig, EmmaeOutput, Hypothesis, ParameterTuning, Rls,
 };
@@ -167,6 +169,10 @@ fn cause_label(set: CauseSet) -> String {
     set.iter().map(|c| c.letter()).collect::<Vec<_>>().join("|")
 }
 
+/// `decision` code of a bank that decided "no fault" (other codes: -1 no
+/// bank, 0 pending, else the cause bitmask 1 K, 2 b, 4 c, 8 bias).
+const DECISION_NO_FAULT: i8 = 16;
+
 /// One event of a step: `(wheel 1-based, event, cause, probability, estimate)`.
 type Event = (
     usize,
@@ -184,10 +190,8 @@ struct MemmaeRow {
     statistic: Vec<f64>,
     kappa: Vec<f64>,
     beta: Vec<f64>,
-    mode: u32,
     probabilities: Vec<[f64; 5]>,
     cause: Vec<Option<String>>,
-    probability: Vec<f64>,
     estimate: Vec<f64>,
     events: Vec<Event>,
     fused_state: Vec<f64>,
@@ -195,164 +199,275 @@ struct MemmaeRow {
     skipped: bool,
 }
 
+fn decision_label(d: &Diagnosis) -> Option<String> {
+    match d.decision {
+        Decision::Causes(set) => Some(cause_label(set)),
+        Decision::NoFault => Some("none".to_string()),
+        Decision::Pending => None,
+    }
+}
+
+fn decision_code(d: Option<&Diagnosis>) -> i8 {
+    match d.map(|d| d.decision) {
+        None => -1,
+        Some(Decision::Pending) => 0,
+        Some(Decision::NoFault) => DECISION_NO_FAULT,
+        Some(Decision::Causes(set)) => set.0 as i8,
+    }
+}
+
+/// The flag, clear and decision events of one step.
+fn push_events<const N: usize, const OS: usize>(o: &MemmaeOutput<N, OS>, out: &mut Vec<Event>) {
+    for (i, w) in o.wheels.iter().enumerate() {
+        if w.flagged_now {
+            out.push((i + 1, "flagged", None, None, None));
+        }
+        if w.cleared_now {
+            out.push((i + 1, "cleared", None, None, None));
+        }
+        if let (true, Some(d)) = (w.decided_now, &w.diagnosis) {
+            let est = matches!(d.decision, Decision::Causes(_)).then_some(d.estimate);
+            out.push((
+                i + 1,
+                "diagnosed",
+                decision_label(d),
+                Some(d.probability),
+                est,
+            ));
+        }
+    }
+}
+
 fn memmae_row<const N: usize, const OS: usize>(o: &MemmaeOutput<N, OS>) -> MemmaeRow {
-    let mut row = MemmaeRow {
+    let w = &o.wheels;
+    let mut events = Vec::new();
+    push_events(o, &mut events);
+    MemmaeRow {
         t: o.t,
-        flagged: Vec::with_capacity(N),
-        statistic: Vec::with_capacity(N),
-        kappa: Vec::with_capacity(N),
-        beta: Vec::with_capacity(N),
-        mode: o.mode,
-        probabilities: Vec::with_capacity(N),
-        cause: Vec::with_capacity(N),
-        probability: Vec::with_capacity(N),
-        estimate: Vec::with_capacity(N),
-        events: Vec::new(),
+        flagged: w.iter().map(|w| w.flagged).collect(),
+        statistic: w.iter().map(|w| w.statistic).collect(),
+        kappa: w.iter().map(|w| w.kappa).collect(),
+        beta: w.iter().map(|w| w.beta).collect(),
+        probabilities: w
+            .iter()
+            .map(|w| w.diagnosis.map_or([f64::NAN; 5], |d| d.probabilities))
+            .collect(),
+        cause: w
+            .iter()
+            .map(|w| w.diagnosis.as_ref().and_then(decision_label))
+            .collect(),
+        estimate: w
+            .iter()
+            .map(|w| w.diagnosis.map_or(f64::NAN, |d| d.estimate))
+            .collect(),
+        events,
         fused_state: o.fused_state.iter().copied().collect(),
         ekf_steps: o.ekf_steps,
         skipped: o.skipped,
-    };
-    for (i, w) in o.wheels.iter().enumerate() {
-        row.flagged.push(w.flagged);
-        row.statistic.push(w.statistic);
-        row.kappa.push(w.kappa);
-        row.beta.push(w.beta);
-        if w.flagged_now {
-            row.events.push((i + 1, "flagged", None, None, None));
-        }
-        if w.cleared_now {
-            row.events.push((i + 1, "cleared", None, None, None));
-        }
-        match &w.diagnosis {
-            Some(d) => {
-                row.probabilities.push(d.probabilities);
-                let label = match d.decision {
-                    Decision::Causes(set) => Some(cause_label(set)),
-                    Decision::NoFault => Some("none".to_string()),
-                    Decision::Pending => None,
-                };
-                if w.decided_now {
-                    let est = matches!(d.decision, Decision::Causes(_)).then_some(d.estimate);
-                    row.events
-                        .push((i + 1, "diagnosed", label.clone(), Some(d.probability), est));
-                }
-                row.cause.push(label);
-                row.probability.push(d.probability);
-                row.estimate.push(d.estimate);
-            }
-            None => {
-                row.probabilities.push([f64::NAN; 5]);
-                row.cause.push(None);
-                row.probability.push(f64::NAN);
-                row.estimate.push(f64::NAN);
-            }
-        }
     }
-    row
 }
 
-/// One MEMMAE step seen from Python.
-#[pyclass(name = "MemmaeStep", module = "memmae._core", frozen, get_all)]
-pub struct PyMemmaeStep {
-    /// Sample time, s.
-    t: f64,
-    /// Step-1 flag per wheel.
+/// Outputs of a batch run, filled row by row without per-row allocation.
+#[derive(Default)]
+struct MemmaeColumns {
+    t: Vec<f64>,
     flagged: Vec<bool>,
-    /// Step-1 test statistic per wheel.
     statistic: Vec<f64>,
-    /// RLS torque-gain estimate per wheel.
     kappa: Vec<f64>,
-    /// RLS unexplained-torque estimate per wheel, N m.
     beta: Vec<f64>,
-    /// Flagged wheels, 1-based.
-    faulty_wheels: Vec<usize>,
-    /// Cause probabilities per flagged wheel (1-based): none, K, b, c, bias.
-    probabilities: Py<PyDict>,
-    /// Decided cause per flagged wheel (`K`, `b`, `c`, `bias`, `c|bias`, `none`).
-    causes: Py<PyDict>,
-    /// Parameter estimate of the most probable cause per flagged wheel.
-    estimates: Py<PyDict>,
-    /// Events at this sample: `(wheel, event, cause, probability, estimate)`.
-    events: Vec<Event>,
-    /// Fused state `[wx, wy, wz, W1..WN]`.
-    fused_state: Vec<f64>,
-    /// EKF steps at this sample.
-    ekf_steps: u32,
-    /// Whether the sample was missing (NaN) and skipped.
-    skipped: bool,
+    probability: Vec<f64>,
+    estimate: Vec<f64>,
+    probabilities: Vec<f64>,
+    decision: Vec<i8>,
+    mode: Vec<u32>,
+    ekf_steps: Vec<u32>,
+    skipped: Vec<bool>,
+    events: Vec<(f64, Event)>,
+    scratch: Vec<Event>,
+}
+
+impl MemmaeColumns {
+    fn push<const N: usize, const OS: usize>(&mut self, o: &MemmaeOutput<N, OS>) {
+        self.t.push(o.t);
+        for w in &o.wheels {
+            self.flagged.push(w.flagged);
+            self.statistic.push(w.statistic);
+            self.kappa.push(w.kappa);
+            self.beta.push(w.beta);
+            self.probability
+                .push(w.diagnosis.map_or(f64::NAN, |d| d.probability));
+            self.estimate
+                .push(w.diagnosis.map_or(f64::NAN, |d| d.estimate));
+            self.probabilities
+                .extend(w.diagnosis.map_or([f64::NAN; 5], |d| d.probabilities));
+            self.decision.push(decision_code(w.diagnosis.as_ref()));
+        }
+        self.mode.push(o.mode);
+        self.ekf_steps.push(o.ekf_steps);
+        self.skipped.push(o.skipped);
+        push_events(o, &mut self.scratch);
+        self.events.extend(self.scratch.drain(..).map(|e| (o.t, e)));
+    }
+}
+
+fn step_memmae_into<const N: usize, const SS: usize, const OS: usize>(
+    m: &mut Memmae<N, SS, OS>,
+    cols: &mut MemmaeColumns,
+    t: f64,
+    gyro: &[f64; 8],
+    speed: &[f64; 8],
+    cmd: &[f64; 8],
+) -> crate::Result<()> {
+    let o = m.step(
+        t,
+        &Vector3::new(gyro[0], gyro[1], gyro[2]),
+        &SVector::from_fn(|i, _| speed[i]),
+        &SVector::from_fn(|i, _| cmd[i]),
+    )?;
+    cols.push(&o);
+    Ok(())
+}
+
+/// One MEMMAE step seen from Python. Python objects are built only when an
+/// attribute is read, so `step()` itself stays cheap.
+#[pyclass(name = "MemmaeStep", module = "memmae._core", frozen)]
+pub struct PyMemmaeStep {
+    row: MemmaeRow,
 }
 
 impl PyMemmaeStep {
-    fn new(py: Python<'_>, r: MemmaeRow) -> PyResult<Self> {
-        let probabilities = PyDict::new(py);
-        let causes = PyDict::new(py);
-        let estimates = PyDict::new(py);
-        for i in 0..r.flagged.len() {
-            if !r.probabilities[i][0].is_nan() {
-                let p = r.probabilities[i];
-                let d = PyDict::new(py);
-                for (k, name) in ["none", "K", "b", "c", "bias"].iter().enumerate() {
-                    d.set_item(name, p[k])?;
-                }
-                probabilities.set_item(i + 1, d)?;
-                causes.set_item(i + 1, r.cause[i].clone())?;
-                estimates.set_item(i + 1, r.estimate[i])?;
+    fn new(row: MemmaeRow) -> Self {
+        Self { row }
+    }
+
+    fn per_wheel<'py, T: pyo3::IntoPyObject<'py> + Clone>(
+        &self,
+        py: Python<'py>,
+        value: impl Fn(usize) -> T,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for i in 0..self.row.flagged.len() {
+            if !self.row.probabilities[i][0].is_nan() {
+                d.set_item(i + 1, value(i))?;
             }
         }
-        Ok(Self {
-            t: r.t,
-            faulty_wheels: (0..r.flagged.len())
-                .filter(|i| r.flagged[*i])
-                .map(|i| i + 1)
-                .collect(),
-            flagged: r.flagged,
-            statistic: r.statistic,
-            kappa: r.kappa,
-            beta: r.beta,
-            probabilities: probabilities.unbind(),
-            causes: causes.unbind(),
-            estimates: estimates.unbind(),
-            events: r.events,
-            fused_state: r.fused_state,
-            ekf_steps: r.ekf_steps,
-            skipped: r.skipped,
-        })
+        Ok(d)
     }
 }
 
 #[pymethods]
 impl PyMemmaeStep {
+    /// Sample time, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.row.t
+    }
+    /// Step-1 flag per wheel.
+    #[getter]
+    fn flagged(&self) -> Vec<bool> {
+        self.row.flagged.clone()
+    }
+    /// Step-1 test statistic per wheel.
+    #[getter]
+    fn statistic(&self) -> Vec<f64> {
+        self.row.statistic.clone()
+    }
+    /// RLS torque-gain estimate per wheel.
+    #[getter]
+    fn kappa(&self) -> Vec<f64> {
+        self.row.kappa.clone()
+    }
+    /// RLS unexplained-torque estimate per wheel, N m.
+    #[getter]
+    fn beta(&self) -> Vec<f64> {
+        self.row.beta.clone()
+    }
+    /// Flagged wheels, 1-based.
+    #[getter]
+    fn faulty_wheels(&self) -> Vec<usize> {
+        (0..self.row.flagged.len())
+            .filter(|i| self.row.flagged[*i])
+            .map(|i| i + 1)
+            .collect()
+    }
     /// Fault mode of paper Table 2 for 3 wheels (0 none, 1-3 one wheel,
     /// 4 RW1+RW2, 5 RW1+RW3, 6 RW2+RW3), `None` for other sets or counts.
     #[getter]
     fn fault_mode(&self) -> Option<u32> {
-        table2_mode(&self.faulty_wheels, self.flagged.len())
+        table2_mode(&self.faulty_wheels(), self.row.flagged.len())
+    }
+    /// Cause probabilities per flagged wheel (1-based): none, K, b, c, bias.
+    #[getter]
+    fn probabilities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for i in 0..self.row.flagged.len() {
+            let p = self.row.probabilities[i];
+            if !p[0].is_nan() {
+                let w = PyDict::new(py);
+                for (k, name) in ["none", "K", "b", "c", "bias"].iter().enumerate() {
+                    w.set_item(name, p[k])?;
+                }
+                d.set_item(i + 1, w)?;
+            }
+        }
+        Ok(d)
+    }
+    /// Decided cause per flagged wheel (`K`, `b`, `c`, `bias`, `c|bias`, `none`; None while pending).
+    #[getter]
+    fn causes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.per_wheel(py, |i| self.row.cause[i].clone())
+    }
+    /// Parameter estimate of the most probable cause per flagged wheel.
+    #[getter]
+    fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        self.per_wheel(py, |i| self.row.estimate[i])
+    }
+    /// Events at this sample: `(wheel, event, cause, probability, estimate)`.
+    #[getter]
+    fn events(&self) -> Vec<Event> {
+        self.row.events.clone()
+    }
+    /// Fused state `[wx, wy, wz, W1..WN]`.
+    #[getter]
+    fn fused_state(&self) -> Vec<f64> {
+        self.row.fused_state.clone()
+    }
+    /// EKF steps at this sample.
+    #[getter]
+    fn ekf_steps(&self) -> u32 {
+        self.row.ekf_steps
+    }
+    /// Whether the sample was missing (NaN) and skipped.
+    #[getter]
+    fn skipped(&self) -> bool {
+        self.row.skipped
     }
 
     /// All attributes as a plain dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        d.set_item("t", self.t)?;
-        d.set_item("flagged", self.flagged.clone())?;
-        d.set_item("statistic", self.statistic.clone())?;
-        d.set_item("kappa", self.kappa.clone())?;
-        d.set_item("beta", self.beta.clone())?;
-        d.set_item("faulty_wheels", self.faulty_wheels.clone())?;
+        d.set_item("t", self.t())?;
+        d.set_item("flagged", self.flagged())?;
+        d.set_item("statistic", self.statistic())?;
+        d.set_item("kappa", self.kappa())?;
+        d.set_item("beta", self.beta())?;
+        d.set_item("faulty_wheels", self.faulty_wheels())?;
         d.set_item("fault_mode", self.fault_mode())?;
-        d.set_item("probabilities", self.probabilities.bind(py).copy()?)?;
-        d.set_item("causes", self.causes.bind(py).copy()?)?;
-        d.set_item("estimates", self.estimates.bind(py).copy()?)?;
-        d.set_item("events", self.events.clone())?;
-        d.set_item("fused_state", self.fused_state.clone())?;
-        d.set_item("ekf_steps", self.ekf_steps)?;
-        d.set_item("skipped", self.skipped)?;
+        d.set_item("probabilities", self.probabilities(py)?)?;
+        d.set_item("causes", self.causes(py)?)?;
+        d.set_item("estimates", self.estimates(py)?)?;
+        d.set_item("events", self.events())?;
+        d.set_item("fused_state", self.fused_state())?;
+        d.set_item("ekf_steps", self.ekf_steps())?;
+        d.set_item("skipped", self.skipped())?;
         Ok(d)
     }
 
     fn __repr__(&self) -> String {
         format!(
             "MemmaeStep(t={}, faulty_wheels={:?})",
-            self.t, self.faulty_wheels
+            self.row.t,
+            self.faulty_wheels()
         )
     }
 }
@@ -499,7 +614,6 @@ impl PyMemmae {
     /// the wheel torque commands issued at `t` (N, N m).
     fn step(
         &mut self,
-        py: Python<'_>,
         t: f64,
         gyro: &Bound<'_, PyAny>,
         wheel_speeds: &Bound<'_, PyAny>,
@@ -509,7 +623,7 @@ impl PyMemmae {
         let w = vector(wheel_speeds, "wheel_speeds", self.n)?;
         let c = vector(wheel_cmds, "wheel_cmds", self.n)?;
         let row = dispatch!(AnyMemmae, &mut self.inner, m => step_memmae(m, t, &g, &w, &c))?;
-        PyMemmaeStep::new(py, row)
+        Ok(PyMemmaeStep::new(row))
     }
 
     /// Whole arrays (`t` (n,), `gyro` (n, 3), `wheel_speeds` (n, N),
@@ -527,57 +641,46 @@ impl PyMemmae {
         let input = BatchInput::new(&t, &gyro, &wheel_speeds, &wheel_cmds, n)?;
         let inner = &mut self.inner;
         let result = py.detach(move || {
-            input.run(
-                |t, g, w, c| dispatch!(AnyMemmae, &mut *inner, m => step_memmae(m, t, g, w, c)),
-            )
+            let mut cols = MemmaeColumns::default();
+            input
+                .run(|t, g, w, c| dispatch!(AnyMemmae, &mut *inner, m => step_memmae_into(m, &mut cols, t, g, w, c)))
+                .map(|_| cols)
         });
-        let rows_out = result.map_err(|e| row_error(py, e))?;
-        let m = rows_out.len();
+        let cols = result.map_err(|e| row_error(py, e))?;
+        let m = cols.t.len();
+        let bad = |e: numpy::ndarray::ShapeError| input_error(e.to_string());
+        let grid = |v: Vec<f64>| Array2::from_shape_vec((m, n), v).map_err(bad);
         let d = PyDict::new(py);
-        let t_out: Vec<f64> = rows_out.iter().map(|r| r.t).collect();
-        d.set_item("t", PyArray1::from_vec(py, t_out))?;
-        let grid = |f: &dyn Fn(&MemmaeRow, usize) -> f64| {
-            Array2::from_shape_fn((m, n), |(k, i)| f(&rows_out[k], i))
-        };
+        d.set_item("t", PyArray1::from_vec(py, cols.t))?;
         d.set_item(
             "flagged",
-            Array2::from_shape_fn((m, n), |(k, i)| rows_out[k].flagged[i]).into_pyarray(py),
+            Array2::from_shape_vec((m, n), cols.flagged)
+                .map_err(bad)?
+                .into_pyarray(py),
         )?;
-        d.set_item("statistic", grid(&|r, i| r.statistic[i]).into_pyarray(py))?;
-        d.set_item("kappa", grid(&|r, i| r.kappa[i]).into_pyarray(py))?;
-        d.set_item("beta", grid(&|r, i| r.beta[i]).into_pyarray(py))?;
-        d.set_item(
-            "probability",
-            grid(&|r, i| r.probability[i]).into_pyarray(py),
-        )?;
-        d.set_item("estimate", grid(&|r, i| r.estimate[i]).into_pyarray(py))?;
+        d.set_item("statistic", grid(cols.statistic)?.into_pyarray(py))?;
+        d.set_item("kappa", grid(cols.kappa)?.into_pyarray(py))?;
+        d.set_item("beta", grid(cols.beta)?.into_pyarray(py))?;
+        d.set_item("probability", grid(cols.probability)?.into_pyarray(py))?;
+        d.set_item("estimate", grid(cols.estimate)?.into_pyarray(py))?;
         d.set_item(
             "probabilities",
-            Array3::from_shape_fn((m, n, 5), |(k, i, j)| rows_out[k].probabilities[i][j])
+            Array3::from_shape_vec((m, n, 5), cols.probabilities)
+                .map_err(bad)?
                 .into_pyarray(py),
         )?;
         d.set_item(
-            "mode",
-            PyArray1::from_vec(py, rows_out.iter().map(|r| r.mode).collect()),
+            "decision",
+            Array2::from_shape_vec((m, n), cols.decision)
+                .map_err(bad)?
+                .into_pyarray(py),
         )?;
-        d.set_item(
-            "ekf_steps",
-            PyArray1::from_vec(py, rows_out.iter().map(|r| r.ekf_steps).collect()),
-        )?;
-        d.set_item(
-            "skipped",
-            PyArray1::from_vec(py, rows_out.iter().map(|r| r.skipped).collect()),
-        )?;
-        let causes = PyList::empty(py);
-        for r in &rows_out {
-            causes.append(r.cause.clone())?;
-        }
-        d.set_item("cause", causes)?;
+        d.set_item("mode", PyArray1::from_vec(py, cols.mode))?;
+        d.set_item("ekf_steps", PyArray1::from_vec(py, cols.ekf_steps))?;
+        d.set_item("skipped", PyArray1::from_vec(py, cols.skipped))?;
         let events = PyList::empty(py);
-        for r in &rows_out {
-            for e in &r.events {
-                events.append((r.t, e.0, e.1, e.2.clone(), e.3, e.4))?;
-            }
+        for (t, e) in cols.events {
+            events.append((t, e.0, e.1, e.2, e.3, e.4))?;
         }
         d.set_item("events", events)?;
         Ok(d)
