@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -127,6 +128,45 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from . import campaign
+
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip())
+    if args.workers is not None and args.scheduler is not None:
+        raise MemmaeError("--workers and --scheduler exclude each other")
+    t0 = time.perf_counter()
+    try:
+        frame = campaign.run(
+            args.runs,
+            seed=args.seed,
+            methods=methods,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            out=args.out,
+            resume=args.resume,
+            progress=True,
+        )
+    except KeyboardInterrupt:
+        parts = args.out / "parts"
+        print(
+            f"memmae: interrupted; finished chunks are in {parts}; rerun with --resume",
+            file=sys.stderr,
+        )
+        return 130
+    summary = campaign.write_outputs(frame, args.out)
+    wall = time.perf_counter() - t0
+    for method, m in summary["methods"].items():
+        a = m["by_kind"].get("all", {})
+        print(
+            f"{method}: detection rate {a.get('detection_rate')}, "
+            f"median delay {a.get('median_delay')} s, p95 {a.get('p95_delay')} s, "
+            f"false alarms/h {m['false_alarms_per_hour']}"
+            + (f", cause accuracy {a.get('cause_accuracy')}" if "cause_accuracy" in a else "")
+        )
+    print(f"{summary['runs']} runs in {wall:.1f} s -> {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     from . import __version__
@@ -170,6 +210,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
     b.add_argument("--json", type=Path, default=None, help="write the results to this JSON file")
     b.set_defaults(func=_cmd_bench)
+
+    c = sub.add_parser("campaign", help="Monte Carlo campaign over random fault scenarios")
+    c.add_argument("--runs", type=_non_negative_int, required=True)
+    c.add_argument("--seed", type=_non_negative_int, default=0)
+    c.add_argument("--methods", default="memmae,emmae", help="comma-separated: memmae, emmae")
+    c.add_argument(
+        "--workers",
+        type=_non_negative_int,
+        default=None,
+        help="local processes (default: all cores)",
+    )
+    c.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    c.add_argument("--resume", action="store_true", help="reuse the chunks already in --out")
+    c.add_argument("--out", required=True, type=Path, help="output folder")
+    c.set_defaults(func=_cmd_campaign)
     return p
 
 

@@ -1,0 +1,179 @@
+"""Monte Carlo campaigns: local == Dask, a killed worker, resume, summary by hand."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from memmae import campaign
+
+    c for c in ("run", "method", "sim_seed", "faults", "roc", "false_alarms", "max_delay")
+]
+
+
+def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    cols = [c for c in a.columns if c != "cpu_s"]  # CPU time is measured, not computed
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> pd.DataFrame:
+    out = tmp_path_factory.mktemp("local")
+    return campaign.run(12, seed=3, workers=2, out=out, chunk=3)
+
+
+def test_generator_is_deterministic_and_covers_the_ranges() -> None:
+    assert campaign.generate(5, 17) == campaign.generate(5, 17)
+    specs = [campaign.generate(1, i) for i in range(300)]
+    kinds = {f.kind for s in specs for f in s.scenario.faults}
+    assert kinds == {"dead", "gain", "viscous", "coulomb", "bias"}
+    assert {s.preset for s in specs} == {"reference", "pyramid4"}
+    assert {len({f.wheel for f in s.scenario.faults}) for s in specs} == {0, 1, 2}
+    assert any(len(s.scenario.faults) > len({f.wheel for f in s.scenario.faults}) for s in specs)
+    for s in specs:
+        for f in s.scenario.faults:
+            if f.kind == "gain":
+                assert 0 <= f.magnitude <= 0.7
+            if f.kind == "bias":
+                assert 0.005 <= abs(f.magnitude) <= 0.05
+        assert all(0.9 <= v <= 1.1 for v in s.inertia_scale)
+        assert all(0.7 <= v <= 1.3 for v in s.friction_scale)
+
+
+def test_local_table_has_one_row_per_run_and_method(reference: pd.DataFrame) -> None:
+    assert len(reference) == 24
+    assert sorted(set(zip(reference.run, reference.method))) == [
+        (i, m) for i in range(12) for m in ("emmae", "memmae")
+    ]
+
+
+def test_dask_cluster_gives_the_same_table(reference: pd.DataFrame, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        frame = campaign.run(12, seed=3, scheduler=client, out=tmp_path, chunk=3)
+    _same(reference, frame)
+    _same(reference, pd.read_parquet(tmp_path / "runs.parquet"))
+
+
+def test_a_killed_worker_loses_and_duplicates_nothing(
+    reference: pd.DataFrame, tmp_path: Path
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        killed = []
+
+        def kill_one(start: int) -> None:
+            if not killed:
+                pids = client.run(os.getpid)
+                addr, pid = sorted(pids.items())[0]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(addr)
+
+        frame = campaign.run(12, seed=3, scheduler=client, out=tmp_path, chunk=3, on_chunk=kill_one)
+    assert killed
+    assert len(frame) == 24 and not frame.duplicated(["run", "method"]).any()
+    _same(reference, frame)
+
+
+def test_resume_after_interruption_recomputes_nothing_done(
+    reference: pd.DataFrame, tmp_path: Path
+) -> None:
+    stored: list[int] = []
+
+    def stop_after_two(start: int) -> None:
+        stored.append(start)
+        if len(stored) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run(12, seed=3, workers=1, out=tmp_path, chunk=3, on_chunk=stop_after_two)
+    parts = sorted(p.name for p in (tmp_path / "parts").glob("chunk-*.parquet"))
+    assert len(parts) == 2
+    recomputed: list[int] = []
+    frame = campaign.run(
+        12, seed=3, workers=2, out=tmp_path, chunk=3, resume=True, on_chunk=recomputed.append
+    )
+    assert sorted(recomputed) == sorted({0, 3, 6, 9} - set(stored))
+    _same(reference, frame)
+
+
+def test_summary_matches_hand_computation() -> None:
+    f1 = [
+        {"wheel": 1, "kind": "dead", "delay": 0.2, "cause_true": "K", "cause_decided": "K"},
+        {"wheel": 2, "kind": "bias", "delay": None, "cause_true": "bias", "cause_decided": None},
+    ]
+    f2 = [
+        {"wheel": 3, "kind": "dead", "delay": 0.6, "cause_true": "K", "cause_decided": "c|bias"},
+        {"wheel": 1, "kind": "bias", "delay": 1.0, "cause_true": "bias", "cause_decided": "bias"},
+    ]
+    roc1 = [{"false_alarm": 1e-6, "detected": 1, "false_alarms": 0}]
+    roc2 = [{"false_alarm": 1e-6, "detected": 2, "false_alarms": 1}]
+    frame = pd.DataFrame(
+        [
+            {
+                "run": 0,
+                "method": "memmae",
+                "faults": json.dumps(f1),
+                "roc": json.dumps(roc1),
+                "false_alarms": 0,
+                "healthy_hours": 0.25,
+                "isolation_accuracy": 0.9,
+                "cpu_s": 1.0,
+                "ekf_steps": 10,
+            },
+            {
+                "run": 1,
+                "method": "memmae",
+                "faults": json.dumps(f2),
+                "roc": json.dumps(roc2),
+                "false_alarms": 1,
+                "healthy_hours": 0.25,
+                "isolation_accuracy": 0.7,
+                "cpu_s": 3.0,
+                "ekf_steps": 30,
+            },
+        ]
+    )
+    s = campaign.summarize(frame)["methods"]["memmae"]
+    assert s["false_alarms_per_hour"] == pytest.approx(1 / 0.5)
+    assert s["isolation_accuracy"] == pytest.approx(0.8)
+    allk = s["by_kind"]["all"]
+    assert allk["faults"] == 4 and allk["detection_rate"] == pytest.approx(3 / 4)
+    assert allk["median_delay"] == pytest.approx(0.6)
+    assert allk["p95_delay"] == pytest.approx(0.6 + 0.9 * 0.4)  # numpy linear interpolation
+    assert allk["cause_accuracy"] == pytest.approx(2 / 3)
+    assert allk["cause_ambiguous"] == pytest.approx(1 / 3)
+    assert s["by_kind"]["dead"]["detection_rate"] == 1.0
+    assert s["by_kind"]["bias"]["detection_rate"] == pytest.approx(0.5)
+    assert s["roc"] == [{"false_alarm": 1e-6, "detection_rate": 0.75, "false_alarms_per_hour": 2.0}]
+
+
+def test_campaign_cli_writes_outputs(tmp_path: Path) -> None:
+    from memmae.cli import main
+
+    assert main(["campaign", "--runs", "4", "--workers", "1", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "runs.parquet").exists() and (tmp_path / "summary.png").exists()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary["methods"]) == {"memmae", "emmae"}
