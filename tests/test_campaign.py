@@ -11,9 +11,6 @@ import pandas as pd
 import pytest
 from memmae import campaign
 
-    c for c in ("run", "method", "sim_seed", "faults", "roc", "false_alarms", "max_delay")
-]
-
 
 def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
     cols = [c for c in a.columns if c != "cpu_s"]  # CPU time is measured, not computed
