@@ -164,6 +164,60 @@ mod tests {
     }
 
     #[test]
+    fn with_noise_the_error_stays_within_its_covariance() {
+        // λ = 1: the estimate's covariance is exactly σ² P. Deterministic
+        // pseudo-random regressors and Gaussian noise (Box-Muller on an LCG).
+        let mut state: u64 = 12345;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let sigma = 0.05;
+        let truth = Vector2::new(0.8, -0.3);
+        let mut worst: f64 = 0.0;
+        for trial in 0..20 {
+            let mut rls = Rls::<2>::new(Vector2::zeros(), 1e-9, 1.0).unwrap();
+            for _ in 0..500 {
+                let x = Vector2::new(2.0 * uniform() - 1.0, 1.0);
+                let n =
+                    (-2.0 * uniform().ln()).sqrt() * (2.0 * std::f64::consts::PI * uniform()).cos();
+                rls.update(&x, x.dot(&truth) + sigma * n).unwrap();
+            }
+            for i in 0..2 {
+                let sd = sigma * rls.covariance()[(i, i)].sqrt();
+                worst = worst.max((rls.theta()[i] - truth[i]).abs() / sd);
+            }
+            assert!(
+                worst < 4.5,
+                "trial {trial}: error of {worst} standard deviations"
+            );
+        }
+        // and the bound is not vacuous: errors of about one sigma occur
+        assert!(worst > 0.5, "{worst}");
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn covariance_is_symmetric_positive_and_bounded(
+            lambda in 0.5f64..1.0,
+            xs in proptest::collection::vec((-10.0f64..10.0, -10.0f64..10.0, -1.0f64..1.0), 1..200),
+        ) {
+            let delta = 1e-3;
+            let mut rls = Rls::<2>::new(Vector2::zeros(), delta, lambda).unwrap();
+            for (a, b, y) in xs {
+                rls.update(&Vector2::new(a, b), y).unwrap();
+                let p = rls.covariance();
+                proptest::prop_assert!((p - p.transpose()).abs().max() <= 1e-9 * p.abs().max());
+                let eig = p.symmetric_eigenvalues();
+                proptest::prop_assert!(eig.min() > 0.0);
+                proptest::prop_assert!(eig.max() <= (1.0 + 1e-9) / delta);
+            }
+        }
+    }
+
+    #[test]
     fn covariance_stays_bounded_and_estimate_relaxes_without_excitation() {
         let mut rls = Rls::<2>::new(Vector2::new(1.0, 0.0), 1e-4, 0.9).unwrap();
         for _ in 0..100 {
