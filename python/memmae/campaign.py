@@ -42,7 +42,7 @@ __all__ = ["ROC_FALSE_ALARMS", "RunSpec", "generate", "run", "summarize"]
 DURATION = 120.0
 CHUNK = 10
 #: False-alarm settings of MEMMAE's test swept for the ROC curve.
-ROC_FALSE_ALARMS = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
+ROC_FALSE_ALARMS = (0.3, 0.1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
 CAUSE_OF_KIND = {"dead": "K", "gain": "K", "viscous": "b", "coulomb": "c", "bias": "bias"}
 METHODS = ("memmae", "emmae")
 
@@ -178,7 +178,10 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         roc = []
         if method == "memmae":
             for alpha in ROC_FALSE_ALARMS:
-                ra = make_estimator(model, "memmae", false_alarm=alpha).run(*args)
+                # the clearing level must stay above the flagging level
+                clear = max(0.05, min(0.9, 2 * alpha))
+                est = make_estimator(model, "memmae", false_alarm=alpha, clear_level=clear)
+                ra = est.run(*args)
                 ma = detection_metrics(run_.t, ra["flagged"], run_.faulty, faults)
                 roc.append(
                     {
