@@ -5,7 +5,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import memmae
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from memmae import ConfigError, SpacecraftConfig, WheelConfig
 
 
@@ -82,3 +85,29 @@ def test_wheel_config_is_constructible_in_python() -> None:
     assert c.to_core().wheel_count == 3
     with pytest.raises(ConfigError, match=r"wheels\[2\]\.axis"):
         SpacecraftConfig(wheels=(wheels[0], WheelConfig(axis=(0, 2, 0)), wheels[2]))
+
+
+_pos = st.floats(min_value=1e-6, max_value=1e3, allow_nan=False, allow_infinity=False)
+_nonneg = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    j=st.tuples(st.floats(5, 50), st.floats(5, 50), st.floats(5, 50)),
+    inertia=st.floats(1e-3, 0.05),
+    k=_pos,
+    b=_nonneg,
+    c=_nonneg,
+    dt=st.floats(0.01, 1.0),
+)
+def test_any_valid_config_round_trips(j, inertia, k, b, c, dt) -> None:
+    wheels = tuple(
+        WheelConfig(axis=a, inertia=inertia, motor_constant=k, viscous=b, coulomb=c)
+        for a in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    )
+    cfg = SpacecraftConfig(
+        inertia=((j[0], 0.0, 0.0), (0.0, j[1], 0.0), (0.0, 0.0, j[2])),
+        wheels=wheels,
+        sensors=memmae.SensorConfig(dt=dt),
+    )
+    assert SpacecraftConfig.from_toml(cfg.to_toml()) == cfg
