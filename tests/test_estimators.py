@@ -130,3 +130,18 @@ def test_toml_tables_tune_the_estimators(tmp_path) -> None:
         SpacecraftConfig.from_toml("[detector]\nspeed = 3\n")
     with pytest.raises(memmae.ConfigError, match="method"):
         memmae.make_estimator(cfg, "kalman")
+
+
+@pytest.mark.parametrize("method", ["memmae", "emmae", "emmae-full"])
+def test_extreme_inputs_raise_memmae_errors_never_panics(method: str) -> None:
+    rng = np.random.default_rng(0)
+    cfg = SpacecraftConfig.reference()
+    for _ in range(40):
+        est = memmae.make_estimator(cfg, method)
+        for k in range(20):
+            scale = 10.0 ** rng.uniform(-3, 300)
+            args = [rng.normal(size=3) * scale for _ in range(3)]
+            try:
+                est.step(0.1 * (k + 1), *args)
+            except memmae.MemmaeError:
+                break  # a clear error (NumericalError here), not a PanicException
