@@ -136,6 +136,7 @@ def test_toml_tables_tune_the_estimators(tmp_path) -> None:
 def test_extreme_inputs_raise_memmae_errors_never_panics(method: str) -> None:
     rng = np.random.default_rng(0)
     cfg = SpacecraftConfig.reference()
+    errors: list[str] = []
     for _ in range(40):
         est = memmae.make_estimator(cfg, method)
         for k in range(20):
@@ -143,5 +144,7 @@ def test_extreme_inputs_raise_memmae_errors_never_panics(method: str) -> None:
             args = [rng.normal(size=3) * scale for _ in range(3)]
             try:
                 est.step(0.1 * (k + 1), *args)
-            except memmae.MemmaeError:
-                break  # a clear error (NumericalError here), not a PanicException
+            except memmae.MemmaeError as e:  # a PanicException would not be caught here
+                errors.append(type(e).__name__)
+                break
+    assert errors and set(errors) <= {"NumericalError", "InputError"}
