@@ -237,11 +237,9 @@ impl WheelDetector {
         self.rls.update(&Vector2::new(u, 1.0), y)?;
         let d = self.rls.theta() - Vector2::new(1.0, 0.0);
         let lambda = self.rls.lambda();
-        let c = self.rls.covariance() * (self.sigma * self.sigma / (1.0 + lambda));
-        self.statistic = match c.cholesky() {
-            Some(ch) => d.dot(&ch.solve(&d)),
-            None => 0.0,
-        };
+        // C⁻¹ = (1 + λ) R / σ² with R = P⁻¹ the RLS information matrix
+        self.statistic =
+            d.dot(&(self.rls.information() * d)) * (1.0 + lambda) / (self.sigma * self.sigma);
         let mut tr = Transition::None;
         if self.statistic > cfg.threshold() {
             self.above += 1;

@@ -90,6 +90,10 @@ impl<const P: usize> Rls<P> {
     pub fn covariance(&self) -> &SMatrix<f64, P, P> {
         &self.cov
     }
+    /// Current information matrix `R = P⁻¹`.
+    pub fn information(&self) -> &SMatrix<f64, P, P> {
+        &self.info
+    }
     /// Forgetting factor.
     pub fn lambda(&self) -> f64 {
         self.lambda
@@ -112,13 +116,18 @@ impl<const P: usize> Rls<P> {
             + x * x.transpose()
             + SMatrix::<f64, P, P>::identity() * (forget * self.delta);
         let info = (info + info.transpose()) * 0.5;
-        let chol = info.cholesky().ok_or(Error::NotPositiveDefinite {
-            what: "RLS information matrix",
-        })?;
+        // R ≥ δ I (see the module docs), so the inverse exists; nalgebra
+        // inverts sizes up to 4 in closed form.
+        let cov = info
+            .try_inverse()
+            .filter(|c| c.iter().all(|v| v.is_finite()))
+            .ok_or(Error::NotPositiveDefinite {
+                what: "RLS information matrix",
+            })?;
         let rhs = x * residual - (self.theta - self.theta0) * (forget * self.delta);
-        self.theta += chol.solve(&rhs);
+        self.theta += cov * rhs;
         self.info = info;
-        self.cov = chol.inverse();
+        self.cov = (cov + cov.transpose()) * 0.5;
         self.updates += 1;
         Ok(RlsUpdate {
             residual,
