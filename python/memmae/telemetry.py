@@ -11,8 +11,8 @@ decreasing times, missing columns, an empty file. Sample time is the median
 time step; steps within 1 % of it are jitter, longer ones are gaps (counted,
 never interpolated: the estimators integrate over the real interval). NaN
 measurements are kept as NaN (the estimators skip that update and count it);
-a NaN command is replaced by the previous one and that row's measurements are
-marked missing, so nothing is invented.
+a NaN command is replaced by the previous one (by zero on the first row) and
+that row's measurements are marked missing, so its update is skipped.
 """
 
 from __future__ import annotations
