@@ -271,10 +271,15 @@ impl<const N: usize> Simulator<N> {
         cmd: &SVector<f64, N>,
         health: &[WheelHealth; N],
     ) -> PlantState<N> {
-        let d = &self.cfg.disturbances;
-        let j = self.sc.inertia();
-        let f =
-            |t: f64, x: &PlantState<N>| derivative(&self.sc, x, cmd, health, &d.torque(t, &x.q, j));
+        // The external torque changes over the orbit (period ~95 min) and with
+        // the attitude (rates ~0.01 rad/s); it is held over each 0.01 s
+        // sub-step, which changes it by ~1e-4 of itself and costs one
+        // evaluation instead of four.
+        let m_ext = self
+            .cfg
+            .disturbances
+            .torque(t, &self.x.q, self.sc.inertia());
+        let f = |_t: f64, x: &PlantState<N>| derivative(&self.sc, x, cmd, health, &m_ext);
         let x = &self.x;
         let k1 = f(t, x);
         let k2 = f(t + h / 2.0, &x.advanced(&k1, h / 2.0));
