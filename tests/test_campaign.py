@@ -2,14 +2,34 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
 from memmae import campaign
+
+
+@contextlib.contextmanager
+def _local_cluster() -> Iterator[Any]:
+    """A two-process Dask cluster on loopback, and its client."""
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        yield client
 
 
 def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
@@ -49,17 +69,7 @@ def test_local_table_has_one_row_per_run_and_method(reference: pd.DataFrame) -> 
 
 
 def test_dask_cluster_gives_the_same_table(reference: pd.DataFrame, tmp_path: Path) -> None:
-    distributed = pytest.importorskip("distributed")
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+    with _local_cluster() as client:
         frame = campaign.run(12, seed=3, scheduler=client, out=tmp_path, chunk=3)
     _same(reference, frame)
     _same(reference, pd.read_parquet(tmp_path / "runs.parquet"))
@@ -68,17 +78,7 @@ def test_dask_cluster_gives_the_same_table(reference: pd.DataFrame, tmp_path: Pa
 def test_a_killed_worker_loses_and_duplicates_nothing(
     reference: pd.DataFrame, tmp_path: Path
 ) -> None:
-    distributed = pytest.importorskip("distributed")
-    with (
-        distributed.LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+    with _local_cluster() as client:
         killed = []
 
         def kill_one(start: int) -> None:

@@ -33,7 +33,7 @@ import numpy as np
 from .config import SpacecraftConfig
 from .errors import InputError
 from .estimators import make_estimator
-from .metrics import detection_metrics
+from .metrics import CLEAR_GRACE_S, declared_flags, detection_metrics, last_decision
 from .scenarios import FaultSpec, Maneuver, Scenario
 from .simulation import simulate
 
@@ -123,23 +123,6 @@ def generate(campaign_seed: int, index: int) -> RunSpec:
     )
 
 
-def _flags(method: str, r: dict[str, Any], n: int) -> np.ndarray:
-    if method == "memmae":
-        return r["flagged"]
-    flagged = np.zeros((len(r["t"]), n), dtype=bool)
-    rows = np.flatnonzero(r["flagged_wheel"] > 0)
-    flagged[rows, r["flagged_wheel"][rows] - 1] = True
-    return flagged
-
-
-def _decided_cause(events: list[tuple], wheel: int, onset: float, end: float) -> str | None:
-    causes = [
-        e[3] for e in events if e[1] == wheel and e[2] == "diagnosed" and onset <= e[0] < end + 2
-    ]
-    causes = [c for c in causes if c not in (None, "none")]
-    return causes[-1] if causes else None
-
-
 def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
     """Simulates one run and scores each method on it (one row per method)."""
     t0 = time.process_time()
@@ -153,16 +136,18 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)
-        m = detection_metrics(run_.t, _flags(method, r, n), run_.faulty, faults)
+        flagged = r["flagged"] if method == "memmae" else declared_flags(r["flagged_wheel"], n)
+        m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
         for f in faults:
             hit = np.flatnonzero(
-                (run_.t >= f.onset - 1e-9) & (run_.t < f.end) & _flags(method, r, n)[:, f.wheel - 1]
+                (run_.t >= f.onset - 1e-9) & (run_.t < f.end) & flagged[:, f.wheel - 1]
             )
             decided = None
             if method == "memmae":
-                decided = _decided_cause(r["events"], f.wheel, f.onset, f.end)
+                found = last_decision(r["events"], f.wheel, f.onset, f.end + CLEAR_GRACE_S)
+                decided = None if found is None else found[0][3]
             per_fault.append(
                 {
                     "wheel": f.wheel,
@@ -195,7 +180,6 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                         "false_alarms": ma["false_alarms"],
                     }
                 )
-        healthy_h = _healthy_hours(run_.t, run_.faulty, faults)
         rows.append(
             {
                 "run": spec.index,
@@ -215,25 +199,13 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                 "max_delay": m["max_delay"],
                 "missed": m["missed"],
                 "false_alarms": m["false_alarms"],
-                "healthy_hours": healthy_h,
+                "healthy_hours": m["healthy_hours"],
                 "isolation_accuracy": m["isolation_accuracy"],
                 "ekf_steps": int(np.asarray(r["ekf_steps"]).sum()),
                 "cpu_s": cpu + sim_cpu,
             }
         )
     return rows
-
-
-def _healthy_hours(t: np.ndarray, faulty: np.ndarray, faults: Sequence[FaultSpec]) -> float:
-    dt = float(np.median(np.diff(t)))
-    total = 0
-    for w in range(faulty.shape[1]):
-        grace = faulty[:, w].copy()
-        for f in faults:
-            if f.wheel - 1 == w and f.end is not None:
-                grace |= (t >= f.end) & (t < f.end + 2.0)
-        total += int((~grace).sum())
-    return total * dt / 3600.0
 
 
 def run_chunk(seed: int, start: int, stop: int, methods: tuple[str, ...]) -> list[dict[str, Any]]:

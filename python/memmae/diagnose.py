@@ -15,6 +15,7 @@ import numpy as np
 
 from .config import SpacecraftConfig
 from .estimators import make_estimator
+from .metrics import declared_flags
 from .telemetry import Telemetry
 
 __all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
@@ -127,8 +128,9 @@ def diagnose(
         events = _emmae_events(tel.t, r)
         w = r["flagged_wheel"]
         cols["mode"] = np.where(w > 0, 1 << np.maximum(w - 1, 0), 0)
+        flags = declared_flags(w, n)
         for i in range(n):
-            cols[f"rw{i + 1}_flagged"] = (w == i + 1).astype(np.int8)
+            cols[f"rw{i + 1}_flagged"] = flags[:, i].astype(np.int8)
         for j, h in enumerate(est.hypotheses):
             cols[f"p_{h.replace(':', '_')}"] = r["probabilities"][:, j]
         skipped = int(tel.nan_rows)

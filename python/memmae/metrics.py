@@ -21,7 +21,7 @@ import numpy as np
 
 from .scenarios import FaultSpec
 
-__all__ = ["FaultEvent", "detection_metrics", "fault_events"]
+__all__ = ["FaultEvent", "declared_flags", "detection_metrics", "fault_events", "last_decision"]
 
 #: SPEC 8: flags within this time after a fault on the wheel ended are not false alarms.
 CLEAR_GRACE_S = 2.0
@@ -47,6 +47,35 @@ def fault_events(faults: Sequence[FaultSpec]) -> list[FaultEvent]:
         FaultEvent(tuple(sorted(set(w))), onset, end)
         for (onset, end), w in sorted(groups.items(), key=lambda kv: kv[0][0])
     ]
+
+
+def declared_flags(flagged_wheel: np.ndarray, wheels: int) -> np.ndarray:
+    """EMMAE's declared wheel per sample (1-based, 0 for none) as (n, N) flags."""
+    w = np.asarray(flagged_wheel)
+    flagged = np.zeros((len(w), wheels), dtype=bool)
+    rows = np.flatnonzero(w > 0)
+    flagged[rows, w[rows] - 1] = True
+    return flagged
+
+
+def last_decision(
+    events: Sequence[tuple], wheel: int, start: float, stop: float
+) -> tuple[tuple, float] | None:
+    """The last confident cause decided for ``wheel`` in ``[start, stop)``
+    (a MEMMAE ``diagnosed`` event, "none" left out) and the time that cause
+    was first decided there; ``None`` if no cause was decided."""
+    causes = [
+        e
+        for e in events
+        if e[1] == wheel
+        and e[2] == "diagnosed"
+        and start <= e[0] < stop
+        and e[3] not in (None, "none")
+    ]
+    if not causes:
+        return None
+    last = causes[-1]
+    return last, next(e[0] for e in causes if e[3] == last[3])
 
 
 def _rising_edges(x: np.ndarray) -> np.ndarray:
@@ -128,6 +157,7 @@ def detection_metrics(
         if not delays or any(d is None for d in delays)
         else max(d for d in delays if d is not None),
         "missed": sum(d is None for d in delays),
+        "healthy_hours": healthy_hours,
         "isolation_accuracy": iso,
         "max_simultaneous": int(flagged.sum(axis=1).max()) if len(t) else 0,
     }

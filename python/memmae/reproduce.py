@@ -17,7 +17,7 @@ import numpy as np
 
 from ._core import Emmae, Memmae
 from .config import SpacecraftConfig
-from .metrics import detection_metrics
+from .metrics import declared_flags, detection_metrics, last_decision
 from .scenarios import get_scenario
 from .simulation import SimRun, simulate
 
@@ -86,27 +86,22 @@ def _run_methods(run: SimRun, methods: tuple[str, ...]) -> dict[str, dict[str, A
         out["memmae"] = Memmae(run.spacecraft).run(*args)
     if "emmae" in methods:
         e = Emmae(run.spacecraft).run(*args)
-        flagged = np.zeros((len(run.t), run.wheel_count), dtype=bool)
-        rows = np.flatnonzero(e["flagged_wheel"] > 0)
-        flagged[rows, e["flagged_wheel"][rows] - 1] = True
-        e["flagged"] = flagged
+        e["flagged"] = declared_flags(e["flagged_wheel"], run.wheel_count)
         out["emmae"] = e
     return out
 
 
 def _diagnosis(events: list[tuple], wheel: int, start: float, stop: float) -> dict[str, Any]:
     """The last confident cause decided for ``wheel`` in ``[start, stop)``."""
-    mine = [e for e in events if e[1] == wheel and e[2] == "diagnosed" and start <= e[0] < stop]
-    causes = [e for e in mine if e[3] not in (None, "none")]
-    if not causes:
+    found = last_decision(events, wheel, start, stop)
+    if found is None:
         return {"cause": None, "cause_probability": None, "estimate": None, "decided_at": None}
-    last = causes[-1]
-    first_same = next(e for e in causes if e[3] == last[3])
+    last, decided_at = found
     return {
         "cause": last[3],
         "cause_probability": last[4],
         "estimate": last[5],
-        "decided_at": first_same[0],
+        "decided_at": decided_at,
     }
 
 

@@ -444,15 +444,15 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let mut ekf_steps = 0;
         // Step 2 for the banks already running (they predict over the last
         // sample with the command held, then update with this measurement).
-        if let Some(dt) = dt {
+        // With no wheel flagged (the nominal case) nothing of this runs.
+        if let Some(dt) = dt.filter(|_| self.banks.iter().any(Option::is_some)) {
             let believed = self.believed_health();
-            for i in 0..N {
-                if self.banks[i].is_none() {
+            for (i, slot) in self.banks.iter_mut().enumerate() {
+                let Some(bank) = slot else {
                     continue;
-                }
+                };
                 let mut base = believed;
                 base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
-                let bank = self.banks[i].as_mut().expect("checked");
                 bank.step(&self.sc, &base, &u, dt, valid.then_some(&z), &self.r)?;
                 ekf_steps += 5;
             }
