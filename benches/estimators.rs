@@ -6,49 +6,15 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use memmae::estimators::{
     Cause, Ekf, Emmae, EmmaeConfig, FilterModel, Hypothesis, Memmae, MemmaeConfig, Rls,
 };
-use memmae::models::spacecraft::pyramid_axes;
-use memmae::models::{FaultKind, Spacecraft, WheelHealth, WheelParams};
-use memmae::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
+use memmae::models::WheelHealth;
+use memmae::sim::{ClosedLoop, Maneuver, SimConfig, Simulator};
+use nalgebra::{SMatrix, SVector, Vector2};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-/// N wheels: the reference triad, the pyramid, or N axes on the pyramid's
-/// cone at equal azimuths.
-fn spacecraft<const N: usize>() -> Spacecraft<N> {
-    let axes: [Vector3<f64>; N] = match N {
-        3 => core::array::from_fn(|i| Vector3::ith(i, 1.0)),
-        4 => core::array::from_fn(|i| pyramid_axes()[i]),
-        _ => core::array::from_fn(|i| {
-            let tilt = (1.0f64 / 3.0f64.sqrt()).acos();
-            let az = 2.0 * std::f64::consts::PI * i as f64 / N as f64;
-            Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos())
-        }),
-    };
-    Spacecraft::new(
-        Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)),
-        axes.map(WheelParams::reference),
-        0.05,
-    )
-    .unwrap()
-}
-
-fn samples<const N: usize>(dead: &[usize], count: usize) -> Vec<Sample<N>> {
-    let faults = dead
-        .iter()
-        .map(|&w| Fault {
-            wheel: w,
-            kind: FaultKind::Dead,
-            onset: 0.0,
-            end: None,
-        })
-        .collect();
-    let sim = Simulator::new(spacecraft::<N>(), SimConfig::default(), faults).unwrap();
-    let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-    let mut out = Vec::with_capacity(count);
-    lp.run(count, |s| out.push(*s));
-    out
-}
+#[path = "../tests/support/mod.rs"]
+mod support;
+use support::{samples, spacecraft};
 
 const WARM: usize = 50;
 
@@ -133,15 +99,6 @@ macro_rules! bench_wheels {
             },
         );
         let cfg = MemmaeConfig::default();
-        let run = |m: &mut Memmae<$n, $ss, $os>, s: &Sample<$n>| {
-            m.step(
-                s.measurement.t,
-                &s.measurement.gyro,
-                &s.measurement.wheel_speed,
-                &s.cmd,
-            )
-            .unwrap()
-        };
         for (label, data) in [
             ("nominal", &nominal),
             ("one flagged", &one),
@@ -156,7 +113,7 @@ macro_rules! bench_wheels {
                             iters,
                             data.len(),
                             || Memmae::<$n, $ss, $os>::new(sc.clone(), cfg).unwrap(),
-                            |m, k| run(m, &data[k]).ekf_steps,
+                            |m, k| support::step(m, &data[k]).ekf_steps,
                         )
                     })
                 },
@@ -172,17 +129,7 @@ macro_rules! bench_wheels {
                         iters,
                         nominal.len(),
                         || Emmae::<$n, $ss, $os, $h>::new(sc.clone(), ecfg).unwrap(),
-                        |e, k| {
-                            let s = &nominal[k];
-                            e.step(
-                                s.measurement.t,
-                                &s.measurement.gyro,
-                                &s.measurement.wheel_speed,
-                                &s.cmd,
-                            )
-                            .unwrap()
-                            .ekf_steps
-                        },
+                        |e, k| support::step(e, &nominal[k]).ekf_steps,
                     )
                 })
             },
@@ -199,17 +146,7 @@ macro_rules! bench_wheels {
                         iters,
                         nominal.len(),
                         || Emmae::<$n, $ss, $os, $hf>::new(sc.clone(), ecfg).unwrap(),
-                        |e, k| {
-                            let s = &nominal[k];
-                            e.step(
-                                s.measurement.t,
-                                &s.measurement.gyro,
-                                &s.measurement.wheel_speed,
-                                &s.cmd,
-                            )
-                            .unwrap()
-                            .ekf_steps
-                        },
+                        |e, k| support::step(e, &nominal[k]).ekf_steps,
                     )
                 })
             },

@@ -50,7 +50,7 @@ impl FlightSoftware {
             .step(t, gyro, wheels, &cmd)
             .expect("finite sensor data");
         let decision = out
-            .wheels
+            .wheels()
             .iter()
             .find_map(|w| w.diagnosis.map(|d| d.decision));
         (cmd, out.mode, decision)
@@ -66,7 +66,12 @@ fn main() {
         let t = f64::from(k) * 0.1;
         let (cmd, mode, decision) = fsw.cycle(t, &x.w, &x.q, &x.wheel_speed);
         if mode != last_mode {
-            println!("t = {t:5.1} s: flagged wheels {mode:03b}");
+            let names: Vec<String> = (0..3)
+                .filter(|i| mode & (1 << i) != 0)
+                .map(|i| format!("RW{}", i + 1))
+                .collect();
+            let names = if names.is_empty() { "none".to_string() } else { names.join("+") };
+            println!("t = {t:5.1} s: flagged wheels {names}");
             last_mode = mode;
         }
         if let Some(Decision::Causes(set)) = decision {

@@ -27,6 +27,15 @@ pub enum Error {
         /// Which argument.
         what: &'static str,
     },
+    /// An argument has the wrong number of values.
+    WrongLength {
+        /// Which argument.
+        what: &'static str,
+        /// Values expected.
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
     /// Time did not increase from one step to the next.
     NonIncreasingTime {
         /// The previous time, s.
@@ -57,6 +66,11 @@ impl fmt::Display for Error {
                 write!(f, "{what} is not positive definite")
             }
             Error::NonFinite { what } => write!(f, "{what} contains a non-finite value"),
+            Error::WrongLength {
+                what,
+                expected,
+                got,
+            } => write!(f, "{what}: expected {expected} values, got {got}"),
             Error::NonIncreasingTime { previous, current } => write!(
                 f,
                 "time must increase strictly: t = {current} s after t = {previous} s"

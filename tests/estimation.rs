@@ -3,12 +3,13 @@
 
 use memmae::estimators::Cause;
 use memmae::estimators::{
-    CauseSet, Decision, Diagnosis, Emmae3, EmmaeConfig, Memmae3, MemmaeConfig, MemmaeOutput,
+    CauseSet, Decision, Diagnosis, Emmae3, EmmaeConfig, Memmae3, MemmaeConfig, Report,
 };
-use memmae::models::dynamics::PlantState;
 use memmae::models::{FaultKind, Spacecraft};
 use memmae::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
-use nalgebra::{SVector, Vector3};
+use nalgebra::SVector;
+
+mod support;
 
 fn simulate_from(
     maneuver: Maneuver,
@@ -17,40 +18,17 @@ fn simulate_from(
     seed: u64,
     wheel0: [f64; 3],
 ) -> Vec<Sample<3>> {
-    let cfg = SimConfig {
-        seed,
-        ..SimConfig::default()
-    };
-    let mut sim = Simulator::new(Spacecraft::reference(), cfg, faults).unwrap();
-    sim.set_state(PlantState::new(
-        memmae::math::quat_identity(),
-        Vector3::zeros(),
-        SVector::from(wheel0),
-    ));
-    let mut lp = ClosedLoop::with_default_gains(sim, maneuver);
-    let mut out = Vec::new();
-    lp.run((seconds / 0.1).round() as usize + 1, |s| out.push(*s));
-    out
+    let count = (seconds / 0.1).round() as usize + 1;
+    support::simulate_with(Spacecraft::reference(), maneuver, faults, count, seed, wheel0)
 }
 
 fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
     simulate_from(maneuver, faults, seconds, seed, [0.0; 3])
 }
 
-fn run_memmae(samples: &[Sample<3>]) -> Vec<MemmaeOutput<3, 6>> {
+fn run_memmae(samples: &[Sample<3>]) -> Vec<Report> {
     let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
-    samples
-        .iter()
-        .map(|s| {
-            m.step(
-                s.measurement.t,
-                &s.measurement.gyro,
-                &s.measurement.wheel_speed,
-                &s.cmd,
-            )
-            .unwrap()
-        })
-        .collect()
+    support::run(&mut m, samples)
 }
 
 fn dead(wheel: usize, onset: f64, end: f64) -> Fault {
@@ -63,21 +41,21 @@ fn dead(wheel: usize, onset: f64, end: f64) -> Fault {
 }
 
 /// Delay from `onset` to the first flag of `wheel` before `end`.
-fn delay(out: &[MemmaeOutput<3, 6>], wheel: usize, onset: f64, end: f64) -> Option<f64> {
+fn delay(out: &[Report], wheel: usize, onset: f64, end: f64) -> Option<f64> {
     out.iter()
-        .find(|o| o.t >= onset - 1e-9 && o.t < end && o.wheels[wheel].flagged)
+        .find(|o| o.t >= onset - 1e-9 && o.t < end && o.wheels()[wheel].flagged)
         .map(|o| o.t - onset)
 }
 
 /// Samples flagged on a healthy wheel outside 2 s after one of its faults ended (SPEC §8).
-fn false_alarms(out: &[MemmaeOutput<3, 6>], samples: &[Sample<3>], faults: &[Fault]) -> usize {
+fn false_alarms(out: &[Report], samples: &[Sample<3>], faults: &[Fault]) -> usize {
     let mut n = 0;
     for (o, s) in out.iter().zip(samples) {
         for w in 0..3 {
             let grace = faults.iter().any(|f| {
                 f.wheel == w && o.t >= f.onset && o.t < f.end.unwrap_or(f64::INFINITY) + 2.0
             });
-            if o.wheels[w].flagged && !s.faulty[w] && !grace {
+            if o.wheels()[w].flagged && !s.faulty[w] && !grace {
                 n += 1;
             }
         }
@@ -115,7 +93,7 @@ fn single_dead_wheels_are_flagged_quickly_and_nothing_else() {
             assert_eq!(false_alarms(&out, &s, &faults), 0);
             for w in (0..3).filter(|w| *w != wheel) {
                 assert!(
-                    out.iter().all(|o| !o.wheels[w].flagged),
+                    out.iter().all(|o| !o.wheels()[w].flagged),
                     "RW{} flagged wrongly",
                     w + 1
                 );
@@ -161,10 +139,10 @@ fn no_false_alarm_on_the_nofault_run() {
     }
 }
 
-fn decisions(out: &[MemmaeOutput<3, 6>], wheel: usize) -> Vec<(f64, Diagnosis)> {
+fn decisions(out: &[Report], wheel: usize) -> Vec<(f64, Diagnosis)> {
     out.iter()
-        .filter(|o| o.wheels[wheel].decided_now)
-        .map(|o| (o.t, o.wheels[wheel].diagnosis.unwrap()))
+        .filter(|o| o.wheels()[wheel].decided_now)
+        .map(|o| (o.t, o.wheels()[wheel].diagnosis.unwrap()))
         .collect()
 }
 
@@ -188,7 +166,7 @@ fn viscous_fault_is_diagnosed_as_b_with_its_size() {
         let out = run_memmae(&s);
         let flagged = out
             .iter()
-            .find(|o| o.wheels[0].flagged)
+            .find(|o| o.wheels()[0].flagged)
             .map(|o| o.t)
             .expect("RW1 flagged");
         let b = decisions(&out, 0)
@@ -200,7 +178,7 @@ fn viscous_fault_is_diagnosed_as_b_with_its_size() {
         assert!((b.1.estimate - 4e-4).abs() < 0.2 * 4e-4);
         assert!(out
             .iter()
-            .all(|o| !o.wheels[1].flagged && !o.wheels[2].flagged));
+            .all(|o| !o.wheels()[1].flagged && !o.wheels()[2].flagged));
     }
 }
 
@@ -227,7 +205,7 @@ fn coulomb_versus_bias_is_reported_ambiguous_until_data_separate_them() {
     let last = out
         .iter()
         .rev()
-        .find_map(|o| o.wheels[0].diagnosis)
+        .find_map(|o| o.wheels()[0].diagnosis)
         .expect("diagnosed");
     println!(
         "one-way wheel: {:?} p={:?}",
@@ -306,10 +284,10 @@ fn pyramid_of_four_detects_a_dead_wheel() {
                 &s.cmd,
             )
             .unwrap();
-        if o.wheels[3].flagged && first.is_none() && o.t >= 20.0 {
+        if o.wheels()[3].flagged && first.is_none() && o.t >= 20.0 {
             first = Some(o.t - 20.0);
         }
-        wrong |= o.wheels[..3].iter().any(|w| w.flagged);
+        wrong |= o.wheels()[..3].iter().any(|w| w.flagged);
     });
     println!("pyramid RW4 delay {first:?}");
     assert!(first.is_some_and(|d| d < 2.5));

@@ -7,7 +7,7 @@ EMMAE) with a Python API. Units are SI; wheels are numbered from 1.
 from __future__ import annotations
 
 from . import _core
-from ._core import Emmae, EmmaeStep, Memmae, MemmaeStep, Rls
+from ._core import Diagnoser, Emmae, Memmae, Rls, Step
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
 from .diagnose import StreamingDiagnoser, diagnose
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
@@ -21,14 +21,13 @@ __version__: str = _core.__version__
 __all__ = [
     "SCENARIOS",
     "ConfigError",
+    "Diagnoser",
     "Emmae",
-    "EmmaeStep",
     "FaultSpec",
     "InputError",
     "Maneuver",
     "Memmae",
     "MemmaeError",
-    "MemmaeStep",
     "NumericalError",
     "Rls",
     "Scenario",
@@ -37,6 +36,7 @@ __all__ = [
     "Simulator",
     "StreamingDiagnoser",
     "SpacecraftConfig",
+    "Step",
     "Telemetry",
     "TelemetryError",
     "WheelConfig",

@@ -81,14 +81,30 @@ class Simulator:
 
 _Event = tuple[int, str, str | None, float | None, float | None]
 
+OPTIONS: list[dict[str, Any]]
+"""The estimators' tuning options (``key``, ``table``, ``methods``, ``default``, ``unit``)."""
+CAUSES: list[dict[str, Any]]
+"""The cause table (``letter``, ``unit``, ``meaning``, domain, default tuning)."""
+
+def euler321_deg(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """``[roll, pitch, yaw]`` (deg, 3-2-1) of each row quaternion (scalar last)."""
+
+def quat_from_euler_deg(roll: float, pitch: float, yaw: float) -> list[float]:
+    """The quaternion (scalar last, q4 >= 0) of Euler angles in degrees (3-2-1)."""
+
+def angle_between_deg(q: npt.NDArray[np.float64], target: list[float]) -> npt.NDArray[np.float64]:
+    """Rotation angle (deg) from each row attitude to ``target``."""
+
 @final
-class MemmaeStep:
-    """One MEMMAE step."""
+class Step:
+    """One step's report, the same shape for every method (wheels 1-based in dicts)."""
 
     @property
     def t(self) -> float: ...
     @property
     def flagged(self) -> list[bool]: ...
+    @property
+    def state(self) -> list[int]: ...
     @property
     def statistic(self) -> list[float]: ...
     @property
@@ -98,7 +114,7 @@ class MemmaeStep:
     @property
     def faulty_wheels(self) -> list[int]: ...
     @property
-    def fault_mode(self) -> int | None: ...
+    def mode(self) -> int: ...
     @property
     def probabilities(self) -> dict[int, dict[str, float]]: ...
     @property
@@ -106,108 +122,57 @@ class MemmaeStep:
     @property
     def estimates(self) -> dict[int, float]: ...
     @property
-    def events(self) -> list[_Event]: ...
+    def estimate_stds(self) -> dict[int, float]: ...
+    @property
+    def events(
+        self,
+    ) -> list[tuple[int, str, str | None, float | None, float | None]]: ...
     @property
     def fused_state(self) -> list[float]: ...
+    @property
+    def hypothesis_probabilities(self) -> list[float]: ...
     @property
     def ekf_steps(self) -> int: ...
     @property
     def skipped(self) -> bool: ...
-    def to_dict(self) -> dict[str, Any]: ...
 
-@final
-class Memmae:
-    """MEMMAE: RLS detection per wheel, EKF cause banks for flagged wheels."""
+class Diagnoser:
+    """A fault detector / diagnoser: streaming ``step`` and batch ``run``.
 
-    def __new__(
-        cls,
-        spacecraft: Any,
-        *,
-        forgetting_factor: float = 0.7,
-        false_alarm: float = 1e-6,
-        clear_level: float = 0.05,
-        confirm_samples: int = 2,
-        clear_samples: int = 3,
-        torque_noise: float | None = None,
-        model_noise: float = 1e-3,
-        probability_floor: float = 1e-4,
-        ambiguity_ratio: float = 0.1,
-        decision_probability: float = 0.9,
-        body_torque_noise: float = 2e-3,
-        wheel_torque_noise: float = 1e-3,
-        dt: float | None = None,
-        gyro_noise: float | None = None,
-        wheel_speed_noise: float | None = None,
-    ) -> Memmae: ...
+    ``run`` returns a dict with ``t`` (n,), per wheel (n, N): ``flagged``,
+    ``state``, ``statistic``, ``kappa``, ``beta``, ``probability``,
+    ``estimate``, ``estimate_std``, ``decision`` (-1 no bank, 0 pending, 16
+    no fault, else the cause bitmask 1 K, 2 b, 4 c, 8 bias);
+    ``probabilities`` (n, N, 5: no fault, K, b, c, bias); ``mode``,
+    ``ekf_steps``, ``skipped`` (n,); ``fused_state`` (n, N + 3);
+    ``hypothesis_probabilities`` (n, H; H = 0 for MEMMAE); ``events``.
+    """
+
     @property
     def wheel_count(self) -> int: ...
     @property
     def skipped(self) -> int: ...
-    def step(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> MemmaeStep: ...
-    def run(
-        self,
-        t: npt.NDArray[np.float64],
-        gyro: npt.NDArray[np.float64],
-        wheel_speeds: npt.NDArray[np.float64],
-        wheel_cmds: npt.NDArray[np.float64],
-    ) -> dict[str, Any]: ...
-
-@final
-class EmmaeStep:
-    """One EMMAE step."""
-
-    @property
-    def t(self) -> float: ...
-    @property
-    def probabilities(self) -> list[float]: ...
-    @property
-    def best(self) -> int: ...
-    @property
-    def flagged_wheel(self) -> int | None: ...
-    @property
-    def faulty_wheels(self) -> list[int]: ...
-    @property
-    def cause(self) -> str | None: ...
-    @property
-    def estimate(self) -> float: ...
-    @property
-    def fused_state(self) -> list[float]: ...
-    @property
-    def ekf_steps(self) -> int: ...
-    @property
-    def skipped(self) -> bool: ...
-    def to_dict(self) -> dict[str, Any]: ...
-
-@final
-class Emmae:
-    """EMMAE baseline: N + 1 filters, or 4 N + 1 with ``full=True``."""
-
-    def __new__(
-        cls,
-        spacecraft: Any,
-        *,
-        full: bool = False,
-        detection_probability: float = 0.9,
-        probability_floor: float = 1e-4,
-        body_torque_noise: float = 2e-3,
-        wheel_torque_noise: float = 1e-3,
-        torque_random_walk: float = 2e-2,
-        dt: float | None = None,
-        gyro_noise: float | None = None,
-        wheel_speed_noise: float | None = None,
-    ) -> Emmae: ...
-    @property
-    def wheel_count(self) -> int: ...
     @property
     def hypotheses(self) -> list[str]: ...
-    def step(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> EmmaeStep: ...
-    def run(
-        self,
-        t: npt.NDArray[np.float64],
-        gyro: npt.NDArray[np.float64],
-        wheel_speeds: npt.NDArray[np.float64],
-        wheel_cmds: npt.NDArray[np.float64],
-    ) -> dict[str, Any]: ...
+    def step(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Step: ...
+    def run(self, t: Any, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> dict[str, Any]: ...
+
+@final
+class Memmae(Diagnoser):
+    """MEMMAE: RLS detection per wheel (step 1), cause banks for flagged wheels (step 2).
+
+    ``spacecraft`` is a ``memmae.SpacecraftConfig`` (its sensors and
+    ``[detector]`` / ``[diagnoser]`` tables apply) or a ``_core.Spacecraft``;
+    ``options`` are the keys of :data:`OPTIONS` used by MEMMAE.
+    """
+
+    def __new__(cls, spacecraft: Any, **options: Any) -> Memmae: ...
+
+@final
+class Emmae(Diagnoser):
+    """EMMAE baseline: ``N + 1`` filters, or ``4 N + 1`` with ``full=True``."""
+
+    def __new__(cls, spacecraft: Any, *, full: bool = False, **options: Any) -> Emmae: ...
 
 @final
 class Rls:

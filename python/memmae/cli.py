@@ -99,14 +99,15 @@ def _probability(s: str) -> float:
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     from .config import SpacecraftConfig
     from .diagnose import diagnose
+    from .estimators import has_option
     from .telemetry import read_telemetry
 
     cfg = SpacecraftConfig.load(args.config)
     tel = read_telemetry(args.telemetry, wheels=cfg.wheel_count)
     options = {}
     if args.false_alarm is not None:
-        if args.method != "memmae":
-            raise MemmaeError("--false-alarm: applies to --method memmae only")
+        if not has_option(args.method, "false_alarm"):
+            raise MemmaeError(f"--false-alarm: not an option of --method {args.method}")
         options["false_alarm"] = args.false_alarm
     result = diagnose(tel, cfg, args.method, **options)
     result.write(args.out)

@@ -15,7 +15,6 @@ import numpy as np
 
 from .config import SpacecraftConfig
 from .estimators import make_estimator
-from .metrics import declared_flags
 from .telemetry import Telemetry
 
 __all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
@@ -81,27 +80,6 @@ class Diagnosis:
         return paths
 
 
-def _emmae_events(t: np.ndarray, r: dict[str, Any]) -> list[tuple]:
-    """Flag / clear / cause events from EMMAE's declared wheel per sample."""
-    events: list[tuple] = []
-    w = r["flagged_wheel"]
-    prev = 0
-    for k in range(len(t)):
-        if w[k] != prev:
-            if prev:
-                events.append((float(t[k]), int(prev), "cleared", None, None, None))
-            if w[k]:
-                events.append((float(t[k]), int(w[k]), "flagged", None, None, None))
-                cause = r["cause"][k]
-                if cause is not None:
-                    p = float(r["probabilities"][k, r["best"][k]])
-                    events.append(
-                        (float(t[k]), int(w[k]), "diagnosed", cause, p, float(r["estimate"][k]))
-                    )
-            prev = w[k]
-    return events
-
-
 def diagnose(
     telemetry: Telemetry,
     config: SpacecraftConfig,
@@ -115,26 +93,13 @@ def diagnose(
     tel = telemetry
     r = est.run(tel.t, tel.gyro, tel.wheel_speed, tel.cmd)
     n = tel.wheel_count
-    cols: dict[str, Any] = {"t": tel.t}
-    if method == "memmae":
-        events = [tuple(e) for e in r["events"]]
-        cols["mode"] = r["mode"]
-        for i in range(n):
-            cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
-        for i in range(n):
-            cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
-        skipped = int(est.skipped)
-    else:
-        events = _emmae_events(tel.t, r)
-        w = r["flagged_wheel"]
-        cols["mode"] = np.where(w > 0, 1 << np.maximum(w - 1, 0), 0)
-        flags = declared_flags(w, n)
-        for i in range(n):
-            cols[f"rw{i + 1}_flagged"] = flags[:, i].astype(np.int8)
-        for j, h in enumerate(est.hypotheses):
-            cols[f"p_{h.replace(':', '_')}"] = r["probabilities"][:, j]
-        skipped = int(tel.nan_rows)
-    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, skipped)
+    cols: dict[str, Any] = {"t": tel.t, "mode": r["mode"]}
+    for i in range(n):
+        cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
+    for i in range(n):
+        cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
+    events = [tuple(e) for e in r["events"]]
+    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, int(est.skipped))
 
 
 class StreamingDiagnoser:
@@ -142,7 +107,7 @@ class StreamingDiagnoser:
 
     ``feed(t, gyro, wheel_speeds, wheel_cmds)`` returns the step result of
     the underlying ``Memmae`` (or ``Emmae``); events accumulate in
-    :attr:`events` exactly as :func:`diagnose` writes them for MEMMAE.
+    :attr:`events` exactly as :func:`diagnose` writes them.
     """
 
     def __init__(self, config: SpacecraftConfig, method: str = "memmae", **options: Any) -> None:
@@ -153,6 +118,5 @@ class StreamingDiagnoser:
     def feed(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Any:
         """One row."""
         step = self.estimator.step(t, gyro, wheel_speeds, wheel_cmds)
-        if self.method == "memmae":
-            self.events.extend((step.t, *e) for e in step.events)
+        self.events.extend((step.t, *e) for e in step.events)
         return step

@@ -21,7 +21,7 @@ import numpy as np
 
 from .scenarios import FaultSpec
 
-__all__ = ["FaultEvent", "declared_flags", "detection_metrics", "fault_events", "last_decision"]
+__all__ = ["FaultEvent", "detection_metrics", "fault_events", "last_decision"]
 
 #: SPEC 8: flags within this time after a fault on the wheel ended are not false alarms.
 CLEAR_GRACE_S = 2.0
@@ -47,15 +47,6 @@ def fault_events(faults: Sequence[FaultSpec]) -> list[FaultEvent]:
         FaultEvent(tuple(sorted(set(w))), onset, end)
         for (onset, end), w in sorted(groups.items(), key=lambda kv: kv[0][0])
     ]
-
-
-def declared_flags(flagged_wheel: np.ndarray, wheels: int) -> np.ndarray:
-    """EMMAE's declared wheel per sample (1-based, 0 for none) as (n, N) flags."""
-    w = np.asarray(flagged_wheel)
-    flagged = np.zeros((len(w), wheels), dtype=bool)
-    rows = np.flatnonzero(w > 0)
-    flagged[rows, w[rows] - 1] = True
-    return flagged
 
 
 def last_decision(

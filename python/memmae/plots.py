@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .estimators import names_causes
 
 __all__ = [
     "plot_attitude",
@@ -112,19 +115,15 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
     b.set_ylabel("command (N m)")
     c.set_ylabel("flagged wheel")
     c.set_yticks(range(tel.wheel_count + 1))
-    if diag.method == "memmae":
-        probs = diag.result["probabilities"]
-        names = ("no fault", "K", "b", "c", "bias")
-        for i in range(tel.wheel_count):
-            if np.isfinite(probs[:, i, 0]).any():
-                for j in range(1, 5):
-                    d.plot(tel.t, probs[:, i, j], label=f"RW{i + 1} {names[j]}")
-        d.set_ylabel("cause probability")
-    else:
-        p = diag.result["probabilities"]
-        for j in range(p.shape[1]):
-            d.plot(tel.t, p[:, j], label=f"hypothesis {j}")
-        d.set_ylabel("hypothesis probability")
+    probs = diag.result["probabilities"]
+    names = ("no fault", "K", "b", "c", "bias")
+    for i in range(tel.wheel_count):
+        if np.isfinite(probs[:, i, 1:]).any():
+            for j in range(1, 5):
+                d.plot(tel.t, probs[:, i, j], label=f"RW{i + 1} {names[j]}")
+        elif np.isfinite(probs[:, i, 0]).any():
+            d.plot(tel.t, 1.0 - probs[:, i, 0], label=f"RW{i + 1} faulty")
+    d.set_ylabel("probability (step 2)")
     d.set_ylim(-0.02, 1.02)
     d.set_xlabel("time (s)")
     a.set_title(f"memmae diagnose ({diag.method}): {Path(tel.source).name}")
@@ -134,3 +133,59 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
         if handles:
             ax.legend(loc="upper right", fontsize="small", ncol=4)
     return _save(fig, path)
+
+
+def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
+    """Delay distributions, cause confusion matrix (MEMMAE), ROC curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(15, 4.5))
+    for method, g in frame.groupby("method", sort=True):
+        delays = [f["delay"] for s in g["faults"] for f in json.loads(s) if f["delay"] is not None]
+        if delays:
+            a.hist(delays, bins=30, alpha=0.6, label=method.upper())
+    a.set_xlabel("detection delay (s)")
+    a.set_ylabel("faults")
+    a.set_title("Detection delay")
+    a.legend()
+    causes = ["K", "b", "c", "bias"]
+    cols = causes + ["ambiguous", "undecided", "missed"]
+    mat = np.zeros((len(causes), len(cols)))
+    causal = [m for m in sorted(set(frame.method)) if names_causes(m)]
+    for s in frame[frame.method.isin(causal[:1])]["faults"]:
+        for f in json.loads(s):
+            r = causes.index(f["cause_true"])
+            if f["delay"] is None:
+                k = cols.index("missed")
+            elif f["cause_decided"] is None:
+                k = cols.index("undecided")
+            elif "|" in f["cause_decided"]:
+                k = cols.index("ambiguous")
+            else:
+                k = cols.index(f["cause_decided"])
+            mat[r, k] += 1
+    b.imshow(mat, cmap="Blues")
+    b.set_xticks(range(len(cols)), cols, rotation=30)
+    b.set_yticks(range(len(causes)), causes)
+    for (i, j), v in np.ndenumerate(mat):
+        b.text(j, i, f"{int(v)}", ha="center", va="center")
+    b.set_xlabel("decided cause")
+    b.set_ylabel("true cause")
+    b.set_title(f"{causal[0].upper() if causal else 'no'} cause confusion")
+    with_roc = [m for m, v in summary["methods"].items() if v.get("roc")]
+    roc = summary["methods"][with_roc[0]]["roc"] if with_roc else []
+    if roc:
+        c.plot([p["false_alarms_per_hour"] for p in roc], [p["detection_rate"] for p in roc], "o-")
+        for p in roc:
+            c.annotate(f"{p['false_alarm']:g}", (p["false_alarms_per_hour"], p["detection_rate"]))
+    c.set_xlabel("false alarms per hour of healthy wheel")
+    c.set_ylabel("detection rate")
+    c.set_title(f"{with_roc[0].upper() if with_roc else ''} ROC over the false-alarm setting")
+    c.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from ._core import Emmae, Memmae
+from . import _core
 from .config import SpacecraftConfig
-from .metrics import declared_flags, detection_metrics, last_decision
+from .estimators import make_estimator
+from .metrics import detection_metrics, last_decision
 from .scenarios import get_scenario
 from .simulation import SimRun, simulate
 
@@ -26,48 +27,10 @@ __all__ = ["SCENARIO_NAMES", "reproduce", "write_report"]
 SCENARIO_NAMES = ("slew", "detection", "diagnosis", "comparison")
 
 
-# -- attitude helpers (vectorized; quaternions scalar last) -----------------
+# -- attitude (the core's quaternion and Euler conventions, SPEC 2) ----------
 
-
-def euler321_deg(q: np.ndarray) -> np.ndarray:
-    """``[roll, pitch, yaw]`` (deg, 3-2-1) of each row quaternion."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    a01 = 2 * (x * y + z * w)
-    a00 = w * w + x * x - y * y - z * z
-    a02 = 2 * (x * z - y * w)
-    a12 = 2 * (y * z + x * w)
-    a22 = w * w - x * x - y * y + z * z
-    return np.degrees(
-        np.column_stack(
-            (np.arctan2(a12, a22), np.arcsin(np.clip(-a02, -1, 1)), np.arctan2(a01, a00))
-        )
-    )
-
-
-def _quat_from_euler_deg(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    r, p, y = (math.radians(v) / 2 for v in (roll, pitch, yaw))
-    sr, cr, sp, cp, sy, cy = (
-        math.sin(r),
-        math.cos(r),
-        math.sin(p),
-        math.cos(p),
-        math.sin(y),
-        math.cos(y),
-    )
-    return np.array(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
-    )
-
-
-def angle_to_deg(q: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Rotation angle (deg) from each row attitude to ``target``."""
-    dot = np.abs(q @ target)
-    return np.degrees(2 * np.arccos(np.clip(dot, -1.0, 1.0)))
+euler321_deg = _core.euler321_deg
+angle_to_deg = _core.angle_between_deg
 
 
 def _table2(flagged: np.ndarray) -> np.ndarray:
@@ -80,15 +43,8 @@ def _table2(flagged: np.ndarray) -> np.ndarray:
 
 
 def _run_methods(run: SimRun, methods: tuple[str, ...]) -> dict[str, dict[str, Any]]:
-    out: dict[str, dict[str, Any]] = {}
     args = (run.t, run.gyro, run.wheel_speed, run.cmd)
-    if "memmae" in methods:
-        out["memmae"] = Memmae(run.spacecraft).run(*args)
-    if "emmae" in methods:
-        e = Emmae(run.spacecraft).run(*args)
-        e["flagged"] = declared_flags(e["flagged_wheel"], run.wheel_count)
-        out["emmae"] = e
-    return out
+    return {m: make_estimator(run.spacecraft, m).run(*args) for m in methods}
 
 
 def _diagnosis(events: list[tuple], wheel: int, start: float, stop: float) -> dict[str, Any]:
@@ -122,7 +78,7 @@ def reproduce(
     fig_paths: list[Path] = []
     euler = euler321_deg(run.q_true)
     if name == "slew":
-        target = _quat_from_euler_deg(*scenario.maneuver.euler_deg)
+        target = _core.quat_from_euler_deg(*scenario.maneuver.euler_deg)
         err = angle_to_deg(run.q_true, target)
         outside = np.flatnonzero(err > 0.5)
         settle = (

@@ -17,21 +17,15 @@ use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
-use super::Cause;
 use crate::error::{ensure, Result};
-use crate::models::{Spacecraft, WheelHealth};
+use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
 
 /// Per-hypothesis values of the augmented parameter's tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParameterTuning {
-    /// Motor-constant ratio `K / K_nominal` (dimensionless).
-    pub motor_constant: f64,
-    /// Viscous friction `b`, N m s/rad.
-    pub viscous: f64,
-    /// Coulomb friction `c`, N m.
-    pub coulomb: f64,
-    /// Bias torque, N m.
-    pub bias: f64,
+    /// One value per cause, in [`CAUSE_TABLE`] order (units of the
+    /// internal parameter: the `K` ratio, `b` N m s/rad, `c` and bias N m).
+    pub cause: [f64; CAUSE_COUNT],
     /// EMMAE's delivered torque `δ`, N m.
     pub delivered_torque: f64,
 }
@@ -41,13 +35,12 @@ impl ParameterTuning {
         match h {
             Hypothesis::NoFault => 0.0,
             Hypothesis::DeliveredTorque { .. } => self.delivered_torque,
-            Hypothesis::Cause { cause, .. } => match cause {
-                Cause::MotorConstant => self.motor_constant,
-                Cause::Viscous => self.viscous,
-                Cause::Coulomb => self.coulomb,
-                Cause::Bias => self.bias,
-            },
+            Hypothesis::Cause { cause, .. } => self.cause[cause.index()],
         }
+    }
+
+    fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        self.cause.iter().copied().chain([self.delivered_torque])
     }
 }
 
@@ -76,17 +69,11 @@ impl Default for BankConfig {
             body_torque_noise: 2e-3,
             wheel_torque_noise: 1e-3,
             parameter_noise: ParameterTuning {
-                motor_constant: 1e-2,
-                viscous: 1e-6,
-                coulomb: 1e-4,
-                bias: 1e-4,
+                cause: CAUSE_TABLE.map(|c| c.process_noise),
                 delivered_torque: 2e-2,
             },
             parameter_prior: ParameterTuning {
-                motor_constant: 0.5,
-                viscous: 1e-3,
-                coulomb: 1e-2,
-                bias: 1e-2,
+                cause: CAUSE_TABLE.map(|c| c.prior_std),
                 delivered_torque: 0.1,
             },
             probability_floor: 1e-4,
@@ -112,24 +99,10 @@ impl BankConfig {
             0,
             "must be non-negative",
         )?;
-        let n = &self.parameter_noise;
-        for v in [
-            n.motor_constant,
-            n.viscous,
-            n.coulomb,
-            n.bias,
-            n.delivered_torque,
-        ] {
+        for v in self.parameter_noise.values() {
             ensure(nonneg(v), "parameter_noise", 0, "must be non-negative")?;
         }
-        let p = &self.parameter_prior;
-        for v in [
-            p.motor_constant,
-            p.viscous,
-            p.coulomb,
-            p.bias,
-            p.delivered_torque,
-        ] {
+        for v in self.parameter_prior.values() {
             ensure(pos(v), "parameter_prior", 0, "must be positive")?;
         }
         ensure(
@@ -337,6 +310,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::models::Cause;
     use crate::models::FaultKind;
     use crate::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
 

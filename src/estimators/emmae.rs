@@ -16,11 +16,14 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::bank::{Bank, BankConfig};
-use super::memmae::{measurement_noise, observation, validate_sensors, CAUSES};
+use super::memmae::{measurement_noise, observation, validate_sensors};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
-use super::Cause;
+use super::report::{
+    bank_fused, fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
+    BANK_SIZE, MAX_WHEELS,
+};
 use crate::error::{ensure, Error, Result};
-use crate::models::{Spacecraft, WheelHealth};
+use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
 /// EMMAE tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,31 +52,6 @@ impl Default for EmmaeConfig {
     }
 }
 
-/// One step's output.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EmmaeOutput<const OS: usize, const H: usize> {
-    /// Sample time, s.
-    pub t: f64,
-    /// Probability of each hypothesis, in [`Emmae::hypotheses`] order.
-    pub probabilities: [f64; H],
-    /// Index of the most probable hypothesis.
-    pub best: usize,
-    /// The declared faulty wheel (0-based), if any.
-    pub flagged_wheel: Option<usize>,
-    /// The declared cause (full-diagnostic variant only).
-    pub cause: Option<Cause>,
-    /// Augmented parameter of the most probable filter (physical units).
-    pub estimate: f64,
-    /// Fault mode: bit `i` for the declared wheel.
-    pub mode: u32,
-    /// Fused state `[ω, W]` (eq. 18).
-    pub fused_state: SVector<f64, OS>,
-    /// EKF steps done at this sample (`H`).
-    pub ekf_steps: u32,
-    /// Whether this sample's measurement was missing and skipped.
-    pub skipped: bool,
-}
-
 /// EMMAE for `N` wheels with `H` hypotheses (`N + 1`, or `4 N + 1` for the
 /// full-diagnostic variant).
 #[derive(Debug, Clone)]
@@ -87,6 +65,8 @@ pub struct Emmae<const N: usize, const SS: usize, const OS: usize, const H: usiz
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     skipped: u64,
+    declared: Option<usize>,
+    report: Report,
 }
 
 impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, SS, OS, H> {
@@ -94,6 +74,7 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
     pub fn new(sc: Spacecraft<N>, cfg: EmmaeConfig) -> Result<Self> {
         assert_sizes::<N, SS>();
         assert_obs::<N, OS>();
+        const { assert!(N <= MAX_WHEELS, "at most MAX_WHEELS wheels") }
         let hypotheses: [Hypothesis; H] = if H == N + 1 {
             core::array::from_fn(|k| {
                 if k == 0 {
@@ -102,14 +83,14 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
                     Hypothesis::DeliveredTorque { wheel: k - 1 }
                 }
             })
-        } else if H == 4 * N + 1 {
+        } else if H == CAUSE_COUNT * N + 1 {
             core::array::from_fn(|k| {
                 if k == 0 {
                     Hypothesis::NoFault
                 } else {
                     Hypothesis::Cause {
-                        wheel: (k - 1) / 4,
-                        cause: CAUSES[(k - 1) % 4],
+                        wheel: (k - 1) / CAUSE_COUNT,
+                        cause: Cause::ALL[(k - 1) % CAUSE_COUNT],
                     }
                 }
             })
@@ -141,6 +122,8 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
             last_t: None,
             last_cmd: SVector::zeros(),
             skipped: 0,
+            declared: None,
+            report: Report::new(N),
         })
     }
 
@@ -157,6 +140,11 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         self.skipped
     }
 
+    /// The last report.
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
+
     /// One sample (same arguments as [`super::Memmae::step`]).
     pub fn step(
         &mut self,
@@ -164,9 +152,9 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         gyro: &Vector3<f64>,
         wheel_speed: &SVector<f64, N>,
         wheel_cmds: &SVector<f64, N>,
-    ) -> Result<EmmaeOutput<OS, H>> {
+    ) -> Result<&Report> {
         let (z, valid) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
-        let mut ekf_steps = 0;
+        self.report.begin(t);
         match (&mut self.bank, self.last_t) {
             (Some(bank), Some(prev)) => {
                 bank.step(
@@ -177,7 +165,7 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
                     valid.then_some(&z),
                     &self.r,
                 )?;
-                ekf_steps = H as u32;
+                self.report.ekf_steps = H as u32;
             }
             _ => {
                 if valid {
@@ -197,41 +185,147 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         }
         self.last_t = Some(t);
         self.last_cmd = *wheel_cmds;
-        let Some(bank) = &self.bank else {
-            let mut probabilities = [0.0; H];
-            probabilities[0] = 1.0;
-            return Ok(EmmaeOutput {
-                t,
-                probabilities,
-                best: 0,
-                flagged_wheel: None,
-                cause: None,
-                estimate: f64::NAN,
-                mode: 0,
-                fused_state: z,
-                ekf_steps,
-                skipped: !valid,
-            });
-        };
-        let (best, p) = bank.best();
-        let hyp = self.hypotheses[best];
-        let declared = p >= self.cfg.detection_probability;
-        let flagged_wheel = if declared { hyp.wheel() } else { None };
-        let cause = match (declared, hyp) {
-            (true, Hypothesis::Cause { cause, .. }) => Some(cause),
-            _ => None,
-        };
-        Ok(EmmaeOutput {
-            t,
-            probabilities: *bank.probabilities(),
-            best,
-            flagged_wheel,
-            cause,
-            estimate: hyp.physical_parameter(&self.sc, bank.parameter(best)),
-            mode: flagged_wheel.map_or(0, |w| 1 << w),
-            fused_state: bank.fused_state(),
-            ekf_steps,
-            skipped: !valid,
-        })
+        self.report.skipped = !valid;
+        match self.bank.as_ref() {
+            Some(bank) => {
+                let declared = report_bank(
+                    &self.sc,
+                    &self.hypotheses,
+                    self.cfg.detection_probability,
+                    bank,
+                    &mut self.report,
+                );
+                self.report.set_fused(bank_fused(bank));
+                self.report.finish();
+                self.push_events(declared);
+            }
+            None => {
+                let mut p = [0.0; H];
+                p[0] = 1.0;
+                self.report.set_hypothesis_probabilities(&p);
+                self.report.set_fused(z.iter().copied());
+                self.report.finish();
+            }
+        }
+        Ok(&self.report)
     }
+
+    /// Events when the declared wheel changes: the old one is cleared, the
+    /// new one flagged, and (full variant) its cause decided.
+    fn push_events(&mut self, declared: Option<(usize, Option<Cause>)>) {
+        let now = declared.map(|d| d.0);
+        if now == self.declared {
+            return;
+        }
+        if let Some(prev) = self.declared {
+            self.report.wheels_mut()[prev].cleared_now = true;
+            self.report.push_event(prev, EventKind::Cleared, f64::NAN, f64::NAN);
+        }
+        if let Some((w, cause)) = declared {
+            self.report.wheels_mut()[w].flagged_now = true;
+            self.report.push_event(w, EventKind::Flagged, f64::NAN, f64::NAN);
+            if let (Some(c), Some(d)) = (cause, self.report.wheels()[w].diagnosis) {
+                self.report.wheels_mut()[w].decided_now = true;
+                let decision = Decision::Causes(CauseSet::single(c));
+                self.report
+                    .push_event(w, EventKind::Diagnosed(decision), d.probability, d.estimate);
+            }
+        }
+        self.declared = now;
+    }
+}
+
+impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Diagnoser
+    for Emmae<N, SS, OS, H>
+{
+    fn wheel_count(&self) -> usize {
+        N
+    }
+    fn step_slices(
+        &mut self,
+        t: f64,
+        gyro: &[f64; 3],
+        wheel_speed: &[f64],
+        wheel_cmds: &[f64],
+    ) -> Result<&Report> {
+        let w = fixed::<N>(wheel_speed, "wheel_speeds")?;
+        let c = fixed::<N>(wheel_cmds, "wheel_cmds")?;
+        self.step(t, &Vector3::from(*gyro), &w, &c)
+    }
+    fn report(&self) -> &Report {
+        &self.report
+    }
+    fn skipped(&self) -> u64 {
+        self.skipped
+    }
+    fn hypotheses(&self) -> &[Hypothesis] {
+        &self.hypotheses
+    }
+}
+
+/// Per-wheel view of the bank: the probability of the hypotheses that
+/// blame each wheel, its most probable filter's estimate, and the
+/// declaration. Returns the declared wheel and cause.
+fn report_bank<const N: usize, const SS: usize, const OS: usize, const H: usize>(
+sc: &Spacecraft<N>,
+hypotheses: &[Hypothesis; H],
+detection_probability: f64,
+bank: &Bank<SS, OS, H>,
+report: &mut Report,
+) -> Option<(usize, Option<Cause>)> {
+    let p = bank.probabilities();
+    report.set_hypothesis_probabilities(p);
+    let (best, p_best) = bank.best();
+    let hyp = hypotheses[best];
+    let declared = p_best >= detection_probability;
+    let flagged_wheel = if declared { hyp.wheel() } else { None };
+    let cause = match (declared, hyp) {
+        (true, Hypothesis::Cause { cause, .. }) => Some(cause),
+        _ => None,
+    };
+    for (i, rep) in report.wheels_mut().iter_mut().enumerate() {
+        let mut probabilities = [f64::NAN; BANK_SIZE];
+        let mut sum = 0.0;
+        let mut top: Option<usize> = None;
+        for (k, h) in hypotheses.iter().enumerate() {
+            if h.wheel() != Some(i) {
+                continue;
+            }
+            sum += p[k];
+            if let Hypothesis::Cause { cause, .. } = h {
+                probabilities[1 + cause.index()] = p[k];
+            }
+            if top.is_none_or(|j| p[k] > p[j]) {
+                top = Some(k);
+            }
+        }
+        rep.statistic = sum;
+        probabilities[0] = 1.0 - sum;
+        let is_declared = flagged_wheel == Some(i);
+        rep.state = if is_declared {
+            WheelState::Flagged
+        } else {
+            WheelState::Healthy
+        };
+        let k = if hyp.wheel() == Some(i) { Some(best) } else { top };
+        let (estimate, estimate_std) = k.map_or((f64::NAN, f64::NAN), |k| {
+            let h = hypotheses[k];
+            let scale = h.physical_parameter(sc, 1.0).abs();
+            (
+                h.physical_parameter(sc, bank.parameter(k)),
+                bank.parameter_std(k) * scale,
+            )
+        });
+        let decided = if is_declared { cause } else { None };
+        rep.diagnosis = Some(Diagnosis {
+            probabilities,
+            best: decided,
+            plausible: decided.map_or(CauseSet::default(), CauseSet::single),
+            probability: if is_declared { p_best } else { sum },
+            estimate,
+            estimate_std,
+            decision: decided.map_or(Decision::Pending, |c| Decision::Causes(CauseSet::single(c))),
+        });
+    }
+    flagged_wheel.map(|w| (w, cause))
 }

@@ -25,121 +25,12 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use super::bank::{Bank, BankConfig};
 use super::detector::{DetectorConfig, Transition, WheelDetector};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
-use super::Cause;
+use super::report::{
+    fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
+    BANK_SIZE, MAX_WHEELS,
+};
 use crate::error::{ensure, Error, Result};
-use crate::models::{Spacecraft, WheelHealth};
-
-/// Causes in bank order after the no-fault filter.
-pub const CAUSES: [Cause; 4] = [
-    Cause::MotorConstant,
-    Cause::Viscous,
-    Cause::Coulomb,
-    Cause::Bias,
-];
-
-/// A set of causes (bit `k` for `CAUSES[k]`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
-pub struct CauseSet(pub u8);
-
-impl CauseSet {
-    /// Whether the set holds `CAUSES[k]`.
-    pub fn contains_index(&self, k: usize) -> bool {
-        self.0 & (1 << k) != 0
-    }
-    /// Whether the set holds `c`.
-    pub fn contains(&self, c: Cause) -> bool {
-        CAUSES
-            .iter()
-            .position(|x| *x == c)
-            .is_some_and(|k| self.contains_index(k))
-    }
-    /// Number of causes in the set.
-    pub fn len(&self) -> usize {
-        self.0.count_ones() as usize
-    }
-    /// Whether the set is empty.
-    pub fn is_empty(&self) -> bool {
-        self.0 == 0
-    }
-    /// Causes in `K, b, c, bias` order.
-    pub fn iter(&self) -> impl Iterator<Item = Cause> + '_ {
-        CAUSES
-            .iter()
-            .enumerate()
-            .filter(|(k, _)| self.contains_index(*k))
-            .map(|(_, c)| *c)
-    }
-}
-
-/// What a bank has decided.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Decision {
-    /// Not yet confident.
-    Pending,
-    /// The no-fault hypothesis explains the data: the detection is withdrawn.
-    NoFault,
-    /// The cause is one of this set (one element when identified).
-    Causes(CauseSet),
-}
-
-/// Step-2 report of one flagged wheel.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Diagnosis {
-    /// Probabilities of no-fault, `K`, `b`, `c`, bias.
-    pub probabilities: [f64; 5],
-    /// The most probable cause (`None`: no-fault is most probable).
-    pub best: Option<Cause>,
-    /// Causes still plausible (see the module docs).
-    pub plausible: CauseSet,
-    /// Probability of the decision (the plausible set's, or no-fault's).
-    pub probability: f64,
-    /// Parameter estimate of the best cause in physical units (`K` N m/A,
-    /// `b` N m s/rad, `c` and bias N m); NaN when no cause is best.
-    pub estimate: f64,
-    /// Its standard deviation.
-    pub estimate_std: f64,
-    /// The decision.
-    pub decision: Decision,
-}
-
-/// Per-wheel part of a step's output (SPEC §5.6).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WheelReport {
-    /// Step 1 flag.
-    pub flagged: bool,
-    /// Step 1 test statistic `T`.
-    pub statistic: f64,
-    /// RLS estimate of the torque gain `κ` (1 healthy).
-    pub kappa: f64,
-    /// RLS estimate of the unexplained torque `β`, N m (0 healthy).
-    pub beta: f64,
-    /// The wheel became flagged at this sample.
-    pub flagged_now: bool,
-    /// The wheel was cleared at this sample.
-    pub cleared_now: bool,
-    /// Step 2, while the wheel is flagged and its bank has run.
-    pub diagnosis: Option<Diagnosis>,
-    /// The decision changed to a new confident one at this sample.
-    pub decided_now: bool,
-}
-
-/// One step's output.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MemmaeOutput<const N: usize, const OS: usize> {
-    /// Sample time, s.
-    pub t: f64,
-    /// Per wheel, 0-based.
-    pub wheels: [WheelReport; N],
-    /// Fault mode: bit `i` set when wheel `i` (0-based) is flagged.
-    pub mode: u32,
-    /// Fused state `[ω, W]` of the running banks (eq. 18), averaged over the
-    /// banks; the measurement itself when no bank runs.
-    pub fused_state: SVector<f64, OS>,
-    /// EKF steps done at this sample (5 per running bank).
-    pub ekf_steps: u32,
-    /// Whether this sample's measurement was missing (NaN) and skipped.
-    pub skipped: bool,
-}
+use crate::models::{Cause, Spacecraft, WheelHealth};
 
 /// MEMMAE tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,7 +69,7 @@ impl MemmaeConfig {
     /// Checks every value.
     pub fn validate(&self) -> Result<()> {
         self.detector.validate()?;
-        self.bank.validate(5)?;
+        self.bank.validate(BANK_SIZE)?;
         ensure(
             self.ambiguity_ratio.is_finite()
                 && self.ambiguity_ratio > 0.0
@@ -268,12 +159,13 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     cfg: MemmaeConfig,
     r: SMatrix<f64, OS, OS>,
     detectors: [WheelDetector; N],
-    banks: [Option<Bank<SS, OS, 5>>; N],
+    banks: [Option<Bank<SS, OS, BANK_SIZE>>; N],
     decisions: [Decision; N],
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     skipped: u64,
     steps: u64,
+    report: Report,
 }
 
 impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
@@ -281,6 +173,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     pub fn new(sc: Spacecraft<N>, cfg: MemmaeConfig) -> Result<Self> {
         assert_sizes::<N, SS>();
         assert_obs::<N, OS>();
+        const { assert!(N <= MAX_WHEELS, "at most MAX_WHEELS wheels") }
         cfg.validate()?;
         let detectors = try_from_fn(|i| {
             let sigma = WheelDetector::residual_sigma(
@@ -303,6 +196,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             last_cmd: SVector::zeros(),
             skipped: 0,
             steps: 0,
+            report: Report::new(N),
         })
     }
 
@@ -327,30 +221,26 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         &self.detectors[i]
     }
     /// The cause bank of wheel `i`, while it runs.
-    pub fn bank(&self, i: usize) -> Option<&Bank<SS, OS, 5>> {
+    pub fn bank(&self, i: usize) -> Option<&Bank<SS, OS, BANK_SIZE>> {
         self.banks[i].as_ref()
     }
+    /// The last report.
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
 
-    fn hypotheses(wheel: usize) -> [Hypothesis; 5] {
-        [
-            Hypothesis::NoFault,
-            Hypothesis::Cause {
-                wheel,
-                cause: CAUSES[0],
-            },
-            Hypothesis::Cause {
-                wheel,
-                cause: CAUSES[1],
-            },
-            Hypothesis::Cause {
-                wheel,
-                cause: CAUSES[2],
-            },
-            Hypothesis::Cause {
-                wheel,
-                cause: CAUSES[3],
-            },
-        ]
+    /// No fault, then one filter per cause of the cause table.
+    fn hypotheses(wheel: usize) -> [Hypothesis; BANK_SIZE] {
+        core::array::from_fn(|k| {
+            if k == 0 {
+                Hypothesis::NoFault
+            } else {
+                Hypothesis::Cause {
+                    wheel,
+                    cause: Cause::ALL[k - 1],
+                }
+            }
+        })
     }
 
     /// The health of every wheel as the running banks currently believe.
@@ -366,17 +256,17 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         h
     }
 
-    fn diagnose(&self, bank: &Bank<SS, OS, 5>) -> Diagnosis {
+    fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> Diagnosis {
         let p = *bank.probabilities();
         let mut best_cause = 1;
-        for k in 2..5 {
+        for k in 2..BANK_SIZE {
             if p[k] > p[best_cause] {
                 best_cause = k;
             }
         }
         let mut plausible = CauseSet::default();
         let mut p_set = 0.0;
-        for k in 1..5 {
+        for k in 1..BANK_SIZE {
             if p[k] >= self.cfg.ambiguity_ratio * p[best_cause] {
                 plausible.0 |= 1 << (k - 1);
                 p_set += p[k];
@@ -397,7 +287,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             best: if none_best {
                 None
             } else {
-                Some(CAUSES[best_cause - 1])
+                Some(Cause::ALL[best_cause - 1])
             },
             plausible: if none_best {
                 CauseSet::default()
@@ -420,140 +310,195 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     }
 
     /// One sample. `wheel_cmds` are the torques issued at `t` (used from the
-    /// next sample on).
+    /// next sample on). The phases follow the paper's algorithm: predict and
+    /// update the running cause banks, test every wheel (step 1), start or
+    /// drop banks, decide and fuse (step 2), report.
     pub fn step(
         &mut self,
         t: f64,
         gyro: &Vector3<f64>,
         wheel_speed: &SVector<f64, N>,
         wheel_cmds: &SVector<f64, N>,
-    ) -> Result<MemmaeOutput<N, OS>> {
+    ) -> Result<&Report> {
         let (z, valid) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
         let dt = self.last_t.map(|p| t - p);
-        let u = self.last_cmd;
-        let mut reports = [WheelReport {
-            flagged: false,
-            statistic: 0.0,
-            kappa: 1.0,
-            beta: 0.0,
-            flagged_now: false,
-            cleared_now: false,
-            diagnosis: None,
-            decided_now: false,
-        }; N];
-        let mut ekf_steps = 0;
-        // Step 2 for the banks already running (they predict over the last
-        // sample with the command held, then update with this measurement).
-        // With no wheel flagged (the nominal case) nothing of this runs.
-        if let Some(dt) = dt.filter(|_| self.banks.iter().any(Option::is_some)) {
-            let believed = self.believed_health();
-            for (i, slot) in self.banks.iter_mut().enumerate() {
-                let Some(bank) = slot else {
-                    continue;
-                };
-                let mut base = believed;
-                base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
-                bank.step(&self.sc, &base, &u, dt, valid.then_some(&z), &self.r)?;
-                ekf_steps += 5;
-            }
+        self.report.begin(t);
+        if let Some(dt) = dt {
+            self.report.ekf_steps = self.step_banks(dt, valid.then_some(&z))?;
         }
-        // Step 1 for every wheel.
         for i in 0..N {
-            let det = &mut self.detectors[i];
-            let mut transition = Transition::None;
-            if valid {
-                let axis_rate = self.sc.wheels()[i].axis.dot(gyro);
-                if let Some(dt) = dt {
-                    transition = det.update(
-                        &self.cfg.detector,
-                        &self.sc,
-                        i,
-                        wheel_speed[i],
-                        axis_rate,
-                        u[i],
-                        dt,
-                    )?;
-                } else {
-                    det.update(
-                        &self.cfg.detector,
-                        &self.sc,
-                        i,
-                        wheel_speed[i],
-                        axis_rate,
-                        u[i],
-                        1.0,
-                    )?;
-                }
-            } else {
-                det.break_sequence();
-            }
-            let rep = &mut reports[i];
-            rep.flagged = det.flagged();
-            rep.statistic = det.statistic();
-            rep.kappa = det.estimate()[0];
-            rep.beta = det.estimate()[1];
-            match transition {
-                Transition::Flagged => {
-                    rep.flagged_now = true;
-                    self.banks[i] = Some(Bank::new(
-                        &self.sc,
-                        &self.cfg.bank,
-                        Self::hypotheses(i),
-                        &z,
-                        &self.r,
-                        self.cfg.dt,
-                    ));
-                    self.decisions[i] = Decision::Pending;
-                }
-                Transition::Cleared => {
-                    rep.cleared_now = true;
-                    self.banks[i] = None;
-                    self.decisions[i] = Decision::Pending;
-                }
-                Transition::None => {}
-            }
+            let transition = self.test_wheel(i, dt, gyro, wheel_speed, valid)?;
+            self.bank_life_cycle(i, transition, &z);
         }
-        let mut fused = SVector::<f64, OS>::zeros();
-        let mut n_banks = 0;
-        for i in 0..N {
-            if let Some(bank) = self.banks[i].as_ref() {
-                if !reports[i].flagged_now {
-                    let d = self.diagnose(bank);
-                    if d.decision != Decision::Pending && d.decision != self.decisions[i] {
-                        reports[i].decided_now = true;
-                        self.decisions[i] = d.decision;
-                    }
-                    reports[i].diagnosis = Some(d);
-                }
-                fused += bank.fused_state();
-                n_banks += 1;
-            }
-        }
-        let fused_state = if n_banks > 0 {
-            fused / n_banks as f64
-        } else {
-            z
-        };
-        let mut mode = 0;
-        for (i, r) in reports.iter().enumerate() {
-            if r.flagged {
-                mode |= 1 << i;
-            }
-        }
+        self.decide_and_fuse(&z);
+        self.report.skipped = !valid;
+        self.report.finish();
+        self.push_events();
         if !valid {
             self.skipped += 1;
         }
         self.last_t = Some(t);
         self.last_cmd = *wheel_cmds;
         self.steps += 1;
-        Ok(MemmaeOutput {
-            t,
-            wheels: reports,
-            mode,
-            fused_state,
-            ekf_steps,
-            skipped: !valid,
-        })
+        Ok(&self.report)
+    }
+
+    /// Step 2 for the banks already running: they predict over the last
+    /// sample with the command held, then update with this measurement.
+    /// With no wheel flagged (the nominal case) nothing of this runs.
+    fn step_banks(&mut self, dt: f64, z: Option<&SVector<f64, OS>>) -> Result<u32> {
+        if self.banks.iter().all(Option::is_none) {
+            return Ok(0);
+        }
+        let believed = self.believed_health();
+        let u = self.last_cmd;
+        let mut ekf_steps = 0;
+        for (i, slot) in self.banks.iter_mut().enumerate() {
+            let Some(bank) = slot else {
+                continue;
+            };
+            let mut base = believed;
+            base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
+            bank.step(&self.sc, &base, &u, dt, z, &self.r)?;
+            ekf_steps += BANK_SIZE as u32;
+        }
+        Ok(ekf_steps)
+    }
+
+    /// Step 1 for wheel `i`: the RLS update and the test.
+    fn test_wheel(
+        &mut self,
+        i: usize,
+        dt: Option<f64>,
+        gyro: &Vector3<f64>,
+        wheel_speed: &SVector<f64, N>,
+        valid: bool,
+    ) -> Result<Transition> {
+        let det = &mut self.detectors[i];
+        let mut transition = Transition::None;
+        if valid {
+            let axis_rate = self.sc.wheels()[i].axis.dot(gyro);
+            let u = self.last_cmd[i];
+            let cfg = &self.cfg.detector;
+            // the first sample only primes the detector's previous sample
+            let tr = det.update(cfg, &self.sc, i, wheel_speed[i], axis_rate, u, dt.unwrap_or(1.0))?;
+            if dt.is_some() {
+                transition = tr;
+            }
+        } else {
+            det.break_sequence();
+        }
+        let rep = &mut self.report.wheels_mut()[i];
+        rep.state = if det.flagged() {
+            WheelState::Flagged
+        } else {
+            WheelState::Healthy
+        };
+        rep.statistic = det.statistic();
+        rep.kappa = det.estimate()[0];
+        rep.beta = det.estimate()[1];
+        Ok(transition)
+    }
+
+    /// A bank starts when its wheel is flagged and is dropped when it clears.
+    fn bank_life_cycle(&mut self, i: usize, transition: Transition, z: &SVector<f64, OS>) {
+        let rep = &mut self.report.wheels_mut()[i];
+        match transition {
+            Transition::Flagged => {
+                rep.flagged_now = true;
+                self.banks[i] = Some(Bank::new(
+                    &self.sc,
+                    &self.cfg.bank,
+                    Self::hypotheses(i),
+                    z,
+                    &self.r,
+                    self.cfg.dt,
+                ));
+                self.decisions[i] = Decision::Pending;
+            }
+            Transition::Cleared => {
+                rep.cleared_now = true;
+                self.banks[i] = None;
+                self.decisions[i] = Decision::Pending;
+            }
+            Transition::None => {}
+        }
+    }
+
+    /// Each running bank's diagnosis and decision; the fused state (eq. 18)
+    /// averaged over the banks, the measurement itself when none runs.
+    fn decide_and_fuse(&mut self, z: &SVector<f64, OS>) {
+        let mut fused = SVector::<f64, OS>::zeros();
+        let mut n_banks = 0;
+        for i in 0..N {
+            let Some(bank) = self.banks[i].as_ref() else {
+                continue;
+            };
+            if !self.report.wheels()[i].flagged_now {
+                let d = self.diagnose(bank);
+                let rep = &mut self.report.wheels_mut()[i];
+                if d.decision != Decision::Pending && d.decision != self.decisions[i] {
+                    rep.decided_now = true;
+                    self.decisions[i] = d.decision;
+                }
+                rep.diagnosis = Some(d);
+            }
+            fused += bank.fused_state();
+            n_banks += 1;
+        }
+        if n_banks > 0 {
+            let f = fused / n_banks as f64;
+            self.report.set_fused(f.iter().copied());
+        } else {
+            self.report.set_fused(z.iter().copied());
+        }
+    }
+
+    /// Flag, clear and decision events, wheel by wheel.
+    fn push_events(&mut self) {
+        for i in 0..N {
+            let w = self.report.wheels()[i];
+            if w.flagged_now {
+                self.report.push_event(i, EventKind::Flagged, f64::NAN, f64::NAN);
+            }
+            if w.cleared_now {
+                self.report.push_event(i, EventKind::Cleared, f64::NAN, f64::NAN);
+            }
+            if let (true, Some(d)) = (w.decided_now, w.diagnosis) {
+                let est = match d.decision {
+                    Decision::Causes(_) => d.estimate,
+                    _ => f64::NAN,
+                };
+                self.report
+                    .push_event(i, EventKind::Diagnosed(d.decision), d.probability, est);
+            }
+        }
+    }
+}
+
+impl<const N: usize, const SS: usize, const OS: usize> Diagnoser for Memmae<N, SS, OS> {
+    fn wheel_count(&self) -> usize {
+        N
+    }
+    fn step_slices(
+        &mut self,
+        t: f64,
+        gyro: &[f64; 3],
+        wheel_speed: &[f64],
+        wheel_cmds: &[f64],
+    ) -> Result<&Report> {
+        let w = fixed::<N>(wheel_speed, "wheel_speeds")?;
+        let c = fixed::<N>(wheel_cmds, "wheel_cmds")?;
+        self.step(t, &Vector3::from(*gyro), &w, &c)
+    }
+    fn report(&self) -> &Report {
+        &self.report
+    }
+    fn skipped(&self) -> u64 {
+        self.skipped
+    }
+    fn hypotheses(&self) -> &[Hypothesis] {
+        &[]
     }
 }
 

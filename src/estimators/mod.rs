@@ -1,30 +1,7 @@
 //! Estimators: RLS (paper eqs. 6-7), EKF (eqs. 8-9), hypothesis bank
 //! (eqs. 18-22), MEMMAE and the EMMAE baseline.
 
-/// A diagnosis cause (paper §3: the parameter that changed).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Cause {
-    /// Motor constant `K` (dead wheel or decreased reaction torque).
-    MotorConstant,
-    /// Viscous friction `b`.
-    Viscous,
-    /// Coulomb friction `c`.
-    Coulomb,
-    /// Bias torque.
-    Bias,
-}
-
-impl Cause {
-    /// The letter used in reports: `K`, `b`, `c`, `bias`.
-    pub fn letter(&self) -> &'static str {
-        match self {
-            Cause::MotorConstant => "K",
-            Cause::Viscous => "b",
-            Cause::Coulomb => "c",
-            Cause::Bias => "bias",
-        }
-    }
-}
+pub use crate::models::causes::Cause;
 
 pub mod bank;
 pub mod detector;
@@ -32,14 +9,20 @@ pub mod ekf;
 pub mod emmae;
 pub mod memmae;
 pub mod model;
+pub mod options;
+pub mod report;
 pub mod rls;
 
 pub use bank::{Bank, BankConfig, ParameterTuning};
 pub use detector::{DetectorConfig, WheelDetector};
 pub use ekf::{Ekf, Innovation};
-pub use emmae::{Emmae, EmmaeConfig, EmmaeOutput};
-pub use memmae::{CauseSet, Decision, Diagnosis, Memmae, MemmaeConfig, MemmaeOutput, WheelReport};
+pub use emmae::{Emmae, EmmaeConfig};
+pub use memmae::{Memmae, MemmaeConfig};
 pub use model::{FilterModel, Hypothesis};
+pub use report::{
+    CauseSet, Decision, Diagnoser, Diagnosis, Event, EventKind, Report, WheelReport, WheelState,
+    BANK_SIZE, MAX_WHEELS,
+};
 pub use rls::Rls;
 
 /// MEMMAE for the 3-wheel triad (state 7, observation 6).

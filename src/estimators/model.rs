@@ -28,7 +28,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use super::Cause;
 use crate::math::skew;
 use crate::models::dynamics::body_acceleration;
-use crate::models::wheel::{commanded_current, friction_parts, motor_torque};
+use crate::models::wheel::{friction_parts, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -63,15 +63,7 @@ impl Hypothesis {
     pub fn nominal_parameter<const N: usize>(&self, sc: &Spacecraft<N>) -> f64 {
         match *self {
             Hypothesis::NoFault | Hypothesis::DeliveredTorque { .. } => 0.0,
-            Hypothesis::Cause { wheel, cause } => {
-                let p = &sc.wheels()[wheel];
-                match cause {
-                    Cause::MotorConstant => 1.0,
-                    Cause::Viscous => p.viscous,
-                    Cause::Coulomb => p.coulomb,
-                    Cause::Bias => 0.0,
-                }
-            }
+            Hypothesis::Cause { wheel, cause } => cause.nominal(&sc.wheels()[wheel]),
         }
     }
 
@@ -79,26 +71,15 @@ impl Hypothesis {
     /// N m s/rad, `c` and bias and `δ` in N m.
     pub fn physical_parameter<const N: usize>(&self, sc: &Spacecraft<N>, theta: f64) -> f64 {
         match *self {
-            Hypothesis::Cause {
-                wheel,
-                cause: Cause::MotorConstant,
-            } => theta * sc.wheels()[wheel].motor_constant,
+            Hypothesis::Cause { wheel, cause } => cause.physical(&sc.wheels()[wheel], theta),
             _ => theta,
         }
     }
 
-    /// Projects the parameter onto its physical domain (gain ratio in
-    /// `[0, 1.5]`, friction coefficients non-negative).
+    /// Projects the parameter onto its physical domain (the cause table's).
     pub fn clamp_parameter(&self, theta: f64) -> f64 {
         match *self {
-            Hypothesis::Cause {
-                cause: Cause::MotorConstant,
-                ..
-            } => theta.clamp(0.0, 1.5),
-            Hypothesis::Cause {
-                cause: Cause::Viscous | Cause::Coulomb,
-                ..
-            } => theta.max(0.0),
+            Hypothesis::Cause { cause, .. } => cause.clamp(theta),
             _ => theta,
         }
     }
@@ -114,12 +95,7 @@ impl Hypothesis {
             return None;
         };
         let mut h = WheelHealth::nominal(&sc.wheels()[wheel]);
-        match cause {
-            Cause::MotorConstant => h.motor_scale = theta,
-            Cause::Viscous => h.viscous = theta,
-            Cause::Coulomb => h.coulomb = theta,
-            Cause::Bias => h.bias = theta,
-        }
+        cause.apply(&mut h, theta);
         Some((wheel, h))
     }
 }
@@ -154,50 +130,26 @@ impl<const N: usize> FilterModel<'_, N> {
             let p = &sc.wheels()[i];
             let w = speed[i];
             let mut h = self.base[i];
-            // what θ replaces on the hypothesis wheel, and ∂τ/∂θ before the sign is known
+            // what θ replaces on the hypothesis wheel
             let mut delivered = None;
-            let mut coulomb = false;
+            let mut cause = None;
             if target == Some(i) {
                 h = WheelHealth::nominal(p);
                 match self.hypothesis {
-                    Hypothesis::DeliveredTorque { .. } => {
-                        delivered = Some(theta);
-                        d_theta[i] = 1.0;
-                    }
-                    Hypothesis::Cause {
-                        cause: Cause::MotorConstant,
-                        ..
-                    } => {
-                        h.motor_scale = theta;
-                        d_theta[i] = p.motor_constant * commanded_current(p, u[i]);
-                    }
-                    Hypothesis::Cause {
-                        cause: Cause::Viscous,
-                        ..
-                    } => {
-                        h.viscous = theta;
-                        d_theta[i] = -w;
-                    }
-                    Hypothesis::Cause {
-                        cause: Cause::Coulomb,
-                        ..
-                    } => {
-                        h.coulomb = theta;
-                        coulomb = true;
-                    }
-                    Hypothesis::Cause {
-                        cause: Cause::Bias, ..
-                    } => {
-                        h.bias = theta;
-                        d_theta[i] = 1.0;
+                    Hypothesis::DeliveredTorque { .. } => delivered = Some(theta),
+                    Hypothesis::Cause { cause: c, .. } => {
+                        c.apply(&mut h, theta);
+                        cause = Some(c);
                     }
                     Hypothesis::NoFault => {}
                 }
             }
             let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
-            if coulomb {
-                d_theta[i] = -sign;
-            }
+            d_theta[i] = match (delivered, cause) {
+                (Some(_), _) => 1.0,
+                (None, Some(c)) => c.torque_derivative(p, u[i], w, sign),
+                (None, None) => 0.0,
+            };
             tau[i] = delivered.unwrap_or_else(|| motor_torque(p, &h, u[i], w)) - f;
             d_speed[i] = -df;
         }

@@ -1,6 +1,7 @@
 //! Fault kinds of SPEC §3.2 (paper §2.2) and the effective wheel parameters
 //! they produce.
 
+use super::causes::Cause;
 use super::spacecraft::WheelParams;
 
 /// One fault kind with its magnitude.
@@ -20,8 +21,7 @@ pub enum FaultKind {
 
 impl FaultKind {
     /// The diagnosis cause letter of the paper (`K`, `b`, `c`, `bias`).
-    pub fn cause(&self) -> crate::estimators::Cause {
-        use crate::estimators::Cause;
+    pub fn cause(&self) -> Cause {
         match self {
             FaultKind::Dead | FaultKind::Gain(_) => Cause::MotorConstant,
             FaultKind::Viscous(_) => Cause::Viscous,

@@ -2,12 +2,14 @@
 //! faults (SPEC §3.2), external disturbances, and the coupled dynamics that
 //! both the simulator and the estimators use.
 
+pub mod causes;
 pub mod disturbances;
 pub mod dynamics;
 pub mod faults;
 pub mod spacecraft;
 pub mod wheel;
 
+pub use causes::{Cause, CauseInfo, CAUSE_COUNT, CAUSE_TABLE};
 pub use disturbances::Disturbances;
 pub use dynamics::{PlantState, StateDerivative};
 pub use faults::{FaultKind, WheelHealth};

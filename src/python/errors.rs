@@ -28,11 +28,26 @@ pub fn input_error(msg: impl Into<String>) -> PyErr {
     raise("InputError", msg.into())
 }
 
+/// A bad configuration value or option.
+pub fn config_error(msg: impl Into<String>) -> PyErr {
+    raise("ConfigError", msg.into())
+}
+
+/// A batch error naming the 0-based row; the exception class is the one
+/// the same failure raises from `step()`.
+pub fn row_error(py: Python<'_>, (k, e): (usize, Error)) -> PyErr {
+    let err: PyErr = e.into();
+    let msg = format!("row {k}: {}", err.value(py));
+    PyErr::from_type(err.get_type(py), msg)
+}
+
 impl From<Error> for PyErr {
     fn from(e: Error) -> PyErr {
         let class = match e {
             Error::InvalidParameter { .. } => "ConfigError",
-            Error::NonFinite { .. } | Error::NonIncreasingTime { .. } => "InputError",
+            Error::NonFinite { .. }
+            | Error::NonIncreasingTime { .. }
+            | Error::WrongLength { .. } => "InputError",
             Error::NotPositiveDefinite { .. } => "NumericalError",
         };
         raise(class, e.to_string())

@@ -1,0 +1,39 @@
+"""Monte Carlo campaigns: random fault scenarios, detection statistics.
+
+Each run ``i`` of a campaign with seed ``S`` is generated from its own
+generator ``numpy.random.default_rng([S, i])``, so a run's scenario, its
+simulation seed and its results depend only on ``(S, i)``: not on the number
+of workers, the chunking, the scheduler or an interruption. Runs are computed
+in chunks; each finished chunk is written to ``DIR/parts/`` at once, so an
+interrupted campaign keeps what it finished and ``resume=True`` computes only
+the missing chunks. ``DIR/runs.parquet`` is the concatenation ordered by run
+index and method.
+
+Execution is local by default (a process pool on all cores, at most two
+chunks per worker in flight) or on a Dask ``distributed`` cluster
+(``scheduler="tcp://host:port"`` or a ``Client``), where every chunk is a
+task with retries; a lost worker's chunks are recomputed elsewhere, and a
+chunk is written once, keyed by its first run index.
+"""
+
+from __future__ import annotations
+
+from .evaluation import CAUSE_OF_KIND, ROC_FALSE_ALARMS, evaluate, run_chunk
+from .executors import CHUNK, METHODS, run
+from .scenarios import DURATION, RunSpec, generate
+from .summary import summarize, write_outputs
+
+__all__ = [
+    "CAUSE_OF_KIND",
+    "CHUNK",
+    "DURATION",
+    "METHODS",
+    "ROC_FALSE_ALARMS",
+    "RunSpec",
+    "evaluate",
+    "generate",
+    "run",
+    "run_chunk",
+    "summarize",
+    "write_outputs",
+]

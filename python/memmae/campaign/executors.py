@@ -1,0 +1,172 @@
+"""Where the runs are computed: a local process pool or a Dask
+``distributed`` cluster, chunk by chunk, each finished chunk written to
+``DIR/parts/`` at once so an interrupted campaign can resume."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from .evaluation import run_chunk
+
+__all__ = ["CHUNK", "METHODS", "run"]
+
+CHUNK = 10
+METHODS = ("memmae", "emmae")
+
+
+def _chunks(runs: int, size: int) -> list[tuple[int, int]]:
+    return [(s, min(s + size, runs)) for s in range(0, runs, size)]
+
+
+def _part_path(out: Path, start: int) -> Path:
+    return out / "parts" / f"chunk-{start:09d}.parquet"
+
+
+def _write_part(out: Path, start: int, rows: list[dict[str, Any]]) -> None:
+    import pandas as pd
+
+    path = _part_path(out, start)
+    tmp = path.with_suffix(".tmp")
+    pd.DataFrame(rows).to_parquet(tmp, index=False)
+    os.replace(tmp, path)  # a part is either complete or absent
+
+
+def _local(
+    todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], workers: int
+) -> Iterator[tuple[int, list]]:
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending: dict[Any, int] = {}
+        queue = list(todo)
+        try:
+            while queue or pending:
+                while queue and len(pending) < 2 * workers:
+                    start, stop = queue.pop(0)
+                    pending[pool.submit(run_chunk, seed, start, stop, methods)] = start
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    start = pending.pop(fut)
+                    yield start, fut.result()
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+
+
+def _dask(
+    todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], scheduler: Any
+) -> Iterator[tuple[int, list]]:
+    from distributed import Client, as_completed
+
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        window = max(2 * sum(client.nthreads().values()), 2)
+        queue = list(todo)
+
+        def submit(start: int, stop: int) -> Any:
+            return client.submit(
+                run_chunk,
+                seed,
+                start,
+                stop,
+                methods,
+                key=f"memmae-campaign-{seed}-{start}-{stop}",
+                retries=5,
+                pure=False,
+            )
+
+        ac = as_completed()
+        while queue and ac.count() < window:
+            ac.add(submit(*queue.pop(0)))
+        for fut in ac:
+            start = int(fut.key.split("-")[-2])
+            rows = fut.result()
+            fut.release()
+            yield start, rows
+            if queue:
+                ac.add(submit(*queue.pop(0)))
+    finally:
+        if not isinstance(scheduler, Client):
+            client.close()
+
+
+def run(
+    runs: int,
+    seed: int = 0,
+    methods: Sequence[str] = METHODS,
+    workers: int | None = None,
+    scheduler: Any = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    on_chunk: Callable[[int], None] | None = None,
+    chunk: int = CHUNK,
+) -> Any:
+    """Runs a campaign; returns the ``runs`` table as a pandas DataFrame.
+
+    With ``out``, each finished chunk is written under ``out/parts`` and the
+    table to ``out/runs.parquet``; ``resume`` reuses finished chunks.
+    ``on_chunk(start)`` is called after each chunk is stored (tests use it to
+    interrupt or kill workers).
+    """
+    import pandas as pd
+
+    if runs < 1:
+        raise InputError(f"runs: must be at least 1, got {runs}")
+    methods = tuple(methods)
+    for m in methods:
+        if m not in METHODS:
+            raise InputError(f"methods: unknown method {m!r} (expected memmae or emmae)")
+    workers = workers or os.cpu_count() or 1
+    if chunk < 1:
+        raise InputError(f"chunk: must be at least 1, got {chunk}")
+    chunks = _chunks(runs, chunk)
+    results: dict[int, list[dict[str, Any]]] = {}
+    out_dir = Path(out) if out is not None else None
+    if out_dir is not None:
+        (out_dir / "parts").mkdir(parents=True, exist_ok=True)
+        if resume:
+            for start, _ in chunks:
+                if _part_path(out_dir, start).exists():
+                    results[start] = pd.read_parquet(_part_path(out_dir, start)).to_dict("records")
+        else:
+            for p in (out_dir / "parts").glob("chunk-*.parquet"):
+                p.unlink()
+    todo = [c for c in chunks if c[0] not in results]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=runs,
+            initial=sum(b - a for a, b in chunks if a in results),
+            unit="run",
+            disable=None,
+        )
+    source = (
+        _dask(todo, seed, methods, scheduler)
+        if scheduler is not None
+        else _local(todo, seed, methods, workers)
+    )
+    sizes = dict(chunks)
+    for start, rows in source:
+        if start in results:  # a retried task finishing twice: keep the first
+            continue
+        results[start] = rows
+        if out_dir is not None:
+            _write_part(out_dir, start, rows)
+        if bar is not None:
+            bar.update(sizes[start] - start)
+        if on_chunk is not None:
+            on_chunk(start)
+    if bar is not None:
+        bar.close()
+    frame = pd.DataFrame([r for start in sorted(results) for r in results[start]])
+    frame = frame.sort_values(["run", "method"], kind="stable").reset_index(drop=True)
+    if out_dir is not None:
+        frame.to_parquet(out_dir / "runs.parquet", index=False)
+    return frame

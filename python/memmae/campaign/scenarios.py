@@ -1,0 +1,93 @@
+"""The randomized scenarios of a campaign: one :class:`RunSpec` per run,
+drawn from ``numpy.random.default_rng([campaign_seed, index])`` only, so a
+run never depends on workers, chunking or interruptions."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import SpacecraftConfig
+from ..scenarios import FaultSpec, Maneuver, Scenario
+
+__all__ = ["DURATION", "RunSpec", "generate"]
+
+DURATION = 120.0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One randomized scenario and the estimator's mismatched model."""
+
+    index: int
+    sim_seed: int
+    preset: str
+    scenario: Scenario
+    inertia_scale: tuple[float, float, float]
+    friction_scale: tuple[float, ...]
+    gyro_bias: tuple[float, float, float]
+
+    def plant(self) -> SpacecraftConfig:
+        """The simulated spacecraft (the preset itself)."""
+        return SpacecraftConfig.preset(self.preset)
+
+    def model(self) -> SpacecraftConfig:
+        """The configuration handed to the estimator: inertia, friction and
+        gyro bias off from the plant's."""
+        cfg = self.plant()
+        j = np.array(cfg.inertia) * np.diag(self.inertia_scale)
+        wheels = tuple(
+            dataclasses.replace(
+                w, viscous=w.viscous * s, coulomb=w.coulomb * s, stribeck=w.stribeck * s
+            )
+            for w, s in zip(cfg.wheels, self.friction_scale)
+        )
+        sensors = dataclasses.replace(cfg.sensors, gyro_bias=self.gyro_bias)
+        return cfg.with_changes(inertia=tuple(map(tuple, j)), wheels=wheels, sensors=sensors)
+
+
+def generate(campaign_seed: int, index: int) -> RunSpec:
+    """The scenario of run ``index`` (deterministic in ``(campaign_seed, index)``)."""
+    rng = np.random.default_rng([campaign_seed, index])
+    preset = "reference" if rng.random() < 0.6 else "pyramid4"
+    n = 3 if preset == "reference" else 4
+    kind = rng.choice(["slew", "pointing", "sinusoidal"], p=[0.2, 0.2, 0.6])
+    if kind == "sinusoidal":
+        maneuver = Maneuver(
+            amplitude_deg=tuple(float(v) for v in rng.uniform(5, 30, 3)),
+            period=tuple(float(v) for v in rng.uniform(20, 80, 3)),
+        )
+    else:
+        lim = (90.0, 60.0, 180.0) if kind == "slew" else (45.0, 45.0, 90.0)
+        maneuver = Maneuver.target(*(float(rng.uniform(-m, m)) for m in lim))
+    n_faults = int(rng.choice([0, 1, 2], p=[0.25, 0.5, 0.25]))
+    wheels = rng.choice(np.arange(1, n + 1), size=n_faults, replace=False)
+    nominal = SpacecraftConfig.preset(preset).wheels[0]
+    faults: list[FaultSpec] = []
+    for w in sorted(int(x) for x in wheels):
+        fk = str(rng.choice(["dead", "gain", "viscous", "coulomb", "bias"]))
+        magnitude = {
+            "dead": 0.0,
+            "gain": float(rng.uniform(0.0, 0.7)),
+            "viscous": nominal.viscous * float(rng.uniform(10, 200)),
+            "coulomb": nominal.coulomb * float(rng.uniform(3, 20)),
+            "bias": float(rng.uniform(0.005, 0.05) * rng.choice([-1.0, 1.0])),
+        }[fk]
+        onset = round(float(rng.uniform(10, DURATION - 40)), 1)
+        length = round(float(rng.uniform(10, 30)), 1)
+        end = min(onset + length, DURATION - 5)
+        faults.append(FaultSpec(w, fk, onset, end, magnitude))
+        if rng.random() < 0.2 and end + 12 < DURATION - 5:  # intermittent: once more
+            again = round(end + float(rng.uniform(5, 10)), 1)
+            faults.append(FaultSpec(w, fk, again, min(again + length, DURATION - 2), magnitude))
+    return RunSpec(
+        index=index,
+        sim_seed=int(rng.integers(0, 2**31)),
+        preset=preset,
+        scenario=Scenario(f"run{index}", maneuver, tuple(faults), DURATION),
+        inertia_scale=tuple(float(v) for v in rng.uniform(0.9, 1.1, 3)),
+        friction_scale=tuple(float(v) for v in rng.uniform(0.7, 1.3, n)),
+        gyro_bias=tuple(float(v) for v in rng.uniform(-2e-5, 2e-5, 3)),
+    )

@@ -1,0 +1,228 @@
+//! Tuning options by name: the one owner of the estimators' defaults,
+//! units and validation. The bindings, the TOML `[detector]` /
+//! `[diagnoser]` tables, the CLI and the docs all read [`OPTIONS`] and go
+//! through [`MemmaeConfig::set`] / [`EmmaeConfig::set`], so nothing above
+//! the core states a default of its own.
+
+use super::emmae::EmmaeConfig;
+use super::memmae::MemmaeConfig;
+use crate::error::{Error, Result};
+
+/// Where an option lives in a spacecraft TOML file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Table {
+    /// `[detector]`: MEMMAE step 1.
+    Detector,
+    /// `[diagnoser]`: the EKF banks (MEMMAE step 2 and EMMAE).
+    Diagnoser,
+    /// `[sensors]`: sample time and noise, shared with the simulator.
+    Sensors,
+}
+
+impl Table {
+    /// The TOML table name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Table::Detector => "detector",
+            Table::Diagnoser => "diagnoser",
+            Table::Sensors => "sensors",
+        }
+    }
+}
+
+/// One tunable option.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptionInfo {
+    /// Key (TOML and keyword argument).
+    pub key: &'static str,
+    /// TOML table.
+    pub table: Table,
+    /// Whether MEMMAE uses it.
+    pub memmae: bool,
+    /// Whether EMMAE uses it.
+    pub emmae: bool,
+    /// Unit (`""` when dimensionless, `"samples"` for counts).
+    pub unit: &'static str,
+    /// What it does.
+    pub doc: &'static str,
+}
+
+const fn opt(
+    key: &'static str,
+    table: Table,
+    memmae: bool,
+    emmae: bool,
+    unit: &'static str,
+    doc: &'static str,
+) -> OptionInfo {
+    OptionInfo {
+        key,
+        table,
+        memmae,
+        emmae,
+        unit,
+        doc,
+    }
+}
+
+/// Every option, in documentation order.
+#[rustfmt::skip]
+pub const OPTIONS: &[OptionInfo] = &[
+    opt("forgetting_factor", Table::Detector, true, false, "", "RLS forgetting factor lambda, in (0, 1)"),
+    opt("false_alarm", Table::Detector, true, false, "", "per-sample false-alarm probability of the step-1 test, in (0, 1)"),
+    opt("clear_level", Table::Detector, true, false, "", "probability level of the clearing threshold, in (false_alarm, 1)"),
+    opt("confirm_samples", Table::Detector, true, false, "samples", "consecutive samples above threshold to flag"),
+    opt("clear_samples", Table::Detector, true, false, "samples", "consecutive samples below the clearing threshold to clear"),
+    opt("torque_noise", Table::Detector, true, false, "N m", "residual standard deviation of the step-1 regression (NaN: derived from the sensor noise)"),
+    opt("model_noise", Table::Detector, true, false, "N m", "model-error floor added to the step-1 residual variance"),
+    opt("probability_floor", Table::Diagnoser, true, true, "", "lower bound of every hypothesis probability"),
+    opt("ambiguity_ratio", Table::Diagnoser, true, false, "", "causes within this ratio of the best stay plausible"),
+    opt("decision_probability", Table::Diagnoser, true, false, "", "probability at which a cause bank decides, in (0.5, 1)"),
+    opt("detection_probability", Table::Diagnoser, false, true, "", "probability at which EMMAE declares a hypothesis, in (0, 1)"),
+    opt("body_torque_noise", Table::Diagnoser, true, true, "N m/sqrt(s)", "unmodelled body torque density of the filters"),
+    opt("wheel_torque_noise", Table::Diagnoser, true, true, "N m/sqrt(s)", "unmodelled wheel torque density of the filters"),
+    opt("torque_random_walk", Table::Diagnoser, false, true, "N m/sqrt(s)", "random walk of EMMAE's unknown wheel torque"),
+    opt("dt", Table::Sensors, true, true, "s", "sample time"),
+    opt("gyro_noise", Table::Sensors, true, true, "rad/s", "gyro noise standard deviation"),
+    opt("wheel_speed_noise", Table::Sensors, true, true, "rad/s", "tachometer noise standard deviation"),
+];
+
+/// The option named `key`.
+pub fn option(key: &str) -> Option<&'static OptionInfo> {
+    OPTIONS.iter().find(|o| o.key == key)
+}
+
+fn unknown() -> Error {
+    Error::InvalidParameter {
+        name: "option",
+        wheel: 0,
+        reason: "unknown key (see OPTIONS)",
+    }
+}
+
+/// A whole number of samples, at least 1.
+fn count(v: f64, name: &'static str) -> Result<u32> {
+    if v.is_finite() && v >= 1.0 && v <= 1e6 && libm::trunc(v) == v {
+        Ok(v as u32)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            wheel: 0,
+            reason: "must be a whole number from 1 to 1000000",
+        })
+    }
+}
+
+impl MemmaeConfig {
+    /// The value of option `key` (`None` for keys MEMMAE does not use;
+    /// NaN for an unset optional value).
+    pub fn get(&self, key: &str) -> Option<f64> {
+        let d = &self.detector;
+        let b = &self.bank;
+        Some(match key {
+            "forgetting_factor" => d.forgetting_factor,
+            "false_alarm" => d.false_alarm,
+            "clear_level" => d.clear_level,
+            "confirm_samples" => f64::from(d.confirm_samples),
+            "clear_samples" => f64::from(d.clear_samples),
+            "torque_noise" => d.torque_noise.unwrap_or(f64::NAN),
+            "model_noise" => d.model_noise,
+            "probability_floor" => b.probability_floor,
+            "ambiguity_ratio" => self.ambiguity_ratio,
+            "decision_probability" => self.decision_probability,
+            "body_torque_noise" => b.body_torque_noise,
+            "wheel_torque_noise" => b.wheel_torque_noise,
+            "dt" => self.dt,
+            "gyro_noise" => self.gyro_noise,
+            "wheel_speed_noise" => self.wheel_speed_noise,
+            _ => return None,
+        })
+    }
+
+    /// Sets option `key` (checked as a whole by [`MemmaeConfig::validate`]).
+    pub fn set(&mut self, key: &str, v: f64) -> Result<()> {
+        let d = &mut self.detector;
+        let b = &mut self.bank;
+        match key {
+            "forgetting_factor" => d.forgetting_factor = v,
+            "false_alarm" => d.false_alarm = v,
+            "clear_level" => d.clear_level = v,
+            "confirm_samples" => d.confirm_samples = count(v, "confirm_samples")?,
+            "clear_samples" => d.clear_samples = count(v, "clear_samples")?,
+            "torque_noise" => d.torque_noise = (!v.is_nan()).then_some(v),
+            "model_noise" => d.model_noise = v,
+            "probability_floor" => b.probability_floor = v,
+            "ambiguity_ratio" => self.ambiguity_ratio = v,
+            "decision_probability" => self.decision_probability = v,
+            "body_torque_noise" => b.body_torque_noise = v,
+            "wheel_torque_noise" => b.wheel_torque_noise = v,
+            "dt" => self.dt = v,
+            "gyro_noise" => self.gyro_noise = v,
+            "wheel_speed_noise" => self.wheel_speed_noise = v,
+            _ => return Err(unknown()),
+        }
+        Ok(())
+    }
+}
+
+impl EmmaeConfig {
+    /// The value of option `key` (`None` for keys EMMAE does not use).
+    pub fn get(&self, key: &str) -> Option<f64> {
+        let b = &self.bank;
+        Some(match key {
+            "probability_floor" => b.probability_floor,
+            "detection_probability" => self.detection_probability,
+            "body_torque_noise" => b.body_torque_noise,
+            "wheel_torque_noise" => b.wheel_torque_noise,
+            "torque_random_walk" => b.parameter_noise.delivered_torque,
+            "dt" => self.dt,
+            "gyro_noise" => self.gyro_noise,
+            "wheel_speed_noise" => self.wheel_speed_noise,
+            _ => return None,
+        })
+    }
+
+    /// Sets option `key` (checked when the estimator is built).
+    pub fn set(&mut self, key: &str, v: f64) -> Result<()> {
+        let b = &mut self.bank;
+        match key {
+            "probability_floor" => b.probability_floor = v,
+            "detection_probability" => self.detection_probability = v,
+            "body_torque_noise" => b.body_torque_noise = v,
+            "wheel_torque_noise" => b.wheel_torque_noise = v,
+            "torque_random_walk" => b.parameter_noise.delivered_torque = v,
+            "dt" => self.dt = v,
+            "gyro_noise" => self.gyro_noise = v,
+            "wheel_speed_noise" => self.wheel_speed_noise = v,
+            _ => return Err(unknown()),
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_option_round_trips_and_is_used_by_a_method() {
+        let mut m = MemmaeConfig::default();
+        let mut e = EmmaeConfig::default();
+        for o in OPTIONS {
+            assert!(o.memmae || o.emmae, "{} is used by no method", o.key);
+            assert_eq!(m.get(o.key).is_some(), o.memmae, "{}", o.key);
+            assert_eq!(e.get(o.key).is_some(), o.emmae, "{}", o.key);
+            if let Some(v) = m.get(o.key).filter(|v| !v.is_nan()) {
+                m.set(o.key, v).unwrap();
+            }
+            if let Some(v) = e.get(o.key) {
+                e.set(o.key, v).unwrap();
+            }
+        }
+        assert_eq!(m, MemmaeConfig::default());
+        assert_eq!(e, EmmaeConfig::default());
+        assert!(m.set("confirm_samples", 2.5).is_err());
+        assert!(m.set("clear_samples", -1.0).is_err());
+        assert!(m.set("nonsense", 1.0).is_err());
+    }
+}
