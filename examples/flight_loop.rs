@@ -70,7 +70,11 @@ fn main() {
                 .filter(|i| mode & (1 << i) != 0)
                 .map(|i| format!("RW{}", i + 1))
                 .collect();
-            let names = if names.is_empty() { "none".to_string() } else { names.join("+") };
+            let names = if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join("+")
+            };
             println!("t = {t:5.1} s: flagged wheels {names}");
             last_mode = mode;
         }

@@ -19,7 +19,14 @@ fn simulate_from(
     wheel0: [f64; 3],
 ) -> Vec<Sample<3>> {
     let count = (seconds / 0.1).round() as usize + 1;
-    support::simulate_with(Spacecraft::reference(), maneuver, faults, count, seed, wheel0)
+    support::simulate_with(
+        Spacecraft::reference(),
+        maneuver,
+        faults,
+        count,
+        seed,
+        wheel0,
+    )
 }
 
 fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {

@@ -26,10 +26,10 @@ def test_numpy_reference_bank_equals_memmae_emmae() -> None:
     for k in range(1, len(run.t)):
         step(x, ps, probs, run.cmd[k - 1], z[k], p.dt, p.Q, p.r, p.floor, *p.args())
         o = e.step(run.t[k], run.gyro[k], run.wheel_speed[k], run.cmd[k])
-        worst = max(worst, float(np.abs(np.array(o.probabilities) - probs).max()))
+        worst = max(worst, float(np.abs(np.array(o.hypothesis_probabilities) - probs).max()))
         assert np.allclose(o.fused_state, probs @ x[:, :6], rtol=1e-9, atol=1e-12)
     assert worst < 1e-9
-    assert o.flagged_wheel == 1  # RW1 dead from 14 s
+    assert o.faulty_wheels == [1]  # RW1 dead from 14 s
 
 
 def test_bench_quick_writes_every_key(tmp_path: Path) -> None:

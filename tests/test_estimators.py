@@ -36,20 +36,27 @@ def test_emmae_step_and_run_agree_and_isolate_one_wheel(comparison: memmae.SimRu
     a, b = Emmae(r.spacecraft), Emmae(r.spacecraft)
     steps = [a.step(r.t[k], r.gyro[k], r.wheel_speed[k], r.cmd[k]) for k in range(len(r.t))]
     batch = b.run(r.t, r.gyro, r.wheel_speed, r.cmd)
-    assert batch["probabilities"].tobytes() == np.array([s.probabilities for s in steps]).tobytes()
+    batch_p = batch["hypothesis_probabilities"]
+    assert batch_p.tobytes() == np.array([s.hypothesis_probabilities for s in steps]).tobytes()
+    # one result shape for every method: the same keys as MEMMAE's run
+    assert set(batch) == set(
+        Memmae(r.spacecraft).run(r.t[:2], r.gyro[:2], r.wheel_speed[:2], r.cmd[:2])
+    )
+    assert [(s.t, *e) for s in steps for e in s.events] == batch["events"]
     assert a.hypotheses == ["none", "RW1", "RW2", "RW3"]
     assert all(len(s.faulty_wheels) <= 1 for s in steps)
     full = Emmae(r.spacecraft, full=True)
     assert len(full.hypotheses) == 13 and full.hypotheses[1] == "RW1:K"
     s = full.step(0.0, r.gyro[0], r.wheel_speed[0], r.cmd[0])
-    assert len(s.probabilities) == 13 and math.isclose(sum(s.probabilities), 1.0)
+    p = s.hypothesis_probabilities
+    assert len(p) == 13 and math.isclose(sum(p), 1.0)
 
 
 def test_result_objects_have_dicts() -> None:
     m = Memmae(SpacecraftConfig.reference())
     s = m.step(0.0, [0.0, 0.0, 0.0], [1.0, 2.0, 3.0], [0.0, 0.0, 0.0])
     d = s.to_dict()
-    assert d["flagged"] == [False, False, False] and d["fault_mode"] == 0
+    assert d["flagged"] == [False, False, False] and d["mode"] == 0
     assert d["fused_state"] == [0.0, 0.0, 0.0, 1.0, 2.0, 3.0]
 
 
@@ -121,7 +128,10 @@ def test_toml_tables_tune_the_estimators(tmp_path) -> None:
     assert SpacecraftConfig.load(p) == cfg
     run = memmae.simulate(get_scenario("comparison"), duration=20)
     strict = memmae.make_estimator(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
-    default = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    default = Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    # the tables apply however the estimator is built
+    direct = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    assert direct["statistic"].tobytes() == strict["statistic"].tobytes()
     first = lambda r: run.t[np.flatnonzero(r["flagged"][:, 0])[0]]  # noqa: E731
     # three confirmations instead of two: one sample later
     assert first(strict) == pytest.approx(first(default) + 0.1)
@@ -148,3 +158,40 @@ def test_extreme_inputs_raise_memmae_errors_never_panics(method: str) -> None:
                 errors.append(type(e).__name__)
                 break
     assert errors and set(errors) <= {"NumericalError", "InputError"}
+
+
+def test_cause_table_stubs_and_python_constants_agree() -> None:
+    from pathlib import Path
+
+    from memmae import _core, estimators, scenarios
+    from memmae.campaign import CAUSE_OF_KIND
+
+    letters = [c["letter"] for c in _core.CAUSES]
+    assert letters == ["K", "b", "c", "bias"]
+    assert list(estimators.CAUSE_LETTERS) == letters
+    assert set(CAUSE_OF_KIND.values()) == set(letters)
+    assert set(CAUSE_OF_KIND) == set(scenarios.FAULT_KINDS)
+    assert estimators.CAUSE_UNITS["K"] == "N m/A"
+    # the stub documents the tables and the per-wheel probability layout
+    stub = (Path(memmae.__file__).parent / "_core.pyi").read_text()
+    for name in ("OPTIONS", "CAUSES", "FAULT_KINDS"):
+        assert f"{name}:" in stub
+    layout = ", ".join(letters)
+    assert f"no fault, {layout}" in stub
+    # the run arrays and the step dicts follow the table
+    cfg = SpacecraftConfig.reference()
+    run = memmae.simulate(get_scenario("comparison"), cfg, seed=2, duration=20)
+    r = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    assert r["probabilities"].shape[2] == len(letters) + 1
+    m = Memmae(cfg)
+    for k in range(len(run.t)):
+        s = m.step(run.t[k], run.gyro[k], run.wheel_speed[k], run.cmd[k])
+        for p in s.probabilities.values():
+            assert list(p) == ["none", *letters]
+    # decision codes: one bit per cause, "no fault" the next bit
+    codes = set(np.unique(r["decision"]))
+    assert codes <= {-1, 0, 1 << len(letters)} | set(range(1, 1 << len(letters)))
+    # the options table is the only source of defaults and of TOML keys
+    keys = {o["key"] for o in _core.OPTIONS}
+    assert estimators.DETECTOR_KEYS | estimators.DIAGNOSER_KEYS <= keys
+    assert {o["table"] for o in _core.OPTIONS} == {"detector", "diagnoser", "sensors"}

@@ -4,6 +4,7 @@ from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import disjoint_base
 
 __version__: str
 
@@ -85,6 +86,8 @@ OPTIONS: list[dict[str, Any]]
 """The estimators' tuning options (``key``, ``table``, ``methods``, ``default``, ``unit``)."""
 CAUSES: list[dict[str, Any]]
 """The cause table (``letter``, ``unit``, ``meaning``, domain, default tuning)."""
+FAULT_KINDS: dict[str, str]
+"""Fault kind name (``dead``, ``gain``, ...) to the letter of its cause."""
 
 def euler321_deg(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """``[roll, pitch, yaw]`` (deg, 3-2-1) of each row quaternion (scalar last)."""
@@ -135,7 +138,9 @@ class Step:
     def ekf_steps(self) -> int: ...
     @property
     def skipped(self) -> bool: ...
+    def to_dict(self) -> dict[str, Any]: ...
 
+@disjoint_base
 class Diagnoser:
     """A fault detector / diagnoser: streaming ``step`` and batch ``run``.
 

@@ -14,13 +14,12 @@ from typing import Any
 import numpy as np
 
 from .config import SpacecraftConfig
-from .estimators import make_estimator
+from .estimators import CAUSE_UNITS, make_estimator
 from .telemetry import Telemetry
 
 __all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
 
 EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate"]
-CAUSE_UNITS = {"K": "N m/A", "b": "N m s/rad", "c": "N m", "bias": "N m"}
 
 
 @dataclass

@@ -21,6 +21,9 @@ from .errors import ConfigError
 
 __all__ = [
     "CAUSES",
+    "CAUSE_LETTERS",
+    "CAUSE_OF_KIND",
+    "CAUSE_UNITS",
     "DETECTOR_KEYS",
     "DIAGNOSER_KEYS",
     "METHODS",
@@ -34,6 +37,12 @@ __all__ = [
 OPTIONS: list[dict[str, Any]] = list(_core.OPTIONS)
 #: The core's cause table: ``letter``, ``unit``, ``meaning``, domain, tuning defaults.
 CAUSES: list[dict[str, Any]] = list(_core.CAUSES)
+#: The causes' letters in bank order (``K``, ``b``, ``c``, ``bias``).
+CAUSE_LETTERS: tuple[str, ...] = tuple(c["letter"] for c in CAUSES)
+#: Unit of each cause's reported estimate.
+CAUSE_UNITS: dict[str, str] = {c["letter"]: c["unit"] for c in CAUSES}
+#: Fault kind to the letter of the cause that explains it (``dead`` -> ``K``).
+CAUSE_OF_KIND: dict[str, str] = dict(_core.FAULT_KINDS)
 #: Keys of the ``[detector]`` TOML table.
 DETECTOR_KEYS = frozenset(o["key"] for o in OPTIONS if o["table"] == "detector")
 #: Keys of the ``[diagnoser]`` TOML table.

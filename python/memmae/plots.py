@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .estimators import names_causes
+from .estimators import CAUSE_LETTERS, names_causes
 
 __all__ = [
     "plot_attitude",
@@ -92,7 +92,7 @@ def plot_cause_probabilities(
 ) -> Path:
     """Cause probabilities of one wheel's bank over time (paper Fig. 11)."""
     fig, (a,) = _figure(1)
-    for j, name in enumerate(("no fault", "K", "b", "c", "bias")):
+    for j, name in enumerate(("no fault", *CAUSE_LETTERS)):
         a.plot(t, probabilities[:, j], label=name)
     a.set_xlabel("time (s)")
     a.set_ylabel("probability")
@@ -116,10 +116,10 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
     c.set_ylabel("flagged wheel")
     c.set_yticks(range(tel.wheel_count + 1))
     probs = diag.result["probabilities"]
-    names = ("no fault", "K", "b", "c", "bias")
+    names = ("no fault", *CAUSE_LETTERS)
     for i in range(tel.wheel_count):
         if np.isfinite(probs[:, i, 1:]).any():
-            for j in range(1, 5):
+            for j in range(1, len(names)):
                 d.plot(tel.t, probs[:, i, j], label=f"RW{i + 1} {names[j]}")
         elif np.isfinite(probs[:, i, 0]).any():
             d.plot(tel.t, 1.0 - probs[:, i, 0], label=f"RW{i + 1} faulty")
@@ -151,7 +151,7 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     a.set_ylabel("faults")
     a.set_title("Detection delay")
     a.legend()
-    causes = ["K", "b", "c", "bias"]
+    causes = list(CAUSE_LETTERS)
     cols = causes + ["ambiguous", "undecided", "missed"]
     mat = np.zeros((len(causes), len(cols)))
     causal = [m for m in sorted(set(frame.method)) if names_causes(m)]

@@ -7,11 +7,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from . import _core
 from .errors import InputError
 
 __all__ = ["FAULT_KINDS", "SCENARIOS", "FaultSpec", "Maneuver", "Scenario", "get_scenario"]
 
-FAULT_KINDS = ("dead", "gain", "viscous", "coulomb", "bias")
+#: Fault kinds of the core (``memmae._core.FAULT_KINDS``), in its order.
+FAULT_KINDS: tuple[str, ...] = tuple(_core.FAULT_KINDS)
 
 
 @dataclass(frozen=True)

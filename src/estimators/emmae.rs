@@ -219,16 +219,22 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         }
         if let Some(prev) = self.declared {
             self.report.wheels_mut()[prev].cleared_now = true;
-            self.report.push_event(prev, EventKind::Cleared, f64::NAN, f64::NAN);
+            self.report
+                .push_event(prev, EventKind::Cleared, f64::NAN, f64::NAN);
         }
         if let Some((w, cause)) = declared {
             self.report.wheels_mut()[w].flagged_now = true;
-            self.report.push_event(w, EventKind::Flagged, f64::NAN, f64::NAN);
+            self.report
+                .push_event(w, EventKind::Flagged, f64::NAN, f64::NAN);
             if let (Some(c), Some(d)) = (cause, self.report.wheels()[w].diagnosis) {
                 self.report.wheels_mut()[w].decided_now = true;
                 let decision = Decision::Causes(CauseSet::single(c));
-                self.report
-                    .push_event(w, EventKind::Diagnosed(decision), d.probability, d.estimate);
+                self.report.push_event(
+                    w,
+                    EventKind::Diagnosed(decision),
+                    d.probability,
+                    d.estimate,
+                );
             }
         }
         self.declared = now;
@@ -267,11 +273,11 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Diagnoser
 /// blame each wheel, its most probable filter's estimate, and the
 /// declaration. Returns the declared wheel and cause.
 fn report_bank<const N: usize, const SS: usize, const OS: usize, const H: usize>(
-sc: &Spacecraft<N>,
-hypotheses: &[Hypothesis; H],
-detection_probability: f64,
-bank: &Bank<SS, OS, H>,
-report: &mut Report,
+    sc: &Spacecraft<N>,
+    hypotheses: &[Hypothesis; H],
+    detection_probability: f64,
+    bank: &Bank<SS, OS, H>,
+    report: &mut Report,
 ) -> Option<(usize, Option<Cause>)> {
     let p = bank.probabilities();
     report.set_hypothesis_probabilities(p);
@@ -307,7 +313,11 @@ report: &mut Report,
         } else {
             WheelState::Healthy
         };
-        let k = if hyp.wheel() == Some(i) { Some(best) } else { top };
+        let k = if hyp.wheel() == Some(i) {
+            Some(best)
+        } else {
+            top
+        };
         let (estimate, estimate_std) = k.map_or((f64::NAN, f64::NAN), |k| {
             let h = hypotheses[k];
             let scale = h.physical_parameter(sc, 1.0).abs();

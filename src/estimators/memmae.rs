@@ -26,8 +26,8 @@ use super::bank::{Bank, BankConfig};
 use super::detector::{DetectorConfig, Transition, WheelDetector};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
 use super::report::{
-    fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
-    BANK_SIZE, MAX_WHEELS,
+    fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState, BANK_SIZE,
+    MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
 use crate::models::{Cause, Spacecraft, WheelHealth};
@@ -381,7 +381,15 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             let u = self.last_cmd[i];
             let cfg = &self.cfg.detector;
             // the first sample only primes the detector's previous sample
-            let tr = det.update(cfg, &self.sc, i, wheel_speed[i], axis_rate, u, dt.unwrap_or(1.0))?;
+            let tr = det.update(
+                cfg,
+                &self.sc,
+                i,
+                wheel_speed[i],
+                axis_rate,
+                u,
+                dt.unwrap_or(1.0),
+            )?;
             if dt.is_some() {
                 transition = tr;
             }
@@ -459,10 +467,12 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         for i in 0..N {
             let w = self.report.wheels()[i];
             if w.flagged_now {
-                self.report.push_event(i, EventKind::Flagged, f64::NAN, f64::NAN);
+                self.report
+                    .push_event(i, EventKind::Flagged, f64::NAN, f64::NAN);
             }
             if w.cleared_now {
-                self.report.push_event(i, EventKind::Cleared, f64::NAN, f64::NAN);
+                self.report
+                    .push_event(i, EventKind::Cleared, f64::NAN, f64::NAN);
             }
             if let (true, Some(d)) = (w.decided_now, w.diagnosis) {
                 let est = match d.decision {

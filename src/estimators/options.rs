@@ -102,7 +102,7 @@ fn unknown() -> Error {
 
 /// A whole number of samples, at least 1.
 fn count(v: f64, name: &'static str) -> Result<u32> {
-    if v.is_finite() && v >= 1.0 && v <= 1e6 && libm::trunc(v) == v {
+    if (1.0..=1e6).contains(&v) && libm::trunc(v) == v {
         Ok(v as u32)
     } else {
         Err(Error::InvalidParameter {

@@ -20,6 +20,21 @@ pub enum FaultKind {
 }
 
 impl FaultKind {
+    /// The kind names used in files and on the command line.
+    pub const NAMES: [&'static str; 5] = ["dead", "gain", "viscous", "coulomb", "bias"];
+
+    /// The kind called `name` with `magnitude` (ignored for `dead`).
+    pub fn from_name(name: &str, magnitude: f64) -> Option<Self> {
+        Some(match name {
+            "dead" => FaultKind::Dead,
+            "gain" => FaultKind::Gain(magnitude),
+            "viscous" => FaultKind::Viscous(magnitude),
+            "coulomb" => FaultKind::Coulomb(magnitude),
+            "bias" => FaultKind::Bias(magnitude),
+            _ => return None,
+        })
+    }
+
     /// The diagnosis cause letter of the paper (`K`, `b`, `c`, `bias`).
     pub fn cause(&self) -> Cause {
         match self {

@@ -73,7 +73,11 @@ fn apply(
             keys.join(", ")
         )));
     };
-    let uses = if method == Method::Memmae { info.memmae } else { info.emmae };
+    let uses = if method == Method::Memmae {
+        info.memmae
+    } else {
+        info.emmae
+    };
     if !uses {
         return match strict {
             true => Err(config_error(format!(
@@ -90,7 +94,11 @@ fn apply(
         .ok()
         .filter(|_| !value.is_instance_of::<pyo3::types::PyBool>())
         .ok_or_else(|| config_error(format!("{prefix}{key}: expected a number")))?;
-    let r = if method == Method::Memmae { m.set(key, v) } else { e.set(key, v) };
+    let r = if method == Method::Memmae {
+        m.set(key, v)
+    } else {
+        e.set(key, v)
+    };
     r.map_err(|err| config_error(format!("{prefix}{key}: {err}")))
 }
 
@@ -116,17 +124,35 @@ fn configure(
         }
         for table in ["detector", "diagnoser"] {
             let d = spacecraft.getattr(table)?;
-            let d = d.cast::<PyDict>().map_err(|_| config_error(format!("{table}: expected a table")))?;
+            let d = d
+                .cast::<PyDict>()
+                .map_err(|_| config_error(format!("{table}: expected a table")))?;
             let prefix = format!("{table}.");
             for (k, v) in d.iter() {
-                apply(method, &mut m, &mut e, &k.extract::<String>()?, &v, &prefix, false)?;
+                apply(
+                    method,
+                    &mut m,
+                    &mut e,
+                    &k.extract::<String>()?,
+                    &v,
+                    &prefix,
+                    false,
+                )?;
             }
         }
         let sc = core.cast::<PySpacecraft>().map_err(PyErr::from)?;
         sc.get().inner.clone()
     };
     for (k, v) in options.into_iter().flat_map(|d| d.iter()) {
-        apply(method, &mut m, &mut e, &k.extract::<String>()?, &v, "", true)?;
+        apply(
+            method,
+            &mut m,
+            &mut e,
+            &k.extract::<String>()?,
+            &v,
+            "",
+            true,
+        )?;
     }
     let d = build(method, &sc, m, e)?;
     Ok((d.wheel_count(), d))
@@ -141,7 +167,10 @@ fn vector(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
             .map_err(|_| input_error(format!("{name}: expected a sequence of {n} numbers")))?,
     };
     if v.len() != n {
-        return Err(input_error(format!("{name}: expected {n} values, got {}", v.len())));
+        return Err(input_error(format!(
+            "{name}: expected {n} values, got {}",
+            v.len()
+        )));
     }
     Ok(v)
 }
@@ -163,16 +192,26 @@ fn decision_label(d: &Decision) -> Option<String> {
 }
 
 /// One event: `(wheel 1-based, event, cause, probability, estimate)`.
-type EventTuple = (usize, &'static str, Option<String>, Option<f64>, Option<f64>);
+type EventTuple = (
+    usize,
+    &'static str,
+    Option<String>,
+    Option<f64>,
+    Option<f64>,
+);
 
 fn events(r: &Report) -> impl Iterator<Item = EventTuple> + '_ {
     let finite = |v: f64| (!v.is_nan()).then_some(v);
     r.events().iter().map(move |e| match e.kind {
         EventKind::Flagged => (e.wheel + 1, "flagged", None, None, None),
         EventKind::Cleared => (e.wheel + 1, "cleared", None, None, None),
-        EventKind::Diagnosed(d) => {
-            (e.wheel + 1, "diagnosed", decision_label(&d), finite(e.probability), finite(e.estimate))
-        }
+        EventKind::Diagnosed(d) => (
+            e.wheel + 1,
+            "diagnosed",
+            decision_label(&d),
+            finite(e.probability),
+            finite(e.estimate),
+        ),
     })
 }
 
@@ -199,7 +238,11 @@ impl PyDiagnoser {
     /// `RW1:K`, ...; empty for MEMMAE, whose banks are per flagged wheel).
     #[getter]
     fn hypotheses(&self) -> Vec<String> {
-        self.inner.hypotheses().iter().map(hypothesis_label).collect()
+        self.inner
+            .hypotheses()
+            .iter()
+            .map(hypothesis_label)
+            .collect()
     }
 
     /// One sample: time (s), gyro (3, rad/s), wheel speeds (N, rad/s), and
@@ -266,7 +309,9 @@ fn as_f64<'py>(
         .map_err(|_| input_error(format!("{name}: expected an array of numbers")))?;
     let got: usize = a.getattr("ndim")?.extract()?;
     if got != ndim {
-        return Err(input_error(format!("{name}: expected {ndim} dimension(s), got {got}")));
+        return Err(input_error(format!(
+            "{name}: expected {ndim} dimension(s), got {got}"
+        )));
     }
     Ok(a)
 }
@@ -309,7 +354,14 @@ struct Columns {
 }
 
 /// Per-wheel float columns, in `Columns::per_wheel` order.
-const PER_WHEEL: [&str; 6] = ["statistic", "kappa", "beta", "probability", "estimate", "estimate_std"];
+const PER_WHEEL: [&str; 6] = [
+    "statistic",
+    "kappa",
+    "beta",
+    "probability",
+    "estimate",
+    "estimate_std",
+];
 
 impl Columns {
     fn new(rows: usize, n: usize, h: usize) -> Self {
@@ -352,14 +404,16 @@ impl Columns {
             for (col, v) in self.per_wheel.iter_mut().zip(values) {
                 col.push(v);
             }
-            self.probabilities.extend(d.map_or([f64::NAN; BANK_SIZE], |d| d.probabilities));
+            self.probabilities
+                .extend(d.map_or([f64::NAN; BANK_SIZE], |d| d.probabilities));
             self.decision.push(d.map_or(-1, |d| d.decision.code()));
         }
         self.mode.push(r.mode);
         self.ekf_steps.push(r.ekf_steps);
         self.skipped.push(r.skipped);
         self.fused.extend_from_slice(r.fused_state());
-        self.hypothesis_p.extend_from_slice(r.hypothesis_probabilities());
+        self.hypothesis_p
+            .extend_from_slice(r.hypothesis_probabilities());
         self.events.extend(events(r).map(|e| (r.t, e)));
     }
 
@@ -368,14 +422,34 @@ impl Columns {
         let bad = |e: numpy::ndarray::ShapeError| input_error(e.to_string());
         let d = PyDict::new(py);
         d.set_item("t", Array1::from(self.t).into_pyarray(py))?;
-        d.set_item("flagged", Array2::from_shape_vec((m, n), self.flagged).map_err(bad)?.into_pyarray(py))?;
-        d.set_item("state", Array2::from_shape_vec((m, n), self.state).map_err(bad)?.into_pyarray(py))?;
+        d.set_item(
+            "flagged",
+            Array2::from_shape_vec((m, n), self.flagged)
+                .map_err(bad)?
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "state",
+            Array2::from_shape_vec((m, n), self.state)
+                .map_err(bad)?
+                .into_pyarray(py),
+        )?;
         for (name, col) in PER_WHEEL.iter().zip(self.per_wheel) {
-            d.set_item(name, Array2::from_shape_vec((m, n), col).map_err(bad)?.into_pyarray(py))?;
+            d.set_item(
+                name,
+                Array2::from_shape_vec((m, n), col)
+                    .map_err(bad)?
+                    .into_pyarray(py),
+            )?;
         }
         let p = Array3::from_shape_vec((m, n, BANK_SIZE), self.probabilities).map_err(bad)?;
         d.set_item("probabilities", p.into_pyarray(py))?;
-        d.set_item("decision", Array2::from_shape_vec((m, n), self.decision).map_err(bad)?.into_pyarray(py))?;
+        d.set_item(
+            "decision",
+            Array2::from_shape_vec((m, n), self.decision)
+                .map_err(bad)?
+                .into_pyarray(py),
+        )?;
         d.set_item("mode", Array1::from(self.mode).into_pyarray(py))?;
         d.set_item("ekf_steps", Array1::from(self.ekf_steps).into_pyarray(py))?;
         d.set_item("skipped", Array1::from(self.skipped).into_pyarray(py))?;
@@ -422,7 +496,11 @@ impl PyEmmae {
         full: bool,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyClassInitializer<Self>> {
-        let method = if full { Method::EmmaeFull } else { Method::Emmae };
+        let method = if full {
+            Method::EmmaeFull
+        } else {
+            Method::Emmae
+        };
         let (n, inner) = configure(method, spacecraft, options)?;
         Ok(PyClassInitializer::from(PyDiagnoser { inner, n }).add_subclass(Self))
     }
@@ -490,7 +568,10 @@ impl PyStep {
     /// Flagged wheels, 1-based.
     #[getter]
     fn faulty_wheels(&self) -> Vec<usize> {
-        (0..self.r.wheel_count()).filter(|i| self.r.mode & (1 << i) != 0).map(|i| i + 1).collect()
+        (0..self.r.wheel_count())
+            .filter(|i| self.r.mode & (1 << i) != 0)
+            .map(|i| i + 1)
+            .collect()
     }
     /// Fault mode bitmask (bit i-1 for wheel i).
     #[getter]
@@ -554,10 +635,44 @@ impl PyStep {
         self.r.skipped
     }
 
+    /// All attributes as a plain dict.
+    fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(slf.py());
+        for name in STEP_FIELDS {
+            d.set_item(name, slf.getattr(name)?)?;
+        }
+        Ok(d)
+    }
+
     fn __repr__(&self) -> String {
-        format!("Step(t={}, faulty_wheels={:?})", self.r.t, self.faulty_wheels())
+        format!(
+            "Step(t={}, faulty_wheels={:?})",
+            self.r.t,
+            self.faulty_wheels()
+        )
     }
 }
+
+/// The attributes of a `Step`, in `to_dict` order.
+const STEP_FIELDS: [&str; 17] = [
+    "t",
+    "flagged",
+    "state",
+    "statistic",
+    "kappa",
+    "beta",
+    "faulty_wheels",
+    "mode",
+    "probabilities",
+    "causes",
+    "estimates",
+    "estimate_stds",
+    "events",
+    "fused_state",
+    "hypothesis_probabilities",
+    "ekf_steps",
+    "skipped",
+];
 
 /// Recursive least squares of 1 to 4 parameters with stabilized forgetting.
 #[pyclass(name = "Rls", module = "memmae._core")]
@@ -573,10 +688,15 @@ impl PyRls {
     fn new(theta0: Vec<f64>, forgetting_factor: f64, delta: f64) -> PyResult<Self> {
         let p = theta0.len();
         if !(1..=4).contains(&p) {
-            return Err(input_error(format!("theta0: 1 to 4 parameters are supported, got {p}")));
+            return Err(input_error(format!(
+                "theta0: 1 to 4 parameters are supported, got {p}"
+            )));
         }
         let padded = SVector::<f64, 4>::from_fn(|i, _| theta0.get(i).copied().unwrap_or(0.0));
-        Ok(Self { inner: Rls::new(padded, delta, forgetting_factor)?, p })
+        Ok(Self {
+            inner: Rls::new(padded, delta, forgetting_factor)?,
+            p,
+        })
     }
 
     /// One update with regressor `x` (length P) and observation `y`;
@@ -598,12 +718,15 @@ impl PyRls {
     #[getter]
     fn covariance(&self) -> Vec<Vec<f64>> {
         let c = self.inner.covariance();
-        (0..self.p).map(|i| (0..self.p).map(|j| c[(i, j)]).collect()).collect()
+        (0..self.p)
+            .map(|i| (0..self.p).map(|j| c[(i, j)]).collect())
+            .collect()
     }
 }
 
-/// `memmae._core.OPTIONS` and `CAUSES`: the core's tables for Python.
-pub fn tables(py: Python<'_>) -> PyResult<(Bound<'_, PyList>, Bound<'_, PyList>)> {
+/// `memmae._core.OPTIONS`, `CAUSES` and `FAULT_KINDS` (kind name to
+/// cause letter): the core's tables for Python.
+pub fn tables(py: Python<'_>) -> PyResult<[Bound<'_, PyAny>; 3]> {
     let (m, e) = (MemmaeConfig::default(), EmmaeConfig::default());
     let options = PyList::empty(py);
     for o in OPTIONS {
@@ -633,5 +756,10 @@ pub fn tables(py: Python<'_>) -> PyResult<(Bound<'_, PyList>, Bound<'_, PyList>)
         d.set_item("prior_std", c.prior_std)?;
         causes.append(d)?;
     }
-    Ok((options, causes))
+    let kinds = PyDict::new(py);
+    for name in crate::models::FaultKind::NAMES {
+        let kind = crate::models::FaultKind::from_name(name, 0.5).expect("a listed name");
+        kinds.set_item(name, kind.cause().letter())?;
+    }
+    Ok([options.into_any(), causes.into_any(), kinds.into_any()])
 }

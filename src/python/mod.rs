@@ -59,7 +59,8 @@ fn euler321_deg<'py>(
 /// The quaternion (scalar last, `q4 >= 0`) of Euler angles in degrees (3-2-1).
 #[pyfunction]
 fn quat_from_euler_deg(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
-    let q = crate::math::quat_from_euler321(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
+    let q =
+        crate::math::quat_from_euler321(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
     [q[0], q[1], q[2], q[3]]
 }
 
@@ -72,17 +73,25 @@ fn angle_between_deg<'py>(
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
     let target = crate::math::Quat::from(target);
     let q = quaternions(&q)?;
-    let out: Vec<f64> =
-        q.iter().map(|x| crate::math::quat_angle_between(x, &target).to_degrees()).collect();
+    let out: Vec<f64> = q
+        .iter()
+        .map(|x| crate::math::quat_angle_between(x, &target).to_degrees())
+        .collect();
     Ok(numpy::PyArray1::from_vec(py, out))
 }
 
 fn quaternions(q: &numpy::PyReadonlyArray2<'_, f64>) -> PyResult<Vec<crate::math::Quat>> {
     let v = q.as_array();
     if v.shape()[1] != 4 {
-        return Err(errors::input_error(format!("q: expected shape (n, 4), got {:?}", v.shape())));
+        return Err(errors::input_error(format!(
+            "q: expected shape (n, 4), got {:?}",
+            v.shape()
+        )));
     }
-    Ok(v.rows().into_iter().map(|r| crate::math::Quat::new(r[0], r[1], r[2], r[3])).collect())
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| crate::math::Quat::new(r[0], r[1], r[2], r[3]))
+        .collect())
 }
 
 /// The extension module.
@@ -100,8 +109,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<estimators::PyEmmae>()?;
     m.add_class::<estimators::PyStep>()?;
     m.add_class::<estimators::PyRls>()?;
-    let (options, causes) = estimators::tables(m.py())?;
+    let [options, causes, kinds] = estimators::tables(m.py())?;
     m.add("OPTIONS", options)?;
     m.add("CAUSES", causes)?;
+    m.add("FAULT_KINDS", kinds)?;
     Ok(())
 }

@@ -43,18 +43,12 @@ fn parse_fault(f: &PyFault, n: usize) -> PyResult<Fault> {
             "faults: wheel {wheel} out of range 1..{n}"
         )));
     }
-    let kind = match kind.as_str() {
-        "dead" => FaultKind::Dead,
-        "gain" => FaultKind::Gain(*magnitude),
-        "viscous" => FaultKind::Viscous(*magnitude),
-        "coulomb" => FaultKind::Coulomb(*magnitude),
-        "bias" => FaultKind::Bias(*magnitude),
-        other => {
-            return Err(input_error(format!(
-            "faults: unknown fault kind {other:?} (expected dead, gain, viscous, coulomb or bias)"
-        )))
-        }
-    };
+    let kind = FaultKind::from_name(kind, *magnitude).ok_or_else(|| {
+        input_error(format!(
+            "faults: unknown fault kind {kind:?} (expected one of {})",
+            FaultKind::NAMES.join(", ")
+        ))
+    })?;
     Ok(Fault {
         wheel: wheel - 1,
         kind,

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..estimators import has_option, make_estimator
+from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
 from ..metrics import CLEAR_GRACE_S, detection_metrics, last_decision
 from ..simulation import simulate
 from .scenarios import RunSpec, generate
@@ -19,7 +19,6 @@ __all__ = ["CAUSE_OF_KIND", "ROC_FALSE_ALARMS", "evaluate", "run_chunk"]
 
 #: False-alarm settings of MEMMAE's test swept for the ROC curve.
 ROC_FALSE_ALARMS = (0.3, 0.1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
-CAUSE_OF_KIND = {"dead": "K", "gain": "K", "viscous": "b", "coulomb": "c", "bias": "bias"}
 
 
 def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import SpacecraftConfig
-from ..scenarios import FaultSpec, Maneuver, Scenario
+from ..scenarios import FAULT_KINDS, FaultSpec, Maneuver, Scenario
 
 __all__ = ["DURATION", "RunSpec", "generate"]
 
@@ -67,7 +67,7 @@ def generate(campaign_seed: int, index: int) -> RunSpec:
     nominal = SpacecraftConfig.preset(preset).wheels[0]
     faults: list[FaultSpec] = []
     for w in sorted(int(x) for x in wheels):
-        fk = str(rng.choice(["dead", "gain", "viscous", "coulomb", "bias"]))
+        fk = str(rng.choice(list(FAULT_KINDS)))
         magnitude = {
             "dead": 0.0,
             "gain": float(rng.uniform(0.0, 0.7)),
