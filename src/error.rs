@@ -57,9 +57,9 @@ impl fmt::Display for Error {
                 reason,
             } => {
                 if *wheel > 0 {
-                    write!(f, "wheel {wheel}: invalid {name}: {reason}")
+                    write!(f, "wheels[{wheel}].{name}: {reason}")
                 } else {
-                    write!(f, "invalid {name}: {reason}")
+                    write!(f, "{name}: {reason}")
                 }
             }
             Error::NotPositiveDefinite { what } => {

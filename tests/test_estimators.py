@@ -195,3 +195,33 @@ def test_cause_table_stubs_and_python_constants_agree() -> None:
     keys = {o["key"] for o in _core.OPTIONS}
     assert estimators.DETECTOR_KEYS | estimators.DIAGNOSER_KEYS <= keys
     assert {o["table"] for o in _core.OPTIONS} == {"detector", "diagnoser", "sensors"}
+
+
+def test_validation_is_the_cores_and_names_the_key() -> None:
+    # a noise-free simulation is valid; the estimators need a noise model
+    cfg = SpacecraftConfig(sensors=memmae.SensorConfig(gyro_noise=0.0))
+    assert memmae.simulate(get_scenario("nofault"), cfg, duration=1).gyro.shape[1] == 3
+    with pytest.raises(memmae.ConfigError, match=r"sensors\.gyro_noise: must be positive"):
+        Memmae(cfg)
+    with pytest.raises(memmae.ConfigError, match=r"sensors\.dt"):
+        memmae.SensorConfig(dt=-1.0) and SpacecraftConfig(sensors=memmae.SensorConfig(dt=-1.0))
+    # options go through the core's table: whole numbers, known keys
+    for bad in (2.5, -1, 2**40):
+        with pytest.raises(memmae.ConfigError, match="confirm_samples"):
+            Memmae(SpacecraftConfig.reference(), confirm_samples=bad)
+    with pytest.raises(memmae.ConfigError, match="detector.confirm_samples"):
+        Memmae(SpacecraftConfig(detector={"confirm_samples": 2.5}))
+    with pytest.raises(memmae.ConfigError, match="not an option"):
+        memmae.Emmae(SpacecraftConfig.reference(), false_alarm=1e-3)
+    # the same failure gives the same class from step() and run()
+    big = SpacecraftConfig.reference()
+    run = memmae.simulate(get_scenario("comparison"), big, seed=0, duration=3)
+    speeds = run.wheel_speed.copy()
+    speeds[5, 0] = np.inf
+    m = Memmae(big)
+    with pytest.raises(InputError) as streamed:
+        for k in range(len(run.t)):
+            m.step(run.t[k], run.gyro[k], speeds[k], run.cmd[k])
+    with pytest.raises(InputError) as batch:
+        Memmae(big).run(run.t, run.gyro, speeds, run.cmd)
+    assert "row 5" in str(batch.value) and str(streamed.value) in str(batch.value)

@@ -89,6 +89,15 @@ CAUSES: list[dict[str, Any]]
 FAULT_KINDS: dict[str, str]
 """Fault kind name (``dead``, ``gain``, ...) to the letter of its cause."""
 
+def validate_sensors(
+    dt: float,
+    gyro_noise: float,
+    gyro_bias: list[float] | tuple[float, float, float],
+    wheel_speed_noise: float,
+    attitude_noise: float,
+) -> None:
+    """Checks sensor settings as the simulator does (noise may be zero)."""
+
 def euler321_deg(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """``[roll, pitch, yaw]`` (deg, 3-2-1) of each row quaternion (scalar last)."""
 

@@ -318,45 +318,22 @@ def _matrix3(v: Any, key: str) -> tuple[tuple[float, float, float], ...]:
 
 
 def _validate(c: SpacecraftConfig) -> None:
-    j = np.array(_matrix3(c.inertia, "spacecraft.inertia"))
-    if not np.allclose(j, j.T, rtol=0, atol=1e-12 * np.abs(j).max()):
-        raise ConfigError("spacecraft.inertia: must be symmetric")
-    if np.linalg.eigvalsh(j).min() <= 0:
-        raise ConfigError("spacecraft.inertia: must be positive definite")
-    if not (math.isfinite(c.sign_eps) and c.sign_eps > 0):
-        raise ConfigError("spacecraft.sign_eps: must be positive")
+    """Shapes and types here (the TOML keys); every physical range is the
+    core's own check (``_core.Spacecraft``, ``_core.validate_sensors``)."""
+    _matrix3(c.inertia, "spacecraft.inertia")
+    _number(c.sign_eps, "spacecraft.sign_eps")
     n = len(c.wheels)
     if not 3 <= n <= 8:
         raise ConfigError(f"wheels: memmae supports 3 to 8 wheels, got {n}")
     for i, w in enumerate(c.wheels, start=1):
-        key = f"wheels[{i}]"
-        a = np.array(_vector3(w.axis, f"{key}.axis"))
-        norm = float(np.linalg.norm(a))
-        if norm == 0:
-            raise ConfigError(f"{key}.axis: must not be zero")
-        if abs(norm - 1.0) > 1e-6:
-            raise ConfigError(f"{key}.axis: must be a unit vector (norm is {norm:.6g})")
-        for name in ("inertia", "motor_constant", "max_current", "max_speed", "stribeck_speed"):
-            v = _number(getattr(w, name), f"{key}.{name}")
-            if v <= 0:
-                raise ConfigError(f"{key}.{name}: must be positive, got {v}")
-        for name in ("viscous", "coulomb", "stribeck"):
-            v = _number(getattr(w, name), f"{key}.{name}")
-            if v < 0:
-                raise ConfigError(f"{key}.{name}: must be non-negative, got {v}")
-    axes = np.array([w.axis for w in c.wheels])
-    sv = np.linalg.svd(axes, compute_uv=False)
-    if sv.min() < 1e-6 * sv.max() or len(sv) < 3:
-        raise ConfigError("wheels.axis: the spin axes are linearly dependent (they must span 3-D)")
-    wheel_j = sum(w.inertia * np.outer(w.axis, w.axis) for w in c.wheels)
-    if np.linalg.eigvalsh(j - wheel_j).min() <= 0:
-        raise ConfigError("spacecraft.inertia: must exceed the wheels' spin inertia")
+        _vector3(w.axis, f"wheels[{i}].axis")
+        for f in fields(WheelConfig):
+            if f.name != "axis":
+                _number(getattr(w, f.name), f"wheels[{i}].{f.name}")
     s = c.sensors
-    dt = _number(s.dt, "sensors.dt")
-    if dt <= 0:
-        raise ConfigError(f"sensors.dt: must be positive, got {dt}")
-    for name in ("gyro_noise", "wheel_speed_noise", "attitude_noise"):
-        v = _number(getattr(s, name), f"sensors.{name}")
-        if v < 0:
-            raise ConfigError(f"sensors.{name}: must be non-negative, got {v}")
-    _vector3(s.gyro_bias, "sensors.gyro_bias")
+    for f in fields(SensorConfig):
+        if f.name != "gyro_bias":
+            _number(getattr(s, f.name), f"sensors.{f.name}")
+    bias = _vector3(s.gyro_bias, "sensors.gyro_bias")
+    _core.validate_sensors(s.dt, s.gyro_noise, bias, s.wheel_speed_noise, s.attitude_noise)
+    c.to_core()

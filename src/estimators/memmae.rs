@@ -93,14 +93,10 @@ impl MemmaeConfig {
 /// Checks the sensor noise and sample time shared by MEMMAE and EMMAE.
 pub(crate) fn validate_sensors(gyro_noise: f64, wheel_speed_noise: f64, dt: f64) -> Result<()> {
     let pos = |v: f64| v.is_finite() && v > 0.0;
-    ensure(pos(gyro_noise), "gyro_noise", 0, "must be positive")?;
-    ensure(
-        pos(wheel_speed_noise),
-        "wheel_speed_noise",
-        0,
-        "must be positive",
-    )?;
-    ensure(pos(dt), "dt", 0, "must be positive")
+    let why = "must be positive for the estimators (their noise model)";
+    ensure(pos(gyro_noise), "sensors.gyro_noise", 0, why)?;
+    ensure(pos(wheel_speed_noise), "sensors.wheel_speed_noise", 0, why)?;
+    ensure(pos(dt), "sensors.dt", 0, "must be positive")
 }
 
 /// The measurement noise covariance `R = diag(σ_ω², σ_W²)`.

@@ -138,25 +138,25 @@ impl<const N: usize> Spacecraft<N> {
         ensure(N >= 3, "wheels", 0, "at least 3 wheels are needed")?;
         ensure(
             inertia.iter().all(|x| x.is_finite()),
-            "inertia",
+            "spacecraft.inertia",
             0,
             "must be finite",
         )?;
         ensure(
             (inertia - inertia.transpose()).abs().max() <= 1e-12 * inertia.abs().max(),
-            "inertia",
+            "spacecraft.inertia",
             0,
             "must be symmetric",
         )?;
         ensure(
             inertia.cholesky().is_some(),
-            "inertia",
+            "spacecraft.inertia",
             0,
             "must be positive definite",
         )?;
         ensure(
             sign_eps.is_finite() && sign_eps > 0.0,
-            "sign_eps",
+            "spacecraft.sign_eps",
             0,
             "must be positive",
         )?;
@@ -176,15 +176,15 @@ impl<const N: usize> Spacecraft<N> {
         });
         let Some(aat_inv) = aat_inv else {
             return Err(Error::InvalidParameter {
-                name: "axis",
+                name: "wheels.axis",
                 wheel: 0,
-                reason: "the wheel axes must span three dimensions",
+                reason: "the spin axes are linearly dependent (they must span 3-D)",
             });
         };
         let body = inertia - wheel_inertia;
         let Some(chol) = body.cholesky() else {
             return Err(Error::InvalidParameter {
-                name: "inertia",
+                name: "spacecraft.inertia",
                 wheel: 0,
                 reason: "must exceed the wheels' spin inertia about their axes",
             });
@@ -309,7 +309,13 @@ mod tests {
         let mut w = [WheelParams::reference(Vector3::x()); 3];
         w[1].axis = Vector3::x();
         let e = Spacecraft::new(Matrix3::identity() * 10.0, w, 0.05).unwrap_err();
-        assert!(matches!(e, Error::InvalidParameter { name: "axis", .. }));
+        assert!(matches!(
+            e,
+            Error::InvalidParameter {
+                name: "wheels.axis",
+                ..
+            }
+        ));
         let mut w = [
             WheelParams::reference(Vector3::x()),
             WheelParams::reference(Vector3::y()),
@@ -330,7 +336,7 @@ mod tests {
         assert!(matches!(
             e,
             Error::InvalidParameter {
-                name: "inertia",
+                name: "spacecraft.inertia",
                 ..
             }
         ));

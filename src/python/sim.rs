@@ -296,3 +296,22 @@ impl PySimulator {
         Ok(d)
     }
 }
+
+/// Checks sensor settings the way the simulator does (noise may be zero).
+#[pyfunction]
+pub fn validate_sensors(
+    dt: f64,
+    gyro_noise: f64,
+    gyro_bias: [f64; 3],
+    wheel_speed_noise: f64,
+    attitude_noise: f64,
+) -> PyResult<()> {
+    let s = SensorConfig {
+        dt,
+        gyro_noise,
+        gyro_bias: Vector3::from(gyro_bias),
+        wheel_speed_noise,
+        attitude_noise,
+    };
+    Ok(s.validate()?)
+}

@@ -116,28 +116,15 @@ pub struct Simulator<const N: usize> {
     rng: ChaCha8Rng,
 }
 
-impl<const N: usize> Simulator<N> {
-    /// A simulator starting at rest in the identity attitude at `t = 0`.
-    pub fn new(sc: Spacecraft<N>, cfg: SimConfig, faults: Vec<Fault>) -> Result<Self> {
-        let s = &cfg.sensors;
+impl SensorConfig {
+    /// Checks every value (noise may be zero: a noise-free simulation).
+    pub fn validate(&self) -> Result<()> {
+        let s = self;
         ensure(
             s.dt.is_finite() && s.dt > 0.0,
             "sensors.dt",
             0,
             "must be positive",
-        )?;
-        ensure(
-            cfg.plant_dt.is_finite() && cfg.plant_dt > 0.0 && cfg.plant_dt <= s.dt,
-            "plant_dt",
-            0,
-            "must be positive and at most sensors.dt",
-        )?;
-        let ratio = s.dt / cfg.plant_dt;
-        ensure(
-            (ratio - ratio.round()).abs() < 1e-9 * ratio,
-            "plant_dt",
-            0,
-            "must divide sensors.dt into an integer number of steps",
         )?;
         for (name, v) in [
             ("sensors.gyro_noise", s.gyro_noise),
@@ -151,6 +138,28 @@ impl<const N: usize> Simulator<N> {
             "sensors.gyro_bias",
             0,
             "must be finite",
+        )?;
+        Ok(())
+    }
+}
+
+impl<const N: usize> Simulator<N> {
+    /// A simulator starting at rest in the identity attitude at `t = 0`.
+    pub fn new(sc: Spacecraft<N>, cfg: SimConfig, faults: Vec<Fault>) -> Result<Self> {
+        let s = &cfg.sensors;
+        s.validate()?;
+        ensure(
+            cfg.plant_dt.is_finite() && cfg.plant_dt > 0.0 && cfg.plant_dt <= s.dt,
+            "plant_dt",
+            0,
+            "must be positive and at most sensors.dt",
+        )?;
+        let ratio = s.dt / cfg.plant_dt;
+        ensure(
+            (ratio - ratio.round()).abs() < 1e-9 * ratio,
+            "plant_dt",
+            0,
+            "must divide sensors.dt into an integer number of steps",
         )?;
         for f in &faults {
             ensure(f.wheel < N, "faults.wheel", 0, "wheel number out of range")?;
