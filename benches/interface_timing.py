@@ -1,7 +1,11 @@
-"""Per-sample cost of the estimators from Python (batch run() and step()), used to
-compare two builds side by side: python benches/interface_timing.py LABEL."""
+"""Per-sample cost of the estimators from Python (batch ``run()`` and
+``step()``), to compare two builds side by side:
+``python benches/interface_timing.py LABEL`` with each build's Python."""
 
-import time, sys, memmae, numpy as np
+import sys
+import time
+
+import memmae
 
 cfg = memmae.SpacecraftConfig.reference()
 run = memmae.simulate(memmae.get_scenario("detection"), cfg, seed=0)
@@ -30,4 +34,4 @@ t0 = time.perf_counter()
 for k in range(len(nom.t)):
     m.step(nom.t[k], nom.gyro[k], nom.wheel_speed[k], nom.cmd[k])
 res["memmae_nominal_step_us"] = (time.perf_counter() - t0) / len(nom.t) * 1e6
-print(sys.argv[1], {k: round(v, 3) for k, v in res.items()})
+print(sys.argv[1] if len(sys.argv) > 1 else "", {k: round(v, 3) for k, v in res.items()})
