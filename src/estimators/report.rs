@@ -85,7 +85,9 @@ impl Decision {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diagnosis {
     /// Probabilities of no fault, then each cause in table order (NaN where
-    /// the method has no such hypothesis).
+    /// the method has no such hypothesis). For EMMAE "no fault" is the
+    /// probability that this wheel is healthy (one minus the probability of
+    /// the hypotheses that blame it).
     pub probabilities: [f64; BANK_SIZE],
     /// The most probable cause (`None`: no fault is most probable, or the
     /// method does not name causes).
