@@ -121,15 +121,7 @@ fn two_simultaneous_dead_wheels_both_flagged_by_memmae_emmae_isolates_at_most_on
         let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
         let mut max_wheels = 0;
         for s in &s {
-            let o = e
-                .step(
-                    s.measurement.t,
-                    &s.measurement.gyro,
-                    &s.measurement.wheel_speed,
-                    &s.cmd,
-                )
-                .unwrap();
-            max_wheels = max_wheels.max(o.mode.count_ones());
+            max_wheels = max_wheels.max(support::step(&mut e, s).mode.count_ones());
         }
         println!("seed {seed}: MEMMAE RW2 {d2:.1} s, RW3 {d3:.1} s; EMMAE at most {max_wheels} wheel(s) at once");
         assert!(max_wheels <= 1);
@@ -255,15 +247,7 @@ fn missing_samples_are_skipped_counted_and_raise_no_alarm() {
     }
     let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
     for x in &s {
-        let o = m
-            .step(
-                x.measurement.t,
-                &x.measurement.gyro,
-                &x.measurement.wheel_speed,
-                &x.cmd,
-            )
-            .unwrap();
-        assert_eq!(o.mode, 0);
+        assert_eq!(support::step(&mut m, x).mode, 0);
     }
     assert_eq!(m.skipped(), (50..s.len()).step_by(37).count() as u64);
 }
@@ -283,14 +267,7 @@ fn pyramid_of_four_detects_a_dead_wheel() {
     let mut first = None;
     let mut wrong = false;
     lp.run(500, |s| {
-        let o = m
-            .step(
-                s.measurement.t,
-                &s.measurement.gyro,
-                &s.measurement.wheel_speed,
-                &s.cmd,
-            )
-            .unwrap();
+        let o = support::step(&mut m, s);
         if o.wheels()[3].flagged && first.is_none() && o.t >= 20.0 {
             first = Some(o.t - 20.0);
         }

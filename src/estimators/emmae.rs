@@ -19,7 +19,7 @@ use super::bank::{Bank, BankConfig};
 use super::memmae::{measurement_noise, observation, validate_sensors};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
 use super::report::{
-    bank_fused, fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
+    typed_inputs, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
     BANK_SIZE, MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
@@ -195,7 +195,7 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
                     bank,
                     &mut self.report,
                 );
-                self.report.set_fused(bank_fused(bank));
+                self.report.set_fused(bank.fused_state().iter().copied());
                 self.report.finish();
                 self.push_events(declared);
             }
@@ -254,9 +254,8 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Diagnoser
         wheel_speed: &[f64],
         wheel_cmds: &[f64],
     ) -> Result<&Report> {
-        let w = fixed::<N>(wheel_speed, "wheel_speeds")?;
-        let c = fixed::<N>(wheel_cmds, "wheel_cmds")?;
-        self.step(t, &Vector3::from(*gyro), &w, &c)
+        let (g, w, c) = typed_inputs::<N>(gyro, wheel_speed, wheel_cmds)?;
+        self.step(t, &g, &w, &c)
     }
     fn report(&self) -> &Report {
         &self.report

@@ -26,8 +26,8 @@ use super::bank::{Bank, BankConfig};
 use super::detector::{DetectorConfig, Transition, WheelDetector};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
 use super::report::{
-    fixed, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState, BANK_SIZE,
-    MAX_WHEELS,
+    typed_inputs, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
+    BANK_SIZE, MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
 use crate::models::{Cause, Spacecraft, WheelHealth};
@@ -493,9 +493,8 @@ impl<const N: usize, const SS: usize, const OS: usize> Diagnoser for Memmae<N, S
         wheel_speed: &[f64],
         wheel_cmds: &[f64],
     ) -> Result<&Report> {
-        let w = fixed::<N>(wheel_speed, "wheel_speeds")?;
-        let c = fixed::<N>(wheel_cmds, "wheel_cmds")?;
-        self.step(t, &Vector3::from(*gyro), &w, &c)
+        let (g, w, c) = typed_inputs::<N>(gyro, wheel_speed, wheel_cmds)?;
+        self.step(t, &g, &w, &c)
     }
     fn report(&self) -> &Report {
         &self.report

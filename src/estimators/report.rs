@@ -7,7 +7,8 @@
 //! flight loop see one shape. Per-wheel fields that a method does not
 //! estimate are NaN (for example EMMAE has no RLS `κ`, `β`).
 
-use super::bank::Bank;
+use nalgebra::{SVector, Vector3};
+
 use super::model::Hypothesis;
 use crate::error::{Error, Result};
 use crate::models::{Cause, CAUSE_COUNT};
@@ -317,25 +318,27 @@ pub trait Diagnoser {
     fn hypotheses(&self) -> &[Hypothesis];
 }
 
-/// Copies a slice argument into a fixed-size vector, checking its length.
-pub(crate) fn fixed<const N: usize>(
-    v: &[f64],
-    what: &'static str,
-) -> Result<nalgebra::SVector<f64, N>> {
-    if v.len() != N {
-        return Err(Error::WrongLength {
-            what,
-            expected: N,
-            got: v.len(),
-        });
-    }
-    Ok(nalgebra::SVector::from_fn(|i, _| v[i]))
-}
-
-/// The fused common states of a bank as an iterator.
-pub(crate) fn bank_fused<const SS: usize, const OS: usize, const H: usize>(
-    b: &Bank<SS, OS, H>,
-) -> impl Iterator<Item = f64> {
-    let x = b.fused_state();
-    (0..OS).map(move |i| x[i])
+/// The arguments of [`Diagnoser::step_slices`] as the typed vectors of an
+/// `N`-wheel estimator, checking the slice lengths.
+pub(crate) fn typed_inputs<const N: usize>(
+    gyro: &[f64; 3],
+    wheel_speed: &[f64],
+    wheel_cmds: &[f64],
+) -> Result<(Vector3<f64>, SVector<f64, N>, SVector<f64, N>)> {
+    let fixed = |v: &[f64], what: &'static str| {
+        if v.len() == N {
+            Ok(SVector::<f64, N>::from_fn(|i, _| v[i]))
+        } else {
+            Err(Error::WrongLength {
+                what,
+                expected: N,
+                got: v.len(),
+            })
+        }
+    };
+    Ok((
+        Vector3::from(*gyro),
+        fixed(wheel_speed, "wheel_speeds")?,
+        fixed(wheel_cmds, "wheel_cmds")?,
+    ))
 }

@@ -56,11 +56,12 @@ def summarize(frame: Any) -> dict[str, Any]:
             "ekf_steps_per_run": float(g["ekf_steps"].mean()),
             "by_kind": per_kind,
         }
-        if any(json.loads(x) for x in g["roc"]):
+        rocs = [json.loads(s) for s in g["roc"]]
+        if any(rocs):
             roc: dict[float, dict[str, float]] = {}
             total_faults = len(faults)
-            for s in g["roc"]:
-                for p in json.loads(s):
+            for points in rocs:
+                for p in points:
                     e = roc.setdefault(p["false_alarm"], {"detected": 0, "false_alarms": 0})
                     e["detected"] += p["detected"]
                     e["false_alarms"] += p["false_alarms"]
