@@ -60,7 +60,11 @@ fn check_contract<const N: usize>(name: &str, d: &mut dyn Diagnoser, s: &[Sample
             let w = &r.wheels()[e.wheel];
             match e.kind {
                 EventKind::Flagged => assert!(w.flagged_now),
-                EventKind::Cleared => assert!(w.cleared_now),
+                EventKind::Cleared(_) => assert!(w.cleared_now && !w.flagged),
+                EventKind::Held(set) => {
+                    assert!(w.state == WheelState::Held && !set.is_empty(), "{name}")
+                }
+                EventKind::Resumed => assert!(w.state == WheelState::Flagged, "{name}"),
                 EventKind::Diagnosed(_) => assert!(w.decided_now && w.diagnosis.is_some()),
             }
         }

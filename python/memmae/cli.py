@@ -7,6 +7,7 @@ User errors (bad arguments, unknown names, malformed files) print one line,
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -86,13 +87,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _probability(s: str) -> float:
+def _rate(s: str) -> float:
     try:
         v = float(s)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability, got {s!r}") from None
-    if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1), got {s!r}")
+        raise argparse.ArgumentTypeError(f"expected a rate per wheel-hour, got {s!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive rate per wheel-hour, got {s!r}")
     return v
 
 
@@ -105,10 +106,10 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     cfg = SpacecraftConfig.load(args.config)
     tel = read_telemetry(args.telemetry, wheels=cfg.wheel_count)
     options = {}
-    if args.false_alarm is not None:
-        if not has_option(args.method, "false_alarm"):
-            raise MemmaeError(f"--false-alarm: not an option of --method {args.method}")
-        options["false_alarm"] = args.false_alarm
+    if args.false_alarm_rate is not None:
+        if not has_option(args.method, "false_alarm_rate"):
+            raise MemmaeError(f"--false-alarm-rate: not an option of --method {args.method}")
+        options["false_alarm_rate"] = args.false_alarm_rate
     result = diagnose(tel, cfg, args.method, **options)
     result.write(args.out)
     for line in result.summary():
@@ -200,7 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--config", required=True, type=Path, help="spacecraft .toml")
     d.add_argument("--method", choices=["memmae", "emmae", "emmae-full"], default="memmae")
     d.add_argument(
-        "--false-alarm", type=_probability, default=None, help="per-sample false-alarm probability"
+        "--false-alarm-rate",
+        type=_rate,
+        default=None,
+        help="step-1 false alarms per wheel-hour the threshold is set for (default 1e-4)",
     )
     d.add_argument("--out", required=True, type=Path, help="output folder")
     d.set_defaults(func=_cmd_diagnose)

@@ -8,6 +8,13 @@
   rate per hour of healthy wheel time.
 - Isolation accuracy: fraction of samples, outside 3 s after each
   transition of the true faulty set, where the flagged set equals it.
+- Observability of a fault: the largest, over sub-windows of the fault, of
+  the integrated torque the fault takes from (or adds to) the wheel, less
+  the integrated worst-case friction-model error, in units of the noise
+  floor of the integrated wheel-speed measurement ``sqrt(2) Js sigma_W``.
+  Observable >= 10, marginal 3 to 10, unobservable < 3.
+- Persistence: a clear of a wheel while its fault is still active is a
+  clear-while-active; a later flag within the same fault a re-flag.
 """
 
 from __future__ import annotations
@@ -21,7 +28,23 @@ import numpy as np
 
 from .scenarios import FaultSpec
 
-__all__ = ["FaultEvent", "detection_metrics", "fault_events", "last_decision"]
+__all__ = [
+    "OBSERVABLE",
+    "MARGINAL",
+    "FaultEvent",
+    "detection_metrics",
+    "episode_counts",
+    "fault_events",
+    "fault_torque",
+    "last_decision",
+    "observability",
+    "observability_class",
+]
+
+#: Observability scores at or above this are "observable" (SPEC 8).
+OBSERVABLE = 10.0
+#: Scores from this up to OBSERVABLE are "marginal", below "unobservable".
+MARGINAL = 3.0
 
 #: SPEC 8: flags within this time after a fault on the wheel ended are not false alarms.
 CLEAR_GRACE_S = 2.0
@@ -67,6 +90,89 @@ def last_decision(
         return None
     last = causes[-1]
     return last, next(e[0] for e in causes if e[3] == last[3])
+
+
+def fault_torque(
+    fault: FaultSpec, wheel: Any, sign_eps: float, speed: np.ndarray, cmd: np.ndarray
+) -> np.ndarray:
+    """The true rotor torque of the faulty wheel minus the nominal wheel's on
+    the same trajectory, per sample (N m). ``wheel`` is its ``WheelConfig``,
+    ``speed`` its true speed and ``cmd`` its torque command per sample."""
+    k = wheel.motor_constant
+    u = np.clip(cmd / k, -wheel.max_current, wheel.max_current) * k
+    sign = np.tanh(speed / sign_eps)
+    if fault.kind == "dead":
+        return -u
+    if fault.kind == "gain":
+        return -(1.0 - fault.magnitude) * u
+    if fault.kind == "viscous":
+        return -(fault.magnitude - wheel.viscous) * speed
+    if fault.kind == "coulomb":
+        return -(fault.magnitude - wheel.coulomb) * sign
+    return np.full_like(speed, fault.magnitude)  # bias
+
+
+def friction(wheel: Any, sign_eps: float, speed: np.ndarray) -> np.ndarray:
+    """Nominal friction torque of paper eq. 5, N m."""
+    x = speed / wheel.stribeck_speed
+    return wheel.viscous * speed + np.tanh(speed / sign_eps) * (
+        wheel.coulomb + wheel.stribeck * np.exp(-x * x)
+    )
+
+
+def observability(
+    t: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    sign_eps: float,
+    speed_noise: float,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    friction_error: float,
+) -> float:
+    """The observability score of ``fault`` (SPEC 8) from the truth: the
+    largest ``|int_a^b f dt| - int_a^b m dt`` over windows inside the fault,
+    with ``m = friction_error * |tau_f(W)|``, over ``sqrt(2) Js sigma_W``.
+    ``speed`` and ``cmd`` are the faulty wheel's true speed and command."""
+    t = np.asarray(t, dtype=float)
+    end = np.inf if fault.end is None else fault.end
+    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    if inside.sum() < 1:
+        return 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    w = np.asarray(speed, dtype=float)[inside]
+    f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
+    m = friction_error * np.abs(friction(wheel, sign_eps, w)) * dt
+    best = 0.0
+    for sign in (1.0, -1.0):
+        # max over a < b of (S_b - S_a) with S the running sum of sign*f - m
+        s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
+        best = max(best, float(np.max(s - np.minimum.accumulate(s))))
+    return best / (math.sqrt(2.0) * wheel.inertia * speed_noise)
+
+
+def observability_class(score: float) -> str:
+    """``observable``, ``marginal`` or ``unobservable`` (SPEC 8)."""
+    if score >= OBSERVABLE:
+        return "observable"
+    return "marginal" if score >= MARGINAL else "unobservable"
+
+
+def episode_counts(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tuple[int, int]:
+    """``(clears_while_active, reflags)`` of one wheel's flags over a fault:
+    falling edges before the fault ends, after it was first flagged, and
+    rising edges after such a clear."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(flagged, dtype=bool)
+    end = np.inf if fault.end is None else fault.end
+    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    seq = x[inside]
+    if not seq.any():
+        return 0, 0
+    seq = seq[int(np.argmax(seq)) :]
+    clears = int(np.sum(seq[:-1] & ~seq[1:]))
+    reflags = int(np.sum(~seq[:-1] & seq[1:]))
+    return clears, reflags
 
 
 def _rising_edges(x: np.ndarray) -> np.ndarray:

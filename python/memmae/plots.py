@@ -136,13 +136,26 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
 
 
 def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
-    """Delay distributions, cause confusion matrix (MEMMAE), ROC curve."""
+    """Detection rate per observability class, delay distributions, cause
+    confusion matrix (MEMMAE), ROC curve."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a, b, c) = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig, (o, a, b, c) = plt.subplots(1, 4, figsize=(20, 4.5))
+    classes = ("observable", "marginal", "unobservable")
+    methods = sorted(summary["methods"])
+    width = 0.8 / max(len(methods), 1)
+    for j, method in enumerate(methods):
+        by = summary["methods"][method].get("by_observability", {})
+        rates = [(by.get(k) or {}).get("detection_rate") or 0.0 for k in classes]
+        o.bar(np.arange(3) + j * width, rates, width, label=method.upper())
+    o.set_xticks(np.arange(3) + 0.4 - width / 2, classes)
+    o.set_ylim(0, 1.05)
+    o.set_ylabel("detection rate")
+    o.set_title("Detection by observability class")
+    o.legend()
     for method, g in frame.groupby("method", sort=True):
         delays = [f["delay"] for s in g["faults"] for f in json.loads(s) if f["delay"] is not None]
         if delays:
@@ -180,8 +193,12 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     if roc:
         c.plot([p["false_alarms_per_hour"] for p in roc], [p["detection_rate"] for p in roc], "o-")
         for p in roc:
-            c.annotate(f"{p['false_alarm']:g}", (p["false_alarms_per_hour"], p["detection_rate"]))
-    c.set_xlabel("false alarms per hour of healthy wheel")
+            c.annotate(
+                f"{p['false_alarm_rate_setting']:g}/h",
+                (p["false_alarms_per_hour"], p["detection_rate"]),
+            )
+        c.set_xscale("symlog", linthresh=1e-3)
+    c.set_xlabel("realized false alarms per healthy wheel-hour (labels: setting)")
     c.set_ylabel("detection rate")
     c.set_title(f"{with_roc[0].upper() if with_roc else ''} ROC over the false-alarm setting")
     c.grid(alpha=0.3)

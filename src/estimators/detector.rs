@@ -1,100 +1,151 @@
-//! Step 1 of MEMMAE: one RLS per wheel and a statistical test (SPEC §5.2).
+//! Step 1 of MEMMAE: one sequential test per wheel (SPEC §5.2, §8).
 //!
-//! Regression (per wheel, independent of the others, so simultaneous faults
-//! are found): the net rotor torque over the last sample measured from the
-//! tachometer and gyro differences,
+//! # The residual
+//!
+//! Per wheel and sample, the rotor's angular impulse measured from the
+//! tachometer and gyro differences, minus what the nominal wheel would have
+//! received over the sample:
 //!
 //! ```text
-//! y_k = Js [(W_k − W_{k−1}) + aᵀ(ω_k − ω_{k−1})] / dt + τ_f,nom(W̄),   W̄ = (W_k + W_{k−1}) / 2
-//!     = κ u_{k−1} + β + e_k,        x_k = [u_{k−1}, 1],  θ = [κ, β]
+//! e_k = Js [(W_k − W_{k−1}) + aᵀ(ω_k − ω_{k−1})] + [τ_f,nom(W̄) − u_{k−1}] dt,   W̄ = (W_k + W_{k−1}) / 2
 //! ```
 //!
-//! with `u` the nominal delivered motor torque for the command held over the
-//! sample (current and speed limits applied). A healthy wheel has
-//! `θ0 = [1, 0]`; a dead wheel `κ = 0`, a gain fault `κ = α`, a bias or
-//! friction rise a non-zero `β`.
+//! with `u` the nominal delivered motor torque for the command held over
+//! the sample (current and speed limits applied). For a healthy wheel the
+//! physics is exact (`Js dW/dt = τ − Js aᵀ dω/dt`), so `e_k` is the
+//! difference of two measurement errors `Js (n_k − n_{k−1})` plus the
+//! friction-model error. The sum of `e` over any window telescopes: its
+//! noise is `Js (n_b − n_a)`, of standard deviation the *noise floor*
+//! `σ_D = √2 Js √(σ_W² + σ_ω²)` whatever the window's length. A persistent
+//! fault torque `f` adds `∫f`, which grows with the window; so evidence
+//! accumulates for small faults instead of being forgotten.
 //!
-//! Test: the Wald statistic of the RLS estimate against `θ0`,
-//! `T = (θ̂ − θ0)ᵀ C⁻¹ (θ̂ − θ0)` with `C = σ² P / (1 + λ)` the covariance of
-//! the exponentially weighted estimate under white residuals of variance `σ²`
-//! (stationary regressors). Under no fault `T ~ χ²(2)`, whose quantile is
-//! closed-form: the threshold for a per-sample false-alarm probability `α`
-//! is `γ = −2 ln α`. A wheel is flagged after `confirm` consecutive samples
-//! with `T > γ` and cleared after `clear` consecutive samples with
-//! `T < γ_clear = −2 ln α_clear`. The residual `e_k` is the difference of
-//! tachometer noise, an MA(1) process whose long-run variance is smaller than
-//! `σ²`, so the realized false-alarm rate is below `α` (measured, see
-//! the docs).
+//! # The test
+//!
+//! A two-sided CUSUM of the residual less an allowance `m_k` per sample:
+//!
+//! ```text
+//! g⁺_k = max(0, g⁺_{k−1} + e_k − m_k − ν dt),   g⁻_k = max(0, g⁻_{k−1} − e_k − m_k − ν dt)
+//! T_k  = max(g⁺_k, g⁻_k) / σ_D   (the reported statistic, in noise floors)
+//! ```
+//!
+//! `g⁺` is the largest, over windows ending now, of the residual's excess
+//! over the allowance, so a large fault trips within a sample or two and a
+//! small one as soon as its integral clears the threshold. The allowance is
+//! the friction-model error the configuration states,
+//! `m_k = [ε |τ_f,nom(W̄)| + (1 + ε) δ_s (c + d) + τ_a] dt`, where `ε` is
+//! `friction_allowance`, `τ_a` `torque_allowance`, and `δ_s` bounds how far
+//! the smooth sign can be off when the speed is within three tachometer
+//! sigmas of zero or crosses it during the sample. `ν` (`drift`, in noise
+//! floors per second) discounts old evidence, which makes the false-alarm
+//! bound finite.
+//!
+//! # The threshold from a false-alarm rate
+//!
+//! With the friction error inside its allowance, `T_k > h` needs some
+//! `j ≥ 1` with `Js (n_k − n_{k−j}) > (h + κ j) σ_D`, `κ = ν dt`, on either
+//! side, so by the union bound the per-sample false-alarm probability is at
+//! most `p(h) = 2 Σ_j Q(h + κ j) ≤ (2 / κ) (φ(h) − h Q(h))` (`Q` the
+//! Gaussian tail, `φ` its density). The user sets a rate per wheel-hour `R`
+//! (`false_alarm_rate`); the detector solves `p(h) = R dt / 3600` for `h`.
+//! Both bounds are conservative (samples are correlated), so the realized
+//! rate is below the setting (measured in the campaign).
+//!
+//! # Holding and clearing on positive evidence of health
+//!
+//! While flagged, the detector fits each cause's fault signature (`K`: the
+//! command `u`; `b`: the speed; `c`: its sign; bias: 1) to the residual on
+//! the samples that show the fault (`T ≥ h`), by exponentially weighted
+//! least squares, one parameter each (its size taken three standard errors
+//! toward zero, so a poorly known fit cannot rule anything out). A cause is
+//! *plausible* when its fit
+//! explains at least `plausible_ratio` of what the best fit explains. Once
+//! the fault stops showing, each plausible cause's fitted fault runs
+//! through its own CUSUM (with twice the allowance, since the real
+//! friction error may work against it): the cause is *ruled out* when its
+//! predicted excess clears `h + clear_margin` noise floors while the
+//! measured `T` stayed below `h`, i.e. the wheel was excited enough that
+//! this fault would have shown, and the data agree with the nominal wheel.
+//! The wheel clears when every plausible cause is ruled out; until then a
+//! wheel whose fault has not shown for a second is *held* (still flagged).
+//! Any new evidence restarts the ruling-out.
 
-use nalgebra::{SMatrix, SVector, Vector2};
+use nalgebra::Vector2;
 
-use super::rls::Rls;
 use crate::error::{ensure, Result};
-use crate::models::wheel::{friction_torque, motor_torque};
-use crate::models::{Spacecraft, WheelHealth, WheelParams};
+use crate::models::wheel::{friction_parts, motor_torque};
+use crate::models::{Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
+
+use super::report::CauseSet;
 
 /// Detector tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectorConfig {
-    /// RLS forgetting factor `λ`.
-    pub forgetting_factor: f64,
-    /// Per-sample false-alarm probability `α` of the test (sets `γ = −2 ln α`).
-    pub false_alarm: f64,
-    /// Probability level of the clearing threshold (`γ_clear = −2 ln α_clear`).
-    pub clear_level: f64,
-    /// Consecutive samples above `γ` to flag.
+    /// False alarms per wheel-hour the threshold is set for (an upper
+    /// bound of the realized rate while the model error stays within the
+    /// allowances).
+    pub false_alarm_rate: f64,
+    /// Relative friction-model error allowed, `ε` (0.5: the true friction
+    /// is within ±50 % of the configured one).
+    pub friction_allowance: f64,
+    /// Absolute torque-model error allowed, N m.
+    pub torque_allowance: f64,
+    /// Evidence discount `ν`, noise floors per second.
+    pub drift: f64,
+    /// Consecutive samples above the threshold to flag.
     pub confirm_samples: u32,
-    /// Consecutive samples below `γ_clear` to clear.
-    pub clear_samples: u32,
-    /// Residual standard deviation `σ`, N m; `None`: derived from the sensor
-    /// noise, `σ² = 2 (Js σ_W / dt)² + 2 (Js σ_ω / dt)² + σ_model²`.
-    pub torque_noise: Option<f64>,
-    /// Model-error floor `σ_model`, N m (friction-model and timing mismatch).
-    pub model_noise: f64,
-    /// `P(0) = I / delta`, also the prior information of stabilized forgetting.
-    pub delta: f64,
+    /// How far, in noise floors, a cause's predicted fault must clear the
+    /// threshold on nominal data to be ruled out.
+    pub clear_margin: f64,
+    /// A cause stays plausible while its fit explains this fraction of the
+    /// best fit's.
+    pub plausible_ratio: f64,
+    /// Forgetting factor of the reported `κ`, `β` estimate.
+    pub forgetting_factor: f64,
 }
 
 impl Default for DetectorConfig {
     fn default() -> Self {
         Self {
-            forgetting_factor: 0.7,
-            false_alarm: 1e-6,
-            clear_level: 0.05,
-            confirm_samples: 2,
-            clear_samples: 3,
-            torque_noise: None,
-            model_noise: 1e-3,
-            delta: 1e-4,
+            false_alarm_rate: 1e-4,
+            friction_allowance: 0.5,
+            torque_allowance: 0.0,
+            drift: 0.1,
+            confirm_samples: 1,
+            clear_margin: 3.0,
+            plausible_ratio: 0.25,
+            forgetting_factor: 0.9,
         }
     }
 }
 
+/// Seconds without evidence after which a flagged wheel is reported held.
+pub const HOLD_AFTER_S: f64 = 1.0;
+
 impl DetectorConfig {
     /// Checks every value.
     pub fn validate(&self) -> Result<()> {
+        let finite_pos = |v: f64| v.is_finite() && v > 0.0;
+        let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
         ensure(
-            self.forgetting_factor.is_finite()
-                && self.forgetting_factor > 0.0
-                && self.forgetting_factor < 1.0,
-            "forgetting_factor",
+            finite_pos(self.false_alarm_rate) && self.false_alarm_rate < 3.6e6,
+            "false_alarm_rate",
             0,
-            "must be in (0, 1)",
+            "must be a positive rate per wheel-hour (below 3.6e6)",
         )?;
         ensure(
-            self.false_alarm.is_finite() && self.false_alarm > 0.0 && self.false_alarm < 1.0,
-            "false_alarm",
+            finite_nonneg(self.friction_allowance),
+            "friction_allowance",
             0,
-            "must be in (0, 1)",
+            "must be non-negative (a fraction of the nominal friction)",
         )?;
         ensure(
-            self.clear_level.is_finite()
-                && self.clear_level > self.false_alarm
-                && self.clear_level < 1.0,
-            "clear_level",
+            finite_nonneg(self.torque_allowance),
+            "torque_allowance",
             0,
-            "must be in (false_alarm, 1)",
+            "must be non-negative",
         )?;
+        ensure(finite_pos(self.drift), "drift", 0, "must be positive")?;
         ensure(
             self.confirm_samples >= 1,
             "confirm_samples",
@@ -102,51 +153,68 @@ impl DetectorConfig {
             "must be at least 1",
         )?;
         ensure(
-            self.clear_samples >= 1,
-            "clear_samples",
-            0,
-            "must be at least 1",
-        )?;
-        ensure(
-            self.torque_noise.is_none_or(|s| s.is_finite() && s > 0.0),
-            "torque_noise",
-            0,
-            "must be positive",
-        )?;
-        ensure(
-            self.model_noise.is_finite() && self.model_noise >= 0.0,
-            "model_noise",
+            finite_nonneg(self.clear_margin),
+            "clear_margin",
             0,
             "must be non-negative",
         )?;
         ensure(
-            self.delta.is_finite() && self.delta > 0.0,
-            "delta",
+            self.plausible_ratio.is_finite()
+                && self.plausible_ratio > 0.0
+                && self.plausible_ratio <= 1.0,
+            "plausible_ratio",
             0,
-            "must be positive",
+            "must be in (0, 1]",
+        )?;
+        ensure(
+            self.forgetting_factor.is_finite()
+                && self.forgetting_factor > 0.0
+                && self.forgetting_factor < 1.0,
+            "forgetting_factor",
+            0,
+            "must be in (0, 1)",
         )
     }
 
-    /// Flag threshold `γ = −2 ln α` (the χ²(2) quantile at `1 − α`).
-    pub fn threshold(&self) -> f64 {
-        -2.0 * libm::log(self.false_alarm)
+    /// Per-sample false-alarm probability the rate implies at sample time `dt`.
+    pub fn sample_probability(&self, dt: f64) -> f64 {
+        (self.false_alarm_rate * dt / 3600.0).min(0.5)
     }
-    /// Clear threshold `−2 ln α_clear`.
-    pub fn clear_threshold(&self) -> f64 {
-        -2.0 * libm::log(self.clear_level)
+
+    /// The threshold `h`, in noise floors, at sample time `dt`.
+    pub fn threshold(&self, dt: f64) -> f64 {
+        threshold_for(self.sample_probability(dt), self.drift * dt)
     }
 }
 
-/// The detector of one wheel.
-#[derive(Debug, Clone, PartialEq)]
-pub struct WheelDetector {
-    rls: Rls<2>,
-    sigma: f64,
-    statistic: f64,
-    above: u32,
-    below: u32,
-    flagged: bool,
-    prev: Option<(f64, f64)>,
+/// Gaussian upper tail `Q(x)`.
+pub fn gaussian_tail(x: f64) -> f64 {
+    0.5 * libm::erfc(x / core::f64::consts::SQRT_2)
+}
+
+/// The union bound `(2 / κ) (φ(h) − h Q(h))` on the per-sample false-alarm
+/// probability of the two-sided test at threshold `h` and drift `κ` (both
+/// in noise floors, `κ` per sample).
+pub fn false_alarm_bound(h: f64, kappa: f64) -> f64 {
+    let phi = libm::exp(-0.5 * h * h) / libm::sqrt(2.0 * core::f64::consts::PI);
+    2.0 / kappa * (phi - h * gaussian_tail(h)).max(0.0)
+}
+
+/// The smallest `h ≥ 0` with [`false_alarm_bound`]`(h, κ) ≤ p` (bisection).
+pub fn threshold_for(p: f64, kappa: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 40.0);
+    if false_alarm_bound(lo, kappa) <= p {
+        return 0.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if false_alarm_bound(mid, kappa) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
 }
 
 /// What a detector did on one sample.
@@ -156,60 +224,219 @@ pub enum Transition {
     None,
     /// The wheel became flagged.
     Flagged,
-    /// The wheel was cleared.
-    Cleared,
+    /// The flagged wheel's fault stopped showing: held, with the causes not
+    /// yet ruled out.
+    Held(CauseSet),
+    /// The fault shows again on a held wheel.
+    Resumed,
+    /// The wheel was cleared, with the causes that were ruled out.
+    Cleared(CauseSet),
+}
+
+/// Per-cause state while flagged: the one-parameter fit and the CUSUM of
+/// its predicted fault on nominal-looking data.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct CauseFit {
+    /// `Σ w φ²`, `Σ w φ e` of the fit.
+    phi2: f64,
+    phi_e: f64,
+    /// Predicted-fault CUSUMs, N m s.
+    up: f64,
+    down: f64,
+    ruled_out: bool,
+}
+
+impl CauseFit {
+    /// The fitted size shrunk toward zero by three standard errors (the
+    /// residual's per-sample noise is one noise floor), so a cause is ruled
+    /// out only by a fault at least as large as the data say it surely was.
+    fn theta_low(&self, floor: f64) -> f64 {
+        if self.phi2 <= 0.0 {
+            return 0.0;
+        }
+        let theta = self.phi_e / self.phi2;
+        let margin = 3.0 * floor / libm::sqrt(self.phi2);
+        libm::copysign((libm::fabs(theta) - margin).max(0.0), theta)
+    }
+    /// Share of the residual this fit explains (`(Σφe)² / Σφ²`).
+    fn explained(&self) -> f64 {
+        if self.phi2 > 0.0 {
+            self.phi_e * self.phi_e / self.phi2
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Bias of the sharpened smooth sign under tachometer noise, a fraction of
+/// `c + d` (at most 0.026 for the default noise and `W_eps`).
+pub const SIGN_BIAS: f64 = 0.03;
+/// Allowance for the sign's sample-to-sample spread near zero speed, a
+/// fraction of `c + d` scaled by `1 − tanh²(W̄ / (W_eps + 3 σ_W/√2))`. The
+/// spread is white but not telescoping: at rest the sharpened sign of a
+/// noisy speed has a standard deviation of about 0.74 of `c + d` per sample;
+/// a CUSUM step of that spread against a drift `μ` exceeds `h` with
+/// probability about `exp(−2 μ h / s²)`, which at 0.5 is below 1e-14 for
+/// the default sensors and `h`.
+pub const SIGN_SPREAD: f64 = 0.5;
+
+/// Memory of the cause fits (per evidence sample).
+const FIT_FORGETTING: f64 = 0.99;
+
+/// The detector of one wheel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WheelDetector {
+    /// Noise floor `σ_D`, N m s.
+    floor: f64,
+    /// Threshold `h`, noise floors.
+    threshold: f64,
+    speed_noise: f64,
+    /// Width of the smooth sign the residual uses, rad/s (sharpened).
+    sign_width: f64,
+    /// Speed below which the wheel counts as near rest, rad/s.
+    rest_width: f64,
+    up: f64,
+    down: f64,
+    statistic: f64,
+    above: u32,
+    flagged: bool,
+    held: bool,
+    /// Samples since the fault last showed.
+    quiet: u32,
+    hold_after: u32,
+    fits: [CauseFit; CAUSE_COUNT],
+    /// Information form of the reported `[κ, β]` estimate.
+    info: [f64; 3],
+    moment: Vector2<f64>,
+    prev: Option<(f64, f64)>,
 }
 
 impl WheelDetector {
-    /// A detector with residual standard deviation `sigma` (N m).
-    pub fn new(cfg: &DetectorConfig, sigma: f64) -> Result<Self> {
+    /// A detector for wheel `p` with the sensor noise and sample time.
+    pub fn new(
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        sc_sign_eps: f64,
+        dt: f64,
+        speed_noise: f64,
+        gyro_noise: f64,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        let floor = Self::noise_floor(p, speed_noise, gyro_noise);
+        ensure(
+            floor.is_finite() && floor > 0.0,
+            "sensors.wheel_speed_noise",
+            0,
+            "must give a positive noise floor",
+        )?;
         Ok(Self {
-            rls: Rls::new(Vector2::new(1.0, 0.0), cfg.delta, cfg.forgetting_factor)?,
-            sigma,
+            floor,
+            threshold: cfg.threshold(dt),
+            speed_noise,
+            sign_width: Self::sign_width(sc_sign_eps, speed_noise),
+            rest_width: sc_sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2,
+            up: 0.0,
+            down: 0.0,
             statistic: 0.0,
             above: 0,
-            below: 0,
             flagged: false,
+            held: false,
+            quiet: 0,
+            hold_after: libm::ceil(HOLD_AFTER_S / dt) as u32,
+            fits: [CauseFit::default(); CAUSE_COUNT],
+            info: [0.0; 3],
+            moment: Vector2::zeros(),
             prev: None,
         })
     }
 
-    /// The residual standard deviation of the regression for wheel `p`.
-    pub fn residual_sigma(
-        cfg: &DetectorConfig,
-        p: &WheelParams,
-        dt: f64,
-        speed_noise: f64,
-        gyro_noise: f64,
-    ) -> f64 {
-        if let Some(s) = cfg.torque_noise {
-            return s;
-        }
-        let a = p.inertia * speed_noise / dt;
-        let g = p.inertia * gyro_noise / dt;
-        libm::sqrt(2.0 * a * a + 2.0 * g * g + cfg.model_noise * cfg.model_noise)
+    /// The smooth-sign width the residual evaluates the friction with:
+    /// the mid-sample speed carries noise of σ_W/√2, which blurs
+    /// `tanh(W / W_eps)` to about `tanh(W / √(W_eps² + π σ²/2))` on average
+    /// (the logistic-probit approximation), so the sign is sharpened to
+    /// `√(W_eps² − π σ²/2)` to undo it (at least `W_eps / 10`).
+    pub fn sign_width(sign_eps: f64, speed_noise: f64) -> f64 {
+        let s2 = 0.5 * speed_noise * speed_noise;
+        let w2 = sign_eps * sign_eps - 0.5 * core::f64::consts::PI * s2;
+        libm::sqrt(w2.max(0.01 * sign_eps * sign_eps))
     }
 
-    /// Whether the wheel is flagged.
+    /// The noise floor `√2 Js √(σ_W² + σ_ω²)` of the integrated residual, N m s.
+    pub fn noise_floor(p: &WheelParams, speed_noise: f64, gyro_noise: f64) -> f64 {
+        core::f64::consts::SQRT_2
+            * p.inertia
+            * libm::sqrt(speed_noise * speed_noise + gyro_noise * gyro_noise)
+    }
+
+    /// Whether the wheel is flagged (active or held).
     pub fn flagged(&self) -> bool {
         self.flagged
     }
-    /// Last test statistic `T`.
+    /// Whether the flagged wheel is held (its fault has not shown for
+    /// [`HOLD_AFTER_S`] and it is not yet proven healthy).
+    pub fn held(&self) -> bool {
+        self.held
+    }
+    /// Last test statistic `T`, noise floors.
     pub fn statistic(&self) -> f64 {
         self.statistic
     }
-    /// RLS estimate `[κ, β]`.
-    pub fn estimate(&self) -> &SVector<f64, 2> {
-        self.rls.theta()
+    /// The threshold `h`, noise floors.
+    pub fn threshold(&self) -> f64 {
+        self.threshold
     }
-    /// RLS `P`.
-    pub fn covariance(&self) -> &SMatrix<f64, 2, 2> {
-        self.rls.covariance()
+    /// The noise floor, N m s.
+    pub fn floor(&self) -> f64 {
+        self.floor
+    }
+    /// Causes plausible for the current episode and not yet ruled out.
+    pub fn unresolved(&self, cfg: &DetectorConfig) -> CauseSet {
+        let p = self.plausible(cfg);
+        let mut out = CauseSet::default();
+        for (k, f) in self.fits.iter().enumerate() {
+            if p.contains_index(k) && !f.ruled_out {
+                out.0 |= 1 << k;
+            }
+        }
+        out
+    }
+
+    /// The reported `[κ, β]`: exponentially weighted least squares of the
+    /// measured net torque plus nominal friction on `[u, 1]`, pulled toward
+    /// `[1, 0]` by a small prior (stabilized forgetting).
+    pub fn estimate(&self) -> Vector2<f64> {
+        const PRIOR: f64 = 1e-6;
+        let [a, b, c] = self.info;
+        let (a, c) = (a + PRIOR, c + PRIOR);
+        let m = self.moment + Vector2::new(PRIOR, 0.0);
+        let det = a * c - b * b;
+        if det <= 0.0 || !det.is_finite() {
+            return Vector2::new(1.0, 0.0);
+        }
+        Vector2::new((c * m[0] - b * m[1]) / det, (a * m[1] - b * m[0]) / det)
     }
 
     /// Forgets the previous sample (after a missing measurement).
     pub fn break_sequence(&mut self) {
         self.prev = None;
+    }
+
+    fn plausible(&self, cfg: &DetectorConfig) -> CauseSet {
+        let best = self
+            .fits
+            .iter()
+            .map(CauseFit::explained)
+            .fold(0.0, f64::max);
+        let mut set = CauseSet::default();
+        if best <= 0.0 {
+            return set;
+        }
+        for (k, f) in self.fits.iter().enumerate() {
+            if f.explained() >= cfg.plausible_ratio * best {
+                set.0 |= 1 << k;
+            }
+        }
+        set
     }
 
     /// One sample of wheel `i`: measured speed, projection `aᵀω` of the
@@ -230,34 +457,197 @@ impl WheelDetector {
             return Ok(Transition::None);
         };
         let p = &sc.wheels()[i];
+        let eps = self.sign_width;
         let mid = 0.5 * (speed + speed0);
-        let y = p.inertia * ((speed - speed0) + (axis_rate - rate0)) / dt
-            + friction_torque(p, p.viscous, p.coulomb, mid, sc.sign_eps());
+        let (tau_f, _, sign) = friction_parts(p, p.viscous, p.coulomb, mid, eps);
         let u = motor_torque(p, &WheelHealth::nominal(p), cmd_prev, speed0);
-        self.rls.update(&Vector2::new(u, 1.0), y)?;
-        let d = self.rls.theta() - Vector2::new(1.0, 0.0);
-        let lambda = self.rls.lambda();
-        // C⁻¹ = (1 + λ) R / σ² with R = P⁻¹ the RLS information matrix
-        self.statistic =
-            d.dot(&(self.rls.information() * d)) * (1.0 + lambda) / (self.sigma * self.sigma);
-        let mut tr = Transition::None;
-        if self.statistic > cfg.threshold() {
-            self.above += 1;
-        } else {
-            self.above = 0;
+        let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
+        let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
+        let nu = cfg.drift * self.floor * dt;
+        self.up = (self.up + e - allowance - nu).max(0.0);
+        self.down = (self.down - e - allowance - nu).max(0.0);
+        self.statistic = self.up.max(self.down) / self.floor;
+        self.update_estimate(cfg, u, e / dt + u);
+
+        let evidence = self.statistic > self.threshold;
+        if !self.flagged {
+            self.above = if evidence { self.above + 1 } else { 0 };
+            if self.above >= cfg.confirm_samples {
+                self.flagged = true;
+                self.held = false;
+                self.quiet = 0;
+                self.fits = [CauseFit::default(); CAUSE_COUNT];
+                self.fit(mid, u, e, dt, eps);
+                self.cap();
+                return Ok(Transition::Flagged);
+            }
+            return Ok(Transition::None);
         }
-        if self.statistic < cfg.clear_threshold() {
-            self.below += 1;
-        } else {
-            self.below = 0;
+        if evidence {
+            self.fit(mid, u, e, dt, eps);
+            self.cap();
+            self.quiet = 0;
+            for f in &mut self.fits {
+                f.up = 0.0;
+                f.down = 0.0;
+                f.ruled_out = false;
+            }
+            if self.held {
+                self.held = false;
+                return Ok(Transition::Resumed);
+            }
+            return Ok(Transition::None);
         }
-        if !self.flagged && self.above >= cfg.confirm_samples {
-            self.flagged = true;
-            tr = Transition::Flagged;
-        } else if self.flagged && self.below >= cfg.clear_samples {
+        self.quiet = self.quiet.saturating_add(1);
+        let plausible = self.plausible(cfg);
+        let bound = (self.threshold + cfg.clear_margin) * self.floor;
+        let basis = Self::basis(mid, u, dt, eps);
+        for (k, f) in self.fits.iter_mut().enumerate() {
+            if !plausible.contains_index(k) || f.ruled_out {
+                continue;
+            }
+            let predicted = f.theta_low(self.floor) * basis[k];
+            f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
+            f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
+            f.ruled_out = f.up.max(f.down) >= bound;
+        }
+        let unresolved = self.unresolved(cfg);
+        if unresolved.is_empty() && !plausible.is_empty() {
             self.flagged = false;
-            tr = Transition::Cleared;
+            self.held = false;
+            self.above = 0;
+            self.up = 0.0;
+            self.down = 0.0;
+            return Ok(Transition::Cleared(plausible));
         }
-        Ok(tr)
+        if !self.held && self.quiet >= self.hold_after {
+            self.held = true;
+            return Ok(Transition::Held(unresolved));
+        }
+        Ok(Transition::None)
+    }
+
+    /// While flagged the statistic is kept at the threshold, so that it
+    /// falls below it within a few samples of the fault going away.
+    fn cap(&mut self) {
+        let cap = self.threshold * self.floor;
+        self.up = self.up.min(cap);
+        self.down = self.down.min(cap);
+    }
+
+    /// Each cause's fault signature per unit parameter over one sample,
+    /// N m s (in `Cause::ALL` order: `K`, `b`, `c`, bias).
+    fn basis(mid: f64, u: f64, dt: f64, eps: f64) -> [f64; CAUSE_COUNT] {
+        [
+            u * dt,
+            mid * dt,
+            crate::math::smooth_sign(mid, eps) * dt,
+            dt,
+        ]
+    }
+
+    fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, eps: f64) {
+        let basis = Self::basis(mid, u, dt, eps);
+        for (f, phi) in self.fits.iter_mut().zip(basis) {
+            f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
+            f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;
+        }
+    }
+
+    /// The allowed friction-model error over the sample, N m: `ε |τ_f|`,
+    /// and near zero speed the smooth sign's uncertainty: a bias of
+    /// [`SIGN_BIAS`] and a spread of [`SIGN_SPREAD`] `(1 − s²)` of `c + d`,
+    /// and the whole of `c + d` on a sample whose speed clearly changes sign.
+    fn allowance(
+        &self,
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        speed0: f64,
+        speed1: f64,
+        tau_f: f64,
+        sign: f64,
+    ) -> f64 {
+        let eps_f = cfg.friction_allowance;
+        let mut m = eps_f * libm::fabs(tau_f) + cfg.torque_allowance;
+        if sign * sign < 1.0 - 1e-9 || libm::fabs(speed0 + speed1) < 2.0 * self.rest_width {
+            let wide = libm::tanh(0.5 * (speed0 + speed1) / self.rest_width);
+            let near_rest = SIGN_BIAS + SIGN_SPREAD * (1.0 - wide * wide);
+            m += (1.0 + eps_f) * (p.coulomb + p.stribeck) * near_rest;
+        }
+        let clear = 3.0 * self.speed_noise;
+        if speed0 * speed1 < 0.0 && libm::fabs(speed0) > clear && libm::fabs(speed1) > clear {
+            m += (1.0 + eps_f) * (p.coulomb + p.stribeck);
+        }
+        m
+    }
+
+    fn update_estimate(&mut self, cfg: &DetectorConfig, u: f64, y: f64) {
+        let l = cfg.forgetting_factor;
+        self.info[0] = l * self.info[0] + u * u;
+        self.info[1] = l * self.info[1] + u;
+        self.info[2] = l * self.info[2] + 1.0;
+        self.moment = self.moment * l + Vector2::new(u * y, y);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_bound_dominates_the_sum_it_bounds() {
+        // the per-sample probability 2 Σ_j Q(h + κ j), summed directly
+        for &(h, kappa) in &[(4.0, 0.01), (6.0, 0.05), (7.5, 0.002)] {
+            let mut sum = 0.0;
+            for j in 1..200_000 {
+                sum += 2.0 * gaussian_tail(h + kappa * j as f64);
+            }
+            let bound = false_alarm_bound(h, kappa);
+            assert!(bound >= sum, "{h} {kappa}: {bound} < {sum}");
+            // and tight: the integral exceeds the sum by about Q(h) per side
+            assert!(
+                bound <= sum + 2.0 * gaussian_tail(h) + 1e-300,
+                "{h} {kappa}"
+            );
+        }
+    }
+
+    #[test]
+    fn threshold_solves_the_bound() {
+        let cfg = DetectorConfig::default();
+        let h = cfg.threshold(0.1);
+        let p = cfg.sample_probability(0.1);
+        assert!((p - 1e-4 * 0.1 / 3600.0).abs() < 1e-20);
+        assert!((false_alarm_bound(h, 0.01) - p).abs() < 1e-6 * p);
+        // a higher rate gives a lower threshold
+        let loose = DetectorConfig {
+            false_alarm_rate: 1.0,
+            ..cfg
+        };
+        assert!(loose.threshold(0.1) < h);
+        assert!(h > 5.0 && h < 8.0, "{h}");
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let bad = [
+            DetectorConfig {
+                false_alarm_rate: 0.0,
+                ..Default::default()
+            },
+            DetectorConfig {
+                friction_allowance: -0.1,
+                ..Default::default()
+            },
+            DetectorConfig {
+                drift: f64::NAN,
+                ..Default::default()
+            },
+        ];
+        let keys = ["false_alarm_rate", "friction_allowance", "drift"];
+        for (c, key) in bad.iter().zip(keys) {
+            let msg = format!("{}", c.validate().unwrap_err());
+            assert!(msg.contains(key), "{msg}");
+        }
     }
 }

@@ -219,8 +219,12 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         }
         if let Some(prev) = self.declared {
             self.report.wheels_mut()[prev].cleared_now = true;
-            self.report
-                .push_event(prev, EventKind::Cleared, f64::NAN, f64::NAN);
+            self.report.push_event(
+                prev,
+                EventKind::Cleared(CauseSet::default()),
+                f64::NAN,
+                f64::NAN,
+            );
         }
         if let Some((w, cause)) = declared {
             self.report.wheels_mut()[w].flagged_now = true;
@@ -305,6 +309,7 @@ fn report_bank<const N: usize, const SS: usize, const OS: usize, const H: usize>
             }
         }
         rep.statistic = sum;
+        rep.threshold = detection_probability;
         probabilities[0] = 1.0 - sum;
         let is_declared = flagged_wheel == Some(i);
         rep.state = if is_declared {

@@ -172,14 +172,14 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         const { assert!(N <= MAX_WHEELS, "at most MAX_WHEELS wheels") }
         cfg.validate()?;
         let detectors = try_from_fn(|i| {
-            let sigma = WheelDetector::residual_sigma(
+            WheelDetector::new(
                 &cfg.detector,
                 &sc.wheels()[i],
+                sc.sign_eps(),
                 cfg.dt,
                 cfg.wheel_speed_noise,
                 cfg.gyro_noise,
-            );
-            WheelDetector::new(&cfg.detector, sigma)
+            )
         })?;
         Ok(Self {
             r: measurement_noise(cfg.gyro_noise, cfg.wheel_speed_noise),
@@ -393,19 +393,36 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             det.break_sequence();
         }
         let rep = &mut self.report.wheels_mut()[i];
-        rep.state = if det.flagged() {
-            WheelState::Flagged
-        } else {
-            WheelState::Healthy
+        rep.state = match (det.flagged(), det.held()) {
+            (false, _) => WheelState::Healthy,
+            (true, false) => WheelState::Flagged,
+            (true, true) => WheelState::Held,
         };
         rep.statistic = det.statistic();
+        rep.threshold = det.threshold();
         rep.kappa = det.estimate()[0];
         rep.beta = det.estimate()[1];
         Ok(transition)
     }
 
-    /// A bank starts when its wheel is flagged and is dropped when it clears.
+    /// A bank starts when its wheel is flagged, keeps running while the
+    /// wheel is held, and is dropped when it clears.
     fn bank_life_cycle(&mut self, i: usize, transition: Transition, z: &SVector<f64, OS>) {
+        match transition {
+            Transition::Held(set) => {
+                self.report
+                    .push_event(i, EventKind::Held(set), f64::NAN, f64::NAN);
+            }
+            Transition::Resumed => {
+                self.report
+                    .push_event(i, EventKind::Resumed, f64::NAN, f64::NAN);
+            }
+            Transition::Cleared(set) => {
+                self.report
+                    .push_event(i, EventKind::Cleared(set), f64::NAN, f64::NAN);
+            }
+            _ => {}
+        }
         let rep = &mut self.report.wheels_mut()[i];
         match transition {
             Transition::Flagged => {
@@ -420,12 +437,12 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 ));
                 self.decisions[i] = Decision::Pending;
             }
-            Transition::Cleared => {
+            Transition::Cleared(_) => {
                 rep.cleared_now = true;
                 self.banks[i] = None;
                 self.decisions[i] = Decision::Pending;
             }
-            Transition::None => {}
+            Transition::None | Transition::Held(_) | Transition::Resumed => {}
         }
     }
 
@@ -465,10 +482,6 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             if w.flagged_now {
                 self.report
                     .push_event(i, EventKind::Flagged, f64::NAN, f64::NAN);
-            }
-            if w.cleared_now {
-                self.report
-                    .push_event(i, EventKind::Cleared, f64::NAN, f64::NAN);
             }
             if let (true, Some(d)) = (w.decided_now, w.diagnosis) {
                 let est = match d.decision {

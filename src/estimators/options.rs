@@ -68,13 +68,14 @@ const fn opt(
 /// Every option, in documentation order.
 #[rustfmt::skip]
 pub const OPTIONS: &[OptionInfo] = &[
-    opt("forgetting_factor", Table::Detector, true, false, "", "RLS forgetting factor lambda, in (0, 1)"),
-    opt("false_alarm", Table::Detector, true, false, "", "per-sample false-alarm probability of the step-1 test, in (0, 1)"),
-    opt("clear_level", Table::Detector, true, false, "", "probability level of the clearing threshold, in (false_alarm, 1)"),
-    opt("confirm_samples", Table::Detector, true, false, "samples", "consecutive samples above threshold to flag"),
-    opt("clear_samples", Table::Detector, true, false, "samples", "consecutive samples below the clearing threshold to clear"),
-    opt("torque_noise", Table::Detector, true, false, "N m", "residual standard deviation of the step-1 regression (NaN: derived from the sensor noise)"),
-    opt("model_noise", Table::Detector, true, false, "N m", "model-error floor added to the step-1 residual variance"),
+    opt("false_alarm_rate", Table::Detector, true, false, "1/h", "false alarms per wheel-hour the step-1 threshold is set for (a bound on the realized rate within the allowances)"),
+    opt("friction_allowance", Table::Detector, true, false, "", "friction-model error the step-1 test tolerates, as a fraction of the nominal friction"),
+    opt("torque_allowance", Table::Detector, true, false, "N m", "absolute torque-model error the step-1 test tolerates"),
+    opt("drift", Table::Detector, true, false, "1/s", "evidence discount of the step-1 CUSUM, noise floors per second"),
+    opt("confirm_samples", Table::Detector, true, false, "samples", "consecutive samples above the threshold to flag"),
+    opt("clear_margin", Table::Detector, true, false, "", "noise floors beyond the threshold a cause's predicted fault must reach on nominal data to be ruled out"),
+    opt("plausible_ratio", Table::Detector, true, false, "", "a cause fit explaining this fraction of the best fit must be ruled out before clearing, in (0, 1]"),
+    opt("forgetting_factor", Table::Detector, true, false, "", "forgetting factor of the reported kappa, beta estimate, in (0, 1)"),
     opt("probability_floor", Table::Diagnoser, true, true, "", "lower bound of every hypothesis probability"),
     opt("ambiguity_ratio", Table::Diagnoser, true, false, "", "causes within this ratio of the best stay plausible"),
     opt("decision_probability", Table::Diagnoser, true, false, "", "probability at which a cause bank decides, in (0.5, 1)"),
@@ -120,13 +121,14 @@ impl MemmaeConfig {
         let d = &self.detector;
         let b = &self.bank;
         Some(match key {
-            "forgetting_factor" => d.forgetting_factor,
-            "false_alarm" => d.false_alarm,
-            "clear_level" => d.clear_level,
+            "false_alarm_rate" => d.false_alarm_rate,
+            "friction_allowance" => d.friction_allowance,
+            "torque_allowance" => d.torque_allowance,
+            "drift" => d.drift,
             "confirm_samples" => f64::from(d.confirm_samples),
-            "clear_samples" => f64::from(d.clear_samples),
-            "torque_noise" => d.torque_noise.unwrap_or(f64::NAN),
-            "model_noise" => d.model_noise,
+            "clear_margin" => d.clear_margin,
+            "plausible_ratio" => d.plausible_ratio,
+            "forgetting_factor" => d.forgetting_factor,
             "probability_floor" => b.probability_floor,
             "ambiguity_ratio" => self.ambiguity_ratio,
             "decision_probability" => self.decision_probability,
@@ -144,13 +146,14 @@ impl MemmaeConfig {
         let d = &mut self.detector;
         let b = &mut self.bank;
         match key {
-            "forgetting_factor" => d.forgetting_factor = v,
-            "false_alarm" => d.false_alarm = v,
-            "clear_level" => d.clear_level = v,
+            "false_alarm_rate" => d.false_alarm_rate = v,
+            "friction_allowance" => d.friction_allowance = v,
+            "torque_allowance" => d.torque_allowance = v,
+            "drift" => d.drift = v,
             "confirm_samples" => d.confirm_samples = count(v, "confirm_samples")?,
-            "clear_samples" => d.clear_samples = count(v, "clear_samples")?,
-            "torque_noise" => d.torque_noise = (!v.is_nan()).then_some(v),
-            "model_noise" => d.model_noise = v,
+            "clear_margin" => d.clear_margin = v,
+            "plausible_ratio" => d.plausible_ratio = v,
+            "forgetting_factor" => d.forgetting_factor = v,
             "probability_floor" => b.probability_floor = v,
             "ambiguity_ratio" => self.ambiguity_ratio = v,
             "decision_probability" => self.decision_probability = v,
@@ -222,7 +225,7 @@ mod tests {
         assert_eq!(m, MemmaeConfig::default());
         assert_eq!(e, EmmaeConfig::default());
         assert!(m.set("confirm_samples", 2.5).is_err());
-        assert!(m.set("clear_samples", -1.0).is_err());
+        assert!(m.set("confirm_samples", -1.0).is_err());
         assert!(m.set("nonsense", 1.0).is_err());
     }
 }

@@ -112,8 +112,11 @@ pub enum WheelState {
     /// Not flagged.
     #[default]
     Healthy,
-    /// Flagged as faulty.
+    /// Flagged as faulty, the fault showing in the data.
     Flagged,
+    /// Still flagged, but the fault has stopped showing (command or speed
+    /// quiet) and the wheel is not yet proven healthy.
+    Held,
 }
 
 /// Per-wheel part of a report.
@@ -123,12 +126,15 @@ pub struct WheelReport {
     pub state: WheelState,
     /// Step-1 flag (`state != Healthy`).
     pub flagged: bool,
-    /// Test statistic: MEMMAE's Wald `T`; EMMAE's probability of the
-    /// hypotheses that blame this wheel.
+    /// Test statistic: MEMMAE's CUSUM `T` in noise floors (flag above
+    /// `threshold`); EMMAE's probability of the hypotheses that blame this
+    /// wheel.
     pub statistic: f64,
-    /// RLS torque-gain estimate `κ` (1 healthy; NaN for EMMAE).
+    /// The statistic's threshold (MEMMAE's `h`; EMMAE's detection probability).
+    pub threshold: f64,
+    /// Torque-gain estimate `κ` (1 healthy; NaN for EMMAE).
     pub kappa: f64,
-    /// RLS unexplained torque `β`, N m (0 healthy; NaN for EMMAE).
+    /// Unexplained torque `β`, N m (0 healthy; NaN for EMMAE).
     pub beta: f64,
     /// The wheel became flagged at this sample.
     pub flagged_now: bool,
@@ -146,6 +152,7 @@ impl WheelReport {
         state: WheelState::Healthy,
         flagged: false,
         statistic: 0.0,
+        threshold: f64::NAN,
         kappa: f64::NAN,
         beta: f64::NAN,
         flagged_now: false,
@@ -160,8 +167,14 @@ impl WheelReport {
 pub enum EventKind {
     /// The wheel became flagged.
     Flagged,
-    /// The wheel was cleared.
-    Cleared,
+    /// The flagged wheel's fault stopped showing; the set holds the causes
+    /// not yet ruled out (what excitation would have to show).
+    Held(CauseSet),
+    /// The fault shows again on a held wheel.
+    Resumed,
+    /// The wheel was cleared; the set holds the causes the data ruled out
+    /// (empty where the method does not say).
+    Cleared(CauseSet),
     /// A new confident decision (causes or no fault).
     Diagnosed(Decision),
 }

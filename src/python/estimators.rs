@@ -13,8 +13,8 @@ use super::errors::{config_error, input_error, row_error};
 use super::spacecraft::{AnySpacecraft, PySpacecraft};
 use crate::estimators::options::{option, OPTIONS};
 use crate::estimators::{
-    Decision, Diagnoser, Emmae, EmmaeConfig, EventKind, Hypothesis, Memmae, MemmaeConfig, Report,
-    Rls, BANK_SIZE,
+    CauseSet, Decision, Diagnoser, Emmae, EmmaeConfig, EventKind, Hypothesis, Memmae, MemmaeConfig,
+    Report, Rls, BANK_SIZE,
 };
 use crate::models::{Spacecraft, CAUSE_TABLE};
 
@@ -187,8 +187,13 @@ fn decision_label(d: &Decision) -> Option<String> {
     match d {
         Decision::Pending => None,
         Decision::NoFault => Some("none".to_string()),
-        Decision::Causes(set) => Some(set.iter().map(|c| c.letter()).collect::<Vec<_>>().join("|")),
+        Decision::Causes(set) => cause_label(*set),
     }
+}
+
+/// `K|bias` for a set of causes; `None` for the empty set.
+fn cause_label(set: CauseSet) -> Option<String> {
+    (!set.is_empty()).then(|| set.iter().map(|c| c.letter()).collect::<Vec<_>>().join("|"))
 }
 
 /// One event: `(wheel 1-based, event, cause, probability, estimate)`.
@@ -204,7 +209,9 @@ fn events(r: &Report) -> impl Iterator<Item = EventTuple> + '_ {
     let finite = |v: f64| (!v.is_nan()).then_some(v);
     r.events().iter().map(move |e| match e.kind {
         EventKind::Flagged => (e.wheel + 1, "flagged", None, None, None),
-        EventKind::Cleared => (e.wheel + 1, "cleared", None, None, None),
+        EventKind::Held(set) => (e.wheel + 1, "held", cause_label(set), None, None),
+        EventKind::Resumed => (e.wheel + 1, "resumed", None, None, None),
+        EventKind::Cleared(set) => (e.wheel + 1, "cleared", cause_label(set), None, None),
         EventKind::Diagnosed(d) => (
             e.wheel + 1,
             "diagnosed",
@@ -341,7 +348,7 @@ struct Columns {
     t: Vec<f64>,
     flagged: Vec<bool>,
     state: Vec<i8>,
-    per_wheel: [Vec<f64>; 6],
+    per_wheel: [Vec<f64>; 7],
     probabilities: Vec<f64>,
     decision: Vec<i8>,
     mode: Vec<u32>,
@@ -354,8 +361,9 @@ struct Columns {
 }
 
 /// Per-wheel float columns, in `Columns::per_wheel` order.
-const PER_WHEEL: [&str; 6] = [
+const PER_WHEEL: [&str; 7] = [
     "statistic",
+    "threshold",
     "kappa",
     "beta",
     "probability",
@@ -395,6 +403,7 @@ impl Columns {
             self.state.push(w.state as i8);
             let values = [
                 w.statistic,
+                w.threshold,
                 w.kappa,
                 w.beta,
                 d.map_or(f64::NAN, |d| d.probability),
@@ -545,22 +554,29 @@ impl PyStep {
     fn flagged(&self) -> Vec<bool> {
         self.per_wheel(|w| w.flagged)
     }
-    /// Step-1 state per wheel (0 healthy, 1 flagged).
+    /// Step-1 state per wheel (0 healthy, 1 flagged with the fault showing,
+    /// 2 held: flagged, the fault not showing, not yet proven healthy).
     #[getter]
     fn state(&self) -> Vec<i8> {
         self.per_wheel(|w| w.state as i8)
     }
-    /// Test statistic per wheel (MEMMAE: Wald T; EMMAE: the wheel's probability).
+    /// Test statistic per wheel (MEMMAE: CUSUM in noise floors; EMMAE: the
+    /// wheel's probability).
     #[getter]
     fn statistic(&self) -> Vec<f64> {
         self.per_wheel(|w| w.statistic)
     }
-    /// RLS torque-gain estimate per wheel (NaN for EMMAE).
+    /// The statistic's flag threshold per wheel.
+    #[getter]
+    fn threshold(&self) -> Vec<f64> {
+        self.per_wheel(|w| w.threshold)
+    }
+    /// Torque-gain estimate per wheel (NaN for EMMAE).
     #[getter]
     fn kappa(&self) -> Vec<f64> {
         self.per_wheel(|w| w.kappa)
     }
-    /// RLS unexplained-torque estimate per wheel, N m (NaN for EMMAE).
+    /// Unexplained-torque estimate per wheel, N m (NaN for EMMAE).
     #[getter]
     fn beta(&self) -> Vec<f64> {
         self.per_wheel(|w| w.beta)
@@ -654,11 +670,12 @@ impl PyStep {
 }
 
 /// The attributes of a `Step`, in `to_dict` order.
-const STEP_FIELDS: [&str; 17] = [
+const STEP_FIELDS: [&str; 18] = [
     "t",
     "flagged",
     "state",
     "statistic",
+    "threshold",
     "kappa",
     "beta",
     "faulty_wheels",

@@ -18,7 +18,7 @@ chunk is written once, keyed by its first run index.
 
 from __future__ import annotations
 
-from .evaluation import CAUSE_OF_KIND, ROC_FALSE_ALARMS, evaluate, run_chunk
+from .evaluation import CAUSE_OF_KIND, ROC_RATES, evaluate, run_chunk
 from .executors import CHUNK, METHODS, run
 from .scenarios import DURATION, RunSpec, generate
 from .summary import summarize, write_outputs
@@ -28,7 +28,7 @@ __all__ = [
     "CHUNK",
     "DURATION",
     "METHODS",
-    "ROC_FALSE_ALARMS",
+    "ROC_RATES",
     "RunSpec",
     "evaluate",
     "generate",

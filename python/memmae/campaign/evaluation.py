@@ -11,14 +11,21 @@ from typing import Any
 import numpy as np
 
 from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
-from ..metrics import CLEAR_GRACE_S, detection_metrics, last_decision
+from ..metrics import (
+    CLEAR_GRACE_S,
+    detection_metrics,
+    episode_counts,
+    last_decision,
+    observability,
+    observability_class,
+)
 from ..simulation import simulate
-from .scenarios import RunSpec, generate
+from .scenarios import FRICTION_ERROR, RunSpec, generate
 
-__all__ = ["CAUSE_OF_KIND", "ROC_FALSE_ALARMS", "evaluate", "run_chunk"]
+__all__ = ["CAUSE_OF_KIND", "ROC_RATES", "evaluate", "run_chunk"]
 
-#: False-alarm settings of MEMMAE's test swept for the ROC curve.
-ROC_FALSE_ALARMS = (0.3, 0.1, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10)
+#: False-alarm rate settings (per wheel-hour) of MEMMAE's test swept for the ROC.
+ROC_RATES = (1e3, 1e2, 10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 
 
 def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
@@ -31,6 +38,20 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
     args = (run_.t, run_.gyro, run_.wheel_speed, run_.cmd)
     rows = []
     faults = spec.scenario.faults
+    plant = spec.plant()
+    scores = [
+        observability(
+            run_.t,
+            f,
+            plant.wheels[f.wheel - 1],
+            plant.sign_eps,
+            plant.sensors.wheel_speed_noise,
+            run_.wheel_speed_true[:, f.wheel - 1],
+            run_.cmd[:, f.wheel - 1],
+            FRICTION_ERROR,
+        )
+        for f in faults
+    ]
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)
@@ -38,11 +59,14 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for f in faults:
+        for f, score in zip(faults, scores):
+            end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(
-                (run_.t >= f.onset - 1e-9) & (run_.t < f.end) & flagged[:, f.wheel - 1]
+                (run_.t >= f.onset - 1e-9) & (run_.t < end) & flagged[:, f.wheel - 1]
             )
-            found = last_decision(r["events"], f.wheel, f.onset, f.end + CLEAR_GRACE_S)
+            clears, reflags = episode_counts(run_.t, flagged[:, f.wheel - 1], f)
+            stop = run_.t[-1] + 1.0 if f.end is None else f.end + CLEAR_GRACE_S
+            found = last_decision(r["events"], f.wheel, f.onset, stop)
             decided = None if found is None else found[0][3]
             per_fault.append(
                 {
@@ -54,19 +78,22 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "delay": float(run_.t[hit[0]] - f.onset) if len(hit) else None,
                     "cause_true": CAUSE_OF_KIND[f.kind],
                     "cause_decided": decided,
+                    "observability": score,
+                    "observability_class": observability_class(score),
+                    "persistent": f.end is None,
+                    "clears_while_active": clears,
+                    "reflags": reflags,
                 }
             )
         roc = []
-        if has_option(method, "false_alarm"):
-            for alpha in ROC_FALSE_ALARMS:
-                # the clearing level must stay above the flagging level
-                clear = max(0.05, min(0.9, 2 * alpha))
-                est = make_estimator(model, method, false_alarm=alpha, clear_level=clear)
+        if has_option(method, "false_alarm_rate"):
+            for rate in ROC_RATES:
+                est = make_estimator(model, method, false_alarm_rate=rate)
                 ra = est.run(*args)
                 ma = detection_metrics(run_.t, ra["flagged"], run_.faulty, faults)
                 roc.append(
                     {
-                        "false_alarm": alpha,
+                        "false_alarm_rate_setting": rate,
                         "detected": sum(
                             1
                             for e in ma["events"]
@@ -88,7 +115,8 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                 "fault_kinds": ",".join(sorted({f.kind for f in faults})),
                 "intermittent": len(faults) > len({f.wheel for f in faults}),
                 "inertia_scale": json.dumps(spec.inertia_scale),
-                "friction_scale": json.dumps(spec.friction_scale),
+                "friction_error": json.dumps(spec.friction_error),
+                "duration": spec.scenario.duration,
                 "gyro_bias": json.dumps(spec.gyro_bias),
                 "faults": json.dumps(per_fault),
                 "roc": json.dumps(roc),

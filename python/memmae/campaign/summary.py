@@ -18,9 +18,49 @@ def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
 
+def _detection(fs: list[dict[str, Any]]) -> dict[str, Any]:
+    delays = [f["delay"] for f in fs if f["delay"] is not None]
+    return {
+        "faults": len(fs),
+        "detection_rate": len(delays) / len(fs) if fs else None,
+        "median_delay": _percentile(delays, 50),
+        "p95_delay": _percentile(delays, 95),
+    }
+
+
+#: Per kind, how a fault's size grows with its magnitude (so "smallest size
+#: detected" reads in the scenario's own units: gain the factor alpha on K,
+#: the largest alpha; the others the magnitude's absolute value).
+_SEVERITY = {
+    "gain": lambda m: 1.0 - m,
+    "bias": abs,
+    "viscous": abs,
+    "coulomb": abs,
+}
+
+#: Detection probability at which the smallest detectable size is read.
+MIN_DETECTABLE_PROBABILITY = 0.9
+
+
+def min_detectable(faults: list[dict[str, Any]], kind: str) -> float | None:
+    """The smallest size ``s`` (in the magnitude's units) such that faults of
+    ``kind`` at least as severe as ``s`` are detected at a rate of at least
+    0.9; ``None`` if no such size (or no faults)."""
+    sev = _SEVERITY[kind]
+    fs = sorted((f for f in faults if f["kind"] == kind), key=lambda f: -sev(f["magnitude"]))
+    best = None
+    detected = 0
+    for i, f in enumerate(fs, start=1):
+        detected += f["delay"] is not None
+        if detected / i >= MIN_DETECTABLE_PROBABILITY:
+            best = f["magnitude"] if kind == "gain" else abs(f["magnitude"])
+    return best
+
+
 def summarize(frame: Any) -> dict[str, Any]:
-    """Per method and fault kind: detection rate, median and 95th-percentile
-    delay, false alarms per hour, isolation accuracy, cause accuracy."""
+    """Per method: detection by fault kind and observability class, delays,
+    false alarms per healthy wheel-hour, persistence (clears while active,
+    re-flags), smallest detectable sizes, cause accuracy and the ROC."""
     summary: dict[str, Any] = {"runs": int(frame["run"].nunique()), "methods": {}}
     for method, g in frame.groupby("method", sort=True):
         faults = [f for s in g["faults"] for f in json.loads(s)]
@@ -28,14 +68,8 @@ def summarize(frame: Any) -> dict[str, Any]:
         per_kind: dict[str, Any] = {}
         for kind in sorted({f["kind"] for f in faults}) + ["all"]:
             fs = [f for f in faults if kind in ("all", f["kind"])]
-            delays = [f["delay"] for f in fs if f["delay"] is not None]
             detected = [f for f in fs if f["delay"] is not None]
-            entry = {
-                "faults": len(fs),
-                "detection_rate": len(detected) / len(fs) if fs else None,
-                "median_delay": _percentile(delays, 50),
-                "p95_delay": _percentile(delays, 95),
-            }
+            entry = _detection(fs)
             if names_causes(method):
                 correct = [f for f in detected if f["cause_decided"] == f["cause_true"]]
                 entry["cause_accuracy"] = len(correct) / len(detected) if detected else None
@@ -46,15 +80,28 @@ def summarize(frame: Any) -> dict[str, Any]:
                     else None
                 )
             per_kind[kind] = entry
+        persistent = [f for f in faults if f.get("persistent")]
         iso = g["isolation_accuracy"].dropna()
+        false_alarms = int(g["false_alarms"].sum())
         summary["methods"][method] = {
-            "false_alarms": int(g["false_alarms"].sum()),
+            "false_alarms": false_alarms,
             "healthy_hours": hours,
-            "false_alarms_per_hour": float(g["false_alarms"].sum()) / hours if hours > 0 else None,
+            "false_alarms_per_hour": false_alarms / hours if hours > 0 else None,
             "isolation_accuracy": float(iso.mean()) if len(iso) else None,
             "cpu_s_per_run": float(g["cpu_s"].mean()),
             "ekf_steps_per_run": float(g["ekf_steps"].mean()),
             "by_kind": per_kind,
+            "by_observability": {
+                c: _detection([f for f in faults if f.get("observability_class") == c])
+                for c in ("observable", "marginal", "unobservable")
+            },
+            "persistent": {
+                "faults": len(persistent),
+                "detected": sum(1 for f in persistent if f["delay"] is not None),
+                "clears_while_active": sum(f["clears_while_active"] for f in persistent),
+                "reflags": sum(f["reflags"] for f in persistent),
+            },
+            "min_detectable": {k: min_detectable(faults, k) for k in _SEVERITY},
         }
         rocs = [json.loads(s) for s in g["roc"]]
         if any(rocs):
@@ -62,12 +109,14 @@ def summarize(frame: Any) -> dict[str, Any]:
             total_faults = len(faults)
             for points in rocs:
                 for p in points:
-                    e = roc.setdefault(p["false_alarm"], {"detected": 0, "false_alarms": 0})
+                    e = roc.setdefault(
+                        p["false_alarm_rate_setting"], {"detected": 0, "false_alarms": 0}
+                    )
                     e["detected"] += p["detected"]
                     e["false_alarms"] += p["false_alarms"]
             summary["methods"][method]["roc"] = [
                 {
-                    "false_alarm": a,
+                    "false_alarm_rate_setting": a,
                     "detection_rate": v["detected"] / total_faults if total_faults else None,
                     "false_alarms_per_hour": v["false_alarms"] / hours if hours > 0 else None,
                 }

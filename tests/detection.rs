@@ -1,0 +1,209 @@
+//! Step 1 on scenarios built to be observable, unobservable, persistent and
+//! intermittent (issue: detection that finds every observable fault and
+//! holds it). The campaign measures the rates; these assert the behaviour.
+
+use memmae::estimators::{EventKind, Memmae3, MemmaeConfig, Report, WheelState};
+use memmae::models::{Cause, FaultKind, Spacecraft, WheelParams};
+use memmae::sim::{Fault, Maneuver, Sample};
+
+mod support;
+
+fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
+    let count = (seconds / 0.1).round() as usize + 1;
+    support::simulate_with(
+        Spacecraft::reference(),
+        maneuver,
+        faults,
+        count,
+        seed,
+        [0.0; 3],
+    )
+}
+
+/// The reference spacecraft as an estimator with friction off by `1 + err`
+/// per wheel believes it (the plant's friction is the model's times `1 + err`).
+fn model(err: [f64; 3]) -> Spacecraft<3> {
+    let sc = Spacecraft::reference();
+    let wheels: [WheelParams; 3] = core::array::from_fn(|i| {
+        let mut w = sc.wheels()[i];
+        w.viscous /= 1.0 + err[i];
+        w.coulomb /= 1.0 + err[i];
+        w.stribeck /= 1.0 + err[i];
+        w
+    });
+    Spacecraft::new(*sc.inertia(), wheels, sc.sign_eps()).unwrap()
+}
+
+fn run(sc: Spacecraft<3>, samples: &[Sample<3>]) -> Vec<Report> {
+    let mut m = Memmae3::new(sc, MemmaeConfig::default()).unwrap();
+    support::run(&mut m, samples)
+}
+
+fn first_flag(out: &[Report], wheel: usize, from: f64) -> Option<f64> {
+    out.iter()
+        .find(|o| o.t >= from - 1e-9 && o.wheels()[wheel].flagged)
+        .map(|o| o.t - from)
+}
+
+fn fault(wheel: usize, kind: FaultKind, onset: f64, end: Option<f64>) -> Fault {
+    support::fault(wheel, kind, onset, end)
+}
+
+const MISMATCH: [[f64; 3]; 3] = [[0.5, -0.5, 0.3], [-0.5, 0.5, -0.3], [0.0, 0.0, 0.0]];
+
+#[test]
+fn healthy_wheels_with_friction_off_by_half_raise_no_alarm() {
+    // moving (sinusoid, zero crossings) and resting (pointing hold) wheels
+    let maneuvers = [
+        Maneuver::sinusoidal_default(),
+        Maneuver::Target {
+            euler_deg: [40.0, -60.0, 80.0],
+        },
+    ];
+    for (m, maneuver) in maneuvers.iter().enumerate() {
+        for seed in 0..3 {
+            let s = simulate(*maneuver, vec![], 600.0, 10 + seed);
+            for err in MISMATCH {
+                let out = run(model(err), &s);
+                let worst = out
+                    .iter()
+                    .flat_map(|o| o.wheels().iter().map(|w| w.statistic / w.threshold))
+                    .fold(0.0, f64::max);
+                println!("maneuver {m} seed {seed} friction error {err:?}: largest T/h {worst:.2}");
+                assert!(
+                    out.iter().all(|o| o.mode == 0),
+                    "maneuver {m} seed {seed} {err:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_large_fault_trips_within_a_few_samples() {
+    // a 0.05 N m bias torque: 7 noise floors per sample
+    for wheel in 0..3 {
+        let f = fault(wheel, FaultKind::Bias(0.05), 20.0, None);
+        let s = simulate(Maneuver::sinusoidal_default(), vec![f], 30.0, 3);
+        let d = first_flag(&run(model([0.5, -0.5, 0.3]), &s), wheel, 20.0).expect("flagged");
+        println!("RW{} bias 0.05 N m: delay {d:.1} s", wheel + 1);
+        assert!(d <= 0.2 + 1e-9, "RW{}: {d}", wheel + 1);
+    }
+}
+
+#[test]
+fn a_small_persistent_fault_accumulates_evidence() {
+    // 3e-3 N m, just over the friction allowance of a fast wheel
+    // (0.5 x 2.4e-3 N m): each sample is a fraction of the noise floor,
+    // but the integral grows
+    let f = fault(1, FaultKind::Bias(3e-3), 20.0, None);
+    for seed in 0..3 {
+        let s = simulate(Maneuver::sinusoidal_default(), vec![f], 80.0, seed);
+        let out = run(model([0.5, 0.5, 0.5]), &s);
+        let d = first_flag(&out, 1, 20.0).expect("flagged");
+        println!("seed {seed}: RW2 bias 3e-3 N m flagged after {d:.1} s");
+        assert!(d < 10.0, "seed {seed}: {d}");
+        assert!(out
+            .iter()
+            .all(|o| !o.wheels()[0].flagged && !o.wheels()[2].flagged));
+    }
+}
+
+#[test]
+fn viscous_friction_on_a_resting_wheel_is_not_flagged() {
+    // a pointing hold at the initial attitude: the wheels stay near 0 rad/s,
+    // so b W is near zero and the fault is unobservable (SPEC 8)
+    let f = fault(0, FaultKind::Viscous(4e-4), 10.0, None);
+    let hold = Maneuver::Target {
+        euler_deg: [0.0, 0.0, 0.0],
+    };
+    let s = simulate(hold, vec![f], 120.0, 4);
+    let top = s
+        .iter()
+        .map(|x| x.truth.wheel_speed[0].abs())
+        .fold(0.0, f64::max);
+    let out = run(Spacecraft::reference(), &s);
+    println!("RW1 speed stays below {top:.3} rad/s");
+    assert!(top < 0.5, "the wheel should rest: {top}");
+    assert!(out.iter().all(|o| o.mode == 0));
+}
+
+#[test]
+fn a_persistent_fault_that_goes_quiet_is_held_not_cleared() {
+    // RW1 at 30 % torque from 2 s: visible during the slew, invisible once
+    // the spacecraft holds the target and the command is ~0
+    let f = fault(0, FaultKind::Gain(0.3), 2.0, None);
+    let slew = Maneuver::Target {
+        euler_deg: [60.0, 40.0, 80.0],
+    };
+    for seed in 0..3 {
+        let s = simulate(slew, vec![f], 150.0, seed);
+        let out = run(Spacecraft::reference(), &s);
+        let d = first_flag(&out, 0, 2.0).expect("flagged");
+        let cleared = out.iter().any(|o| o.t > 2.0 + d && !o.wheels()[0].flagged);
+        let held_at = out
+            .iter()
+            .find(|o| o.wheels()[0].state == WheelState::Held)
+            .map(|o| o.t);
+        let held_events: Vec<_> = out
+            .iter()
+            .flat_map(|o| o.events().iter().copied())
+            .filter_map(|e| match e.kind {
+                EventKind::Held(set) if e.wheel == 0 => Some(set),
+                _ => None,
+            })
+            .collect();
+        println!(
+            "seed {seed}: flagged after {d:.1} s, held from {held_at:?}, held sets {held_events:?}"
+        );
+        assert!(d < 2.0, "seed {seed}");
+        assert!(!cleared, "seed {seed}: cleared while the fault is active");
+        assert!(held_at.is_some(), "seed {seed}: never reported held");
+        // held because the K explanation needs a command to show
+        assert!(
+            held_events.iter().all(|s| s.contains(Cause::MotorConstant)),
+            "seed {seed}"
+        );
+        assert_eq!(out.last().unwrap().wheels()[0].state, WheelState::Held);
+    }
+}
+
+#[test]
+fn an_intermittent_fault_clears_soon_after_each_end_and_flags_again() {
+    let faults = vec![
+        fault(0, FaultKind::Dead, 15.0, Some(30.0)),
+        fault(0, FaultKind::Dead, 45.0, Some(60.0)),
+    ];
+    for seed in 0..5 {
+        let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 75.0, seed);
+        let out = run(model([0.3, -0.3, 0.5]), &s);
+        let mut clears = vec![];
+        let mut flags = vec![];
+        for o in &out {
+            for e in o.events() {
+                match e.kind {
+                    EventKind::Cleared(set) if e.wheel == 0 => clears.push((o.t, set)),
+                    EventKind::Flagged if e.wheel == 0 => flags.push(o.t),
+                    _ => {}
+                }
+            }
+        }
+        println!("seed {seed}: flags {flags:?}, clears {clears:?}");
+        assert_eq!(flags.len(), 2, "seed {seed}");
+        assert!(
+            flags[0] - 15.0 < 1.0 && flags[1] - 45.0 < 1.0,
+            "seed {seed}"
+        );
+        assert_eq!(clears.len(), 2, "seed {seed}");
+        for (end, (t, set)) in [30.0, 60.0].iter().zip(&clears) {
+            assert!(*t >= *end && *t - end <= 3.0, "seed {seed}: cleared at {t}");
+            assert!(
+                set.contains(Cause::MotorConstant),
+                "seed {seed}: K ruled out when clearing"
+            );
+        }
+        assert!(out
+            .iter()
+            .all(|o| !o.wheels()[1].flagged && !o.wheels()[2].flagged));
+    }
+}
