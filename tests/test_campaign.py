@@ -58,7 +58,11 @@ def test_generator_is_deterministic_and_covers_the_ranges() -> None:
             if f.kind == "bias":
                 assert 0.005 <= abs(f.magnitude) <= 0.05
         assert all(0.9 <= v <= 1.1 for v in s.inertia_scale)
-        assert all(0.7 <= v <= 1.3 for v in s.friction_scale)
+        assert all(-0.5 <= v <= 0.5 for v in s.friction_error)
+        # faults lasting to the end, long healthy runs
+    assert any(f.end is None for s in specs for f in s.scenario.faults)
+    long = [s for s in specs if s.scenario.duration == campaign.LONG_DURATION]
+    assert long and all(not s.scenario.faults for s in long)
 
 
 def test_local_table_has_one_row_per_run_and_method(reference: pd.DataFrame) -> None:
@@ -117,16 +121,34 @@ def test_resume_after_interruption_recomputes_nothing_done(
 
 
 def test_summary_matches_hand_computation() -> None:
+    def fault(wheel, kind, delay, true, decided, score, persistent=False, clears=0, reflags=0, m=0):
+        cls = "observable" if score >= 10 else "marginal" if score >= 3 else "unobservable"
+        return {
+            "wheel": wheel,
+            "kind": kind,
+            "magnitude": m,
+            "delay": delay,
+            "cause_true": true,
+            "cause_decided": decided,
+            "observability": score,
+            "observability_class": cls,
+            "persistent": persistent,
+            "clears_while_active": clears,
+            "reflags": reflags,
+        }
+
     f1 = [
-        {"wheel": 1, "kind": "dead", "delay": 0.2, "cause_true": "K", "cause_decided": "K"},
-        {"wheel": 2, "kind": "bias", "delay": None, "cause_true": "bias", "cause_decided": None},
+        fault(1, "dead", 0.2, "K", "K", 50.0, persistent=True, clears=1, reflags=1),
+        fault(2, "bias", None, "bias", None, 2.0, m=-0.004),
+        fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5),
     ]
     f2 = [
-        {"wheel": 3, "kind": "dead", "delay": 0.6, "cause_true": "K", "cause_decided": "c|bias"},
-        {"wheel": 1, "kind": "bias", "delay": 1.0, "cause_true": "bias", "cause_decided": "bias"},
+        fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True),
+        fault(1, "bias", 1.0, "bias", "bias", 30.0, m=0.02),
+        fault(2, "gain", None, "K", None, 1.0, m=0.6),
     ]
-    roc1 = [{"false_alarm": 1e-6, "detected": 1, "false_alarms": 0}]
-    roc2 = [{"false_alarm": 1e-6, "detected": 2, "false_alarms": 1}]
+    roc1 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 0}]
+    roc2 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 1}]
     frame = pd.DataFrame(
         [
             {
@@ -154,17 +176,36 @@ def test_summary_matches_hand_computation() -> None:
         ]
     )
     s = campaign.summarize(frame)["methods"]["memmae"]
+    assert s["false_alarms"] == 1 and s["healthy_hours"] == pytest.approx(0.5)
     assert s["false_alarms_per_hour"] == pytest.approx(1 / 0.5)
     assert s["isolation_accuracy"] == pytest.approx(0.8)
     allk = s["by_kind"]["all"]
-    assert allk["faults"] == 4 and allk["detection_rate"] == pytest.approx(3 / 4)
-    assert allk["median_delay"] == pytest.approx(0.6)
-    assert allk["p95_delay"] == pytest.approx(0.6 + 0.9 * 0.4)  # numpy linear interpolation
-    assert allk["cause_accuracy"] == pytest.approx(2 / 3)
-    assert allk["cause_ambiguous"] == pytest.approx(1 / 3)
+    assert allk["faults"] == 6 and allk["detection_rate"] == pytest.approx(4 / 6)
+    assert allk["median_delay"] == pytest.approx(0.5)
+    assert allk["p95_delay"] == pytest.approx(0.6 + 0.85 * 0.4)  # numpy linear interpolation
+    assert allk["cause_accuracy"] == pytest.approx(3 / 4)
+    assert allk["cause_ambiguous"] == pytest.approx(1 / 4)
     assert s["by_kind"]["dead"]["detection_rate"] == 1.0
     assert s["by_kind"]["bias"]["detection_rate"] == pytest.approx(0.5)
-    assert s["roc"] == [{"false_alarm": 1e-6, "detection_rate": 0.75, "false_alarms_per_hour": 2.0}]
+    obs = s["by_observability"]
+    assert obs["observable"]["faults"] == 3 and obs["observable"]["detection_rate"] == 1.0
+    assert obs["observable"]["median_delay"] == pytest.approx(0.4)
+    assert obs["marginal"] == {
+        "faults": 1,
+        "detection_rate": 1.0,
+        "median_delay": 0.6,
+        "p95_delay": 0.6,
+    }
+    assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
+    assert s["persistent"] == {"faults": 2, "detected": 2, "clears_while_active": 1, "reflags": 1}
+    # gain: alpha 0.5 found, 0.6 missed -> 1/2 at alpha <= 0.6 but 1/1 at <= 0.5
+    assert s["min_detectable"]["gain"] == pytest.approx(0.5)
+    # bias: 0.02 found, 0.004 missed
+    assert s["min_detectable"]["bias"] == pytest.approx(0.02)
+    assert s["min_detectable"]["viscous"] is None
+    assert s["roc"] == [
+        {"false_alarm_rate_setting": 1e-4, "detection_rate": 4 / 6, "false_alarms_per_hour": 2.0}
+    ]
 
 
 def test_campaign_cli_writes_outputs(tmp_path: Path) -> None:

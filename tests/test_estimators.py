@@ -71,8 +71,10 @@ def test_bad_arguments_name_the_argument() -> None:
     m.step(1.0, [0, 0, 0], [0, 0, 0], [0, 0, 0])
     with pytest.raises(InputError, match="time must increase"):
         m.step(1.0, [0, 0, 0], [0, 0, 0], [0, 0, 0])
-    with pytest.raises(memmae.ConfigError, match="false_alarm"):
-        Memmae(SpacecraftConfig.reference(), false_alarm=2.0)
+    with pytest.raises(memmae.ConfigError, match="false_alarm_rate"):
+        Memmae(SpacecraftConfig.reference(), false_alarm_rate=-2.0)
+    with pytest.raises(memmae.ConfigError, match="friction_allowance"):
+        Memmae(SpacecraftConfig.reference(), friction_allowance=-0.1)
     with pytest.raises(memmae.ConfigError, match="forgetting_factor"):
         Memmae(SpacecraftConfig.reference(), forgetting_factor=1.5)
     with pytest.raises(InputError, match="spacecraft"):
@@ -118,11 +120,11 @@ def test_rls_recovers_parameters() -> None:
 
 def test_toml_tables_tune_the_estimators(tmp_path) -> None:
     text = (
-        "[detector]\nfalse_alarm = 1e-8\nconfirm_samples = 3\n"
+        "[detector]\nfalse_alarm_rate = 1e-8\nconfirm_samples = 3\n"
         "[diagnoser]\nprobability_floor = 1e-3\n"
     )
     cfg = SpacecraftConfig.from_toml(text)
-    assert cfg.detector == {"false_alarm": 1e-8, "confirm_samples": 3}
+    assert cfg.detector == {"false_alarm_rate": 1e-8, "confirm_samples": 3}
     p = tmp_path / "sc.toml"
     cfg.save(p)
     assert SpacecraftConfig.load(p) == cfg
@@ -133,8 +135,9 @@ def test_toml_tables_tune_the_estimators(tmp_path) -> None:
     direct = Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
     assert direct["statistic"].tobytes() == strict["statistic"].tobytes()
     first = lambda r: run.t[np.flatnonzero(r["flagged"][:, 0])[0]]  # noqa: E731
-    # three confirmations instead of two: one sample later
-    assert first(strict) == pytest.approx(first(default) + 0.1)
+    # a higher threshold and three confirmations instead of one: later
+    assert first(strict) >= first(default) + 0.2 - 1e-9
+    assert (strict["threshold"] > default["threshold"]).all()
     assert len(memmae.make_estimator(cfg, "emmae-full").hypotheses) == 13
     with pytest.raises(memmae.ConfigError, match="detector.speed"):
         SpacecraftConfig.from_toml("[detector]\nspeed = 3\n")
@@ -212,7 +215,7 @@ def test_validation_is_the_cores_and_names_the_key() -> None:
     with pytest.raises(memmae.ConfigError, match="detector.confirm_samples"):
         Memmae(SpacecraftConfig(detector={"confirm_samples": 2.5}))
     with pytest.raises(memmae.ConfigError, match="not an option"):
-        memmae.Emmae(SpacecraftConfig.reference(), false_alarm=1e-3)
+        memmae.Emmae(SpacecraftConfig.reference(), false_alarm_rate=1e-3)
     # the same failure gives the same class from step() and run()
     big = SpacecraftConfig.reference()
     run = memmae.simulate(get_scenario("comparison"), big, seed=0, duration=3)

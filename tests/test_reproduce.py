@@ -11,6 +11,8 @@ from memmae.cli import main
 from memmae.reproduce import reproduce
 
 SEEDS = [0, 1, 2, 3, 4, 5]
+#: Table 3 and the diagnosis scenario on seeds 0-9 (issue: detection).
+TEN_SEEDS = list(range(10))
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -21,22 +23,24 @@ def test_slew_claim(seed: int) -> None:
     assert m["final_error_deg"] < 0.5
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", TEN_SEEDS)
 def test_detection_claim(seed: int) -> None:
     m = reproduce("detection", seed=seed, figures=False)["methods"]["memmae"]
     assert len(m["events"]) == 4
     for ev in m["events"]:
         assert ev["isolated"], ev
-        assert ev["delay"] is not None and ev["delay"] < 2.0, ev
+        # RW1 included: its command at 15 s is 0.018 N m, 2.5 noise floors a sample
+        assert ev["delay"] is not None and ev["delay"] < 1.0, ev
         assert ev["cleared_at"] is not None and ev["cleared_at"] - ev["end"] <= 2.0, ev
     assert m["false_alarms"] == 0
-    assert m["max_delay"] < 2.0
+    assert m["max_delay"] < 1.0
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", TEN_SEEDS)
 def test_diagnosis_claim(seed: int) -> None:
     m = reproduce("diagnosis", seed=seed, figures=False)["methods"]["memmae"]
     assert m["events"][0]["flagged_at"]["1"] is not None
+    assert m["events"][0]["delay"] <= 2.0  # the paper: found in 2 s
     assert m["cause"] == "b"
     assert m["cause_probability"] > 0.9
     assert abs(m["estimate"] - 4e-4) < 0.2 * 4e-4

@@ -20,6 +20,8 @@ from .telemetry import Telemetry
 __all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
 
 EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate"]
+#: ``rwI_state`` in ``status.csv``, by the estimators' state code.
+WHEEL_STATES = ("healthy", "flagged", "held")
 
 
 @dataclass
@@ -46,7 +48,15 @@ class Diagnosis:
             if event == "flagged":
                 lines.append(f"RW{wheel} flagged at {t:.2f} s")
             elif event == "cleared":
-                lines.append(f"RW{wheel} cleared at {t:.2f} s")
+                why = f": healthy under excitation that would show {cause}" if cause else ""
+                lines.append(f"RW{wheel} cleared at {t:.2f} s{why}")
+            elif event == "held":
+                lines.append(
+                    f"RW{wheel} held at {t:.2f} s: the fault no longer shows; "
+                    f"still flagged until the data rule out {cause}"
+                )
+            elif event == "resumed":
+                lines.append(f"RW{wheel} fault shows again at {t:.2f} s")
             elif cause == "none":
                 lines.append(f"RW{wheel} at {t:.2f} s: no fault after all (p={p:.2f})")
             else:
@@ -95,8 +105,13 @@ def diagnose(
     cols: dict[str, Any] = {"t": tel.t, "mode": r["mode"]}
     for i in range(n):
         cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
+    states = np.array(WHEEL_STATES)
+    for i in range(n):
+        cols[f"rw{i + 1}_state"] = states[r["state"][:, i]]
     for i in range(n):
         cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
+    for i in range(n):
+        cols[f"rw{i + 1}_threshold"] = r["threshold"][:, i]
     events = [tuple(e) for e in r["events"]]
     return Diagnosis(method, events, pd.DataFrame(cols), r, tel, int(est.skipped))
 

@@ -1,5 +1,14 @@
 """Monte Carlo campaigns: random fault scenarios, detection statistics.
 
+A run is a 120 s flight (slew, pointing or sinusoid; 3-wheel triad or
+4-wheel pyramid) with zero to two faulty wheels, each fault a window, an
+intermittent pair of windows or persistent to the end of the run; or, with
+probability ``LONG_SHARE``, a healthy run of ``LONG_DURATION`` s. The
+estimators get a mismatched model: inertia off by up to 10 %, a gyro bias,
+and friction off by up to ``FRICTION_ERROR`` (the plant's is the model's
+times ``1 + delta``). Every fault is scored for observability from the
+simulator's truth (:func:`memmae.metrics.observability`).
+
 Each run ``i`` of a campaign with seed ``S`` is generated from its own
 generator ``numpy.random.default_rng([S, i])``, so a run's scenario, its
 simulation seed and its results depend only on ``(S, i)``: not on the number
@@ -20,13 +29,16 @@ from __future__ import annotations
 
 from .evaluation import CAUSE_OF_KIND, ROC_RATES, evaluate, run_chunk
 from .executors import CHUNK, METHODS, run
-from .scenarios import DURATION, RunSpec, generate
+from .scenarios import DURATION, FRICTION_ERROR, LONG_DURATION, LONG_SHARE, RunSpec, generate
 from .summary import summarize, write_outputs
 
 __all__ = [
     "CAUSE_OF_KIND",
     "CHUNK",
     "DURATION",
+    "FRICTION_ERROR",
+    "LONG_DURATION",
+    "LONG_SHARE",
     "METHODS",
     "ROC_RATES",
     "RunSpec",

@@ -1,0 +1,150 @@
+"""Step 1 from Python (issue: detection): the observability score against a
+hand computation, episode counts, held wheels in run() and status.csv, the
+false-alarm-rate option and its errors."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import memmae
+import numpy as np
+import pandas as pd
+import pytest
+from memmae import SpacecraftConfig
+from memmae.cli import main
+from memmae.metrics import episode_counts, observability, observability_class
+from memmae.scenarios import FaultSpec, Maneuver, Scenario
+
+WHEEL = SpacecraftConfig.reference().wheels[0]
+FLOOR = math.sqrt(2.0) * WHEEL.inertia * 0.05
+
+
+def test_observability_of_a_bias_on_a_fast_wheel_by_hand() -> None:
+    t = np.arange(0.0, 30.0, 0.1)
+    speed = np.full_like(t, 100.0)
+    fault = FaultSpec(1, "bias", 10.0, 20.0, 0.01)
+    score = observability(t, fault, WHEEL, 0.05, 0.05, speed, np.zeros_like(t), 0.5)
+    # 100 samples of 0.01 N m less half the friction at 100 rad/s
+    tau_f = 4e-6 * 100 + math.tanh(100 / 0.05) * (2e-3 + 1e-3 * math.exp(-((100 / 5) ** 2)))
+    expected = (0.01 - 0.5 * tau_f) * 10.0 / FLOOR
+    assert score == pytest.approx(expected, rel=1e-9)
+    assert observability_class(score) == "observable"
+
+
+def test_a_dead_wheel_without_command_and_viscous_friction_at_rest_are_unobservable() -> None:
+    t = np.arange(0.0, 30.0, 0.1)
+    dead = FaultSpec(1, "dead", 5.0, None)
+    cmd = np.where(t < 5.0, 0.05, 0.0)
+    assert observability(t, dead, WHEEL, 0.05, 0.05, np.full_like(t, 50.0), cmd, 0.5) == 0.0
+    visc = FaultSpec(1, "viscous", 5.0, None, 4e-4)
+    rest = np.full_like(t, 1e-3)
+    score = observability(t, visc, WHEEL, 0.05, 0.05, rest, np.zeros_like(t), 0.5)
+    assert observability_class(score) == "unobservable"
+    # the same fault at speed, 60 samples at +200 rad/s then 40 at -200:
+    # the one-signed 60-sample stretch is the best window
+    t2 = np.arange(0.0, 10.0, 0.1)
+    fast = np.where(np.arange(100) < 60, 200.0, -200.0)
+    visc = FaultSpec(1, "viscous", 0.0, None, 4e-4)
+    s2 = observability(t2, visc, WHEEL, 0.05, 0.05, fast, np.zeros_like(t2), 0.5)
+    per_sample = (4e-4 - 4e-6) * 200 - 0.5 * (4e-6 * 200 + 2e-3)
+    assert s2 == pytest.approx(per_sample * 0.1 * 60 / FLOOR, rel=1e-9)
+
+
+def test_episode_counts_by_hand() -> None:
+    t = np.arange(0.0, 10.0, 1.0)
+    flags = np.array([0, 0, 1, 1, 0, 1, 1, 0, 0, 1], dtype=bool)
+    # fault on [1, 8): first flag at 2, clear at 4, re-flag at 5, clear at 7
+    assert episode_counts(t, flags, FaultSpec(1, "dead", 1.0, 8.0)) == (2, 1)
+    # persistent: the clear at 7 and the re-flag at 9 count too
+    assert episode_counts(t, flags, FaultSpec(1, "dead", 1.0, None)) == (2, 2)
+    assert episode_counts(t, np.zeros(10, dtype=bool), FaultSpec(1, "dead", 1.0, None)) == (0, 0)
+
+
+def _quiet_gain_fault() -> tuple[memmae.SimRun, dict]:
+    # 30 % torque from 2 s, a slew then a hold: the fault shows, then not
+    sc = Scenario(
+        "quiet", Maneuver.target(60.0, 40.0, 80.0), (FaultSpec(1, "gain", 2.0, None, 0.3),), 90.0
+    )
+    run = memmae.simulate(sc, seed=2)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    return run, r
+
+
+def test_a_fault_that_goes_quiet_is_held_with_its_reason() -> None:
+    run, r = _quiet_gain_fault()
+    state = r["state"][:, 0]
+    first = int(np.flatnonzero(state == 1)[0])
+    assert run.t[first] < 4.0
+    assert (state[first:] > 0).all(), "cleared while the fault is active"
+    assert state[-1] == 2
+    held = [e for e in r["events"] if e[2] == "held"]
+    assert held and all(e[1] == 1 and "K" in e[3].split("|") for e in held)
+    assert not [e for e in r["events"] if e[2] == "cleared"]
+    assert (r["threshold"][:, 0] > 5).all()
+
+
+def test_status_csv_says_held(tmp_path: Path) -> None:
+    sc = Scenario(
+        "quiet", Maneuver.target(60.0, 40.0, 80.0), (FaultSpec(1, "gain", 2.0, None, 0.3),), 90.0
+    )
+    run = memmae.simulate(sc, seed=2)
+    run.write(tmp_path / "sim")
+    out = tmp_path / "diag"
+    assert (
+        main(
+            [
+                "diagnose",
+                str(tmp_path / "sim/telemetry.csv"),
+                "--config",
+                str(tmp_path / "sim/spacecraft.toml"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    status = pd.read_csv(out / "status.csv")
+    assert status["rw1_state"].iloc[-1] == "held"
+    assert set(status["rw2_state"]) == {"healthy"}
+    assert (status["rw1_threshold"] > 0).all()
+
+
+def test_false_alarm_rate_sets_the_threshold_and_bad_values_name_the_key(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    cfg = SpacecraftConfig.reference()
+    z = [0.0, 0.0, 0.0]
+    loose = memmae.Memmae(cfg, false_alarm_rate=10.0).step(0.0, z, z, z)
+    strict = memmae.Memmae(cfg, false_alarm_rate=1e-8).step(0.0, z, z, z)
+    assert loose.threshold[0] < strict.threshold[0]
+    for key, bad in (
+        ("false_alarm_rate", 0.0),
+        ("friction_allowance", -1.0),
+        ("torque_allowance", -1e-3),
+        ("clear_margin", -1.0),
+        ("plausible_ratio", 1.5),
+        ("drift", 0.0),
+    ):
+        with pytest.raises(memmae.ConfigError, match=key):
+            memmae.Memmae(cfg, **{key: bad})
+    with pytest.raises(memmae.ConfigError, match="friction_allowance"):
+        memmae.Memmae(SpacecraftConfig(detector={"friction_allowance": -0.5}))
+    cfg.save(tmp_path / "sc.toml")
+    (tmp_path / "t.csv").write_text(
+        "t,wx,wy,wz,rw1_speed,rw2_speed,rw3_speed,rw1_cmd,rw2_cmd,rw3_cmd\n"
+        "0,0,0,0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0,0,0,0\n"
+    )
+    args = [
+        "diagnose",
+        str(tmp_path / "t.csv"),
+        "--config",
+        str(tmp_path / "sc.toml"),
+        "--out",
+        str(tmp_path / "o"),
+    ]
+    assert main(args + ["--false-alarm-rate", "-1"]) == 2
+    assert "--false-alarm-rate" in capsys.readouterr().err
+    assert main(args + ["--false-alarm-rate", "1e-3"]) == 0
+    assert main(args + ["--method", "emmae", "--false-alarm-rate", "1e-3"]) == 2
+    assert "not an option of --method emmae" in capsys.readouterr().err
