@@ -156,7 +156,8 @@ class Diagnoser:
     """A fault detector / diagnoser: streaming ``step`` and batch ``run``.
 
     ``run`` returns a dict with ``t`` (n,), per wheel (n, N): ``flagged``,
-    ``state`` (0 healthy, 1 flagged, 2 held), ``statistic``, ``threshold``, ``kappa``, ``beta``, ``probability``,
+    ``state`` (0 healthy, 1 flagged, 2 held), ``statistic``, ``threshold``,
+    ``kappa``, ``beta``, ``probability``,
     ``estimate``, ``estimate_std``, ``decision`` (-1 no bank, 0 pending, 16
     no fault, else the cause bitmask 1 K, 2 b, 4 c, 8 bias);
     ``probabilities`` (n, N, 5: no fault, K, b, c, bias); ``mode``,

@@ -25,7 +25,7 @@ from .scenarios import FRICTION_ERROR, RunSpec, generate
 __all__ = ["CAUSE_OF_KIND", "ROC_RATES", "evaluate", "run_chunk"]
 
 #: False-alarm rate settings (per wheel-hour) of MEMMAE's test swept for the ROC.
-ROC_RATES = (1e3, 1e2, 10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
+ROC_RATES = (10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 
 
 def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:

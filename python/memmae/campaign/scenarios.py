@@ -112,8 +112,6 @@ def generate(campaign_seed: int, index: int) -> RunSpec:
         preset=preset,
         scenario=Scenario(f"run{index}", maneuver, tuple(faults), duration),
         inertia_scale=tuple(float(v) for v in rng.uniform(0.9, 1.1, 3)),
-        friction_error=tuple(
-            float(v) for v in rng.uniform(-FRICTION_ERROR, FRICTION_ERROR, n)
-        ),
+        friction_error=tuple(float(v) for v in rng.uniform(-FRICTION_ERROR, FRICTION_ERROR, n)),
         gyro_bias=tuple(float(v) for v in rng.uniform(-2e-5, 2e-5, 3)),
     )
