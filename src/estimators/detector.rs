@@ -33,10 +33,13 @@
 //! over the allowance, so a large fault trips within a sample or two and a
 //! small one as soon as its integral clears the threshold. The allowance is
 //! the friction-model error the configuration states,
-//! `m_k = [ε |τ_f,nom(W̄)| + (1 + ε) δ_s (c + d) + τ_a] dt`, where `ε` is
-//! `friction_allowance`, `τ_a` `torque_allowance`, and `δ_s` bounds how far
-//! the smooth sign can be off when the speed is within three tachometer
-//! sigmas of zero or crosses it during the sample. `ν` (`drift`, in noise
+//! `m_k = [ε |τ_f,nom(W̄)| + τ_a + (1 + ε)(c + d) r_k] dt`, where `ε` is
+//! `friction_allowance`, `τ_a` `torque_allowance`, and `r_k` covers the
+//! smooth sign near zero speed, where the tachometer noise is comparable to
+//! `W_eps`: the residual evaluates the sign with a sharpened width that
+//! undoes the noise's blur on average ([`WheelDetector::sign_width`]),
+//! `r_k = SIGN_BIAS + SIGN_SPREAD (1 − tanh²(W̄ / w_rest))` near rest, plus 1
+//! on a sample whose speed clearly changes sign. `ν` (`drift`, in noise
 //! floors per second) discounts old evidence, which makes the false-alarm
 //! bound finite.
 //!
@@ -312,11 +315,12 @@ pub struct WheelDetector {
 }
 
 impl WheelDetector {
-    /// A detector for wheel `p` with the sensor noise and sample time.
+    /// A detector for wheel `p`, the spacecraft's smooth-sign width
+    /// `sign_eps` (rad/s), the sample time and the sensor noise.
     pub fn new(
         cfg: &DetectorConfig,
         p: &WheelParams,
-        sc_sign_eps: f64,
+        sign_eps: f64,
         dt: f64,
         speed_noise: f64,
         gyro_noise: f64,
@@ -333,8 +337,8 @@ impl WheelDetector {
             floor,
             threshold: cfg.threshold(dt),
             speed_noise,
-            sign_width: Self::sign_width(sc_sign_eps, speed_noise),
-            rest_width: sc_sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2,
+            sign_width: Self::sign_width(sign_eps, speed_noise),
+            rest_width: sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2,
             up: 0.0,
             down: 0.0,
             statistic: 0.0,
