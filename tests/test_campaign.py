@@ -140,7 +140,7 @@ def test_summary_matches_hand_computation() -> None:
     f1 = [
         fault(1, "dead", 0.2, "K", "K", 50.0, persistent=True, clears=1, reflags=1),
         fault(2, "bias", None, "bias", None, 2.0, m=-0.004),
-        fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5),
+        dict(fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5), rest_share=0.9),
     ]
     f2 = [
         fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True),
@@ -197,6 +197,9 @@ def test_summary_matches_hand_computation() -> None:
         "p95_delay": 0.6,
     }
     assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
+    # the resting gain fault is left out of the moving-wheel figure
+    moving = s["observable_moving"]
+    assert moving["faults"] == 2 and moving["median_delay"] == pytest.approx(0.6)
     assert s["persistent"] == {"faults": 2, "detected": 2, "clears_while_active": 1, "reflags": 1}
     # gain: alpha 0.5 found, 0.6 missed -> 1/2 at alpha <= 0.6 but 1/1 at <= 0.5
     assert s["min_detectable"]["gain"] == pytest.approx(0.5)

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from memmae import SpacecraftConfig
 from memmae.cli import main
-from memmae.metrics import episode_counts, observability, observability_class
+from memmae.metrics import episode_counts, observability, observability_class, rest_share
 from memmae.scenarios import FaultSpec, Maneuver, Scenario
 
 WHEEL = SpacecraftConfig.reference().wheels[0]
@@ -49,6 +49,14 @@ def test_a_dead_wheel_without_command_and_viscous_friction_at_rest_are_unobserva
     s2 = observability(t2, visc, WHEEL, 0.05, 0.05, fast, np.zeros_like(t2), 0.5)
     per_sample = (4e-4 - 4e-6) * 200 - 0.5 * (4e-6 * 200 + 2e-3)
     assert s2 == pytest.approx(per_sample * 0.1 * 60 / FLOOR, rel=1e-9)
+
+
+def test_rest_share_by_hand() -> None:
+    t = np.arange(0.0, 10.0, 1.0)
+    speed = np.array([0.0, 0.01, 0.1, 0.2, 5.0, 0.05, 0.0, 0.0, 0.0, 0.0])
+    cmd = np.array([0.0, 1e-3, 4e-3, 1e-3, 1e-3, 5e-3, 1e-3, 0.0, 0.0, 0.0])
+    # fault on [1, 7): at rest with |u| < 1.5 x 3e-3 on t = 1, 2, 6
+    assert rest_share(t, FaultSpec(1, "dead", 1.0, 7.0), WHEEL, speed, cmd, 0.5) == 0.5
 
 
 def test_episode_counts_by_hand() -> None:

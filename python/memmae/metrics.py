@@ -39,6 +39,7 @@ __all__ = [
     "last_decision",
     "observability",
     "observability_class",
+    "rest_share",
 ]
 
 #: Observability scores at or above this are "observable" (SPEC 8).
@@ -149,6 +150,35 @@ def observability(
         s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
         best = max(best, float(np.max(s - np.minimum.accumulate(s))))
     return best / (math.sqrt(2.0) * wheel.inertia * speed_noise)
+
+
+#: A wheel counts as resting below this true speed, rad/s (three tachometer
+#: sigmas plus the smooth-sign width at the default sensors).
+REST_SPEED = 0.16
+
+
+def rest_share(
+    t: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    friction_error: float,
+) -> float:
+    """Fraction of the fault's samples on which the wheel rests (true speed
+    below ``REST_SPEED``) under a command that friction within the allowed
+    error could hold (``|u| < (1 + friction_error)(c + d)``). There a fault
+    changes the wheel's speed by less than the tachometer noise, whatever
+    its observability score says (the score's allowance vanishes at rest)."""
+    t = np.asarray(t, dtype=float)
+    end = np.inf if fault.end is None else fault.end
+    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    if not inside.any():
+        return 0.0
+    hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
+    w = np.abs(np.asarray(speed, dtype=float)[inside])
+    u = np.abs(np.asarray(cmd, dtype=float)[inside])
+    return float(np.mean((w < REST_SPEED) & (u < hold)))
 
 
 def observability_class(score: float) -> str:

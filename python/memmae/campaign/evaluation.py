@@ -18,6 +18,7 @@ from ..metrics import (
     last_decision,
     observability,
     observability_class,
+    rest_share,
 )
 from ..simulation import simulate
 from .scenarios import FRICTION_ERROR, RunSpec, generate
@@ -52,6 +53,17 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         )
         for f in faults
     ]
+    rests = [
+        rest_share(
+            run_.t,
+            f,
+            plant.wheels[f.wheel - 1],
+            run_.wheel_speed_true[:, f.wheel - 1],
+            run_.cmd[:, f.wheel - 1],
+            FRICTION_ERROR,
+        )
+        for f in faults
+    ]
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)
@@ -59,7 +71,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for f, score in zip(faults, scores):
+        for f, score, rest in zip(faults, scores, rests):
             end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(
                 (run_.t >= f.onset - 1e-9) & (run_.t < end) & flagged[:, f.wheel - 1]
@@ -80,6 +92,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "cause_decided": decided,
                     "observability": score,
                     "observability_class": observability_class(score),
+                    "rest_share": rest,
                     "persistent": f.end is None,
                     "clears_while_active": clears,
                     "reflags": reflags,

@@ -95,6 +95,16 @@ def summarize(frame: Any) -> dict[str, Any]:
                 c: _detection([f for f in faults if f.get("observability_class") == c])
                 for c in ("observable", "marginal", "unobservable")
             },
+            # observable faults on a wheel that does not spend most of the
+            # fault resting under a command friction could hold
+            "observable_moving": _detection(
+                [
+                    f
+                    for f in faults
+                    if f.get("observability_class") == "observable"
+                    and f.get("rest_share", 0.0) < 0.5
+                ]
+            ),
             "persistent": {
                 "faults": len(persistent),
                 "detected": sum(1 for f in persistent if f["delay"] is not None),
