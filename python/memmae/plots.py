@@ -143,19 +143,31 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (o, a, b, c) = plt.subplots(1, 4, figsize=(20, 4.5))
-    classes = ("observable", "marginal", "unobservable")
+    fig, (o, k, a, b, c) = plt.subplots(1, 5, figsize=(25, 4.5))
     methods = sorted(summary["methods"])
     width = 0.8 / max(len(methods), 1)
-    for j, method in enumerate(methods):
-        by = summary["methods"][method].get("by_observability", {})
-        rates = [(by.get(k) or {}).get("detection_rate") or 0.0 for k in classes]
-        o.bar(np.arange(3) + j * width, rates, width, label=method.upper())
-    o.set_xticks(np.arange(3) + 0.4 - width / 2, classes)
-    o.set_ylim(0, 1.05)
-    o.set_ylabel("detection rate")
-    o.set_title("Detection by observability class")
-    o.legend()
+
+    def bars(ax: Any, key: str, groups: list[str], title: str) -> None:
+        for j, method in enumerate(methods):
+            by = summary["methods"][method].get(key, {})
+            rates = [(by.get(g) or {}).get("detection_rate") or 0.0 for g in groups]
+            ax.bar(np.arange(len(groups)) + j * width, rates, width, label=method.upper())
+        ax.set_xticks(np.arange(len(groups)) + 0.4 - width / 2, groups, rotation=20)
+        ax.set_ylim(0, 1.05)
+        ax.set_ylabel("detection rate")
+        ax.set_title(title)
+        ax.legend()
+
+    bars(
+        o,
+        "by_observability",
+        ["observable", "marginal", "unobservable"],
+        "Detection by observability class",
+    )
+    kinds = sorted(
+        {g for v in summary["methods"].values() for g in v.get("by_kind", {}) if g != "all"}
+    )
+    bars(k, "by_kind", kinds, "Detection by fault kind")
     for method, g in frame.groupby("method", sort=True):
         delays = [f["delay"] for s in g["faults"] for f in json.loads(s) if f["delay"] is not None]
         if delays:
