@@ -144,8 +144,12 @@ def test_summary_matches_hand_computation() -> None:
     ]
     f2 = [
         fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True),
-        fault(1, "bias", 1.0, "bias", "bias", 30.0, m=0.02),
-        fault(2, "gain", None, "K", None, 1.0, m=0.6),
+        dict(
+            fault(1, "bias", 1.0, "bias", "bias", 30.0, m=0.02),
+            flagged_at_end=True,
+            clear_delay=0.5,
+        ),
+        dict(fault(2, "gain", None, "K", None, 1.0, m=0.6), flagged_at_end=True, clear_delay=4.0),
     ]
     roc1 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 0}]
     roc2 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 1}]
@@ -197,6 +201,14 @@ def test_summary_matches_hand_computation() -> None:
         "p95_delay": 0.6,
     }
     assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
+    assert s["ended"] == {
+        "faults": 4,
+        "flagged_at_end": 2,
+        "cleared": 2,
+        "cleared_within_3s": 1,
+        "median_clear_delay": pytest.approx(2.25),
+        "p95_clear_delay": pytest.approx(0.5 + 0.95 * 3.5),
+    }
     # the resting gain fault is left out of the moving-wheel figure
     moving = s["observable_moving"]
     assert moving["faults"] == 2 and moving["median_delay"] == pytest.approx(0.6)

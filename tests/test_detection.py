@@ -13,7 +13,13 @@ import pandas as pd
 import pytest
 from memmae import SpacecraftConfig
 from memmae.cli import main
-from memmae.metrics import episode_counts, observability, observability_class, rest_share
+from memmae.metrics import (
+    clear_delay,
+    episode_counts,
+    observability,
+    observability_class,
+    rest_share,
+)
 from memmae.scenarios import FaultSpec, Maneuver, Scenario
 
 WHEEL = SpacecraftConfig.reference().wheels[0]
@@ -57,6 +63,16 @@ def test_rest_share_by_hand() -> None:
     cmd = np.array([0.0, 1e-3, 4e-3, 1e-3, 1e-3, 5e-3, 1e-3, 0.0, 0.0, 0.0])
     # fault on [1, 7): at rest with |u| < 1.5 x 3e-3 on t = 1, 2, 6
     assert rest_share(t, FaultSpec(1, "dead", 1.0, 7.0), WHEEL, speed, cmd, 0.5) == 0.5
+
+
+def test_clear_delay_by_hand() -> None:
+    t = np.arange(0.0, 10.0, 1.0)
+    x = np.array([0, 1, 1, 1, 1, 1, 0, 0, 0, 0], dtype=bool)
+    assert clear_delay(t, x, FaultSpec(1, "dead", 1.0, 4.0)) == (True, 2.0)
+    assert clear_delay(t, x, FaultSpec(1, "dead", 1.0, 7.0)) == (False, None)
+    assert clear_delay(t, x, FaultSpec(1, "dead", 1.0, None)) == (False, None)
+    held = np.array([0, 1, 1, 1, 1, 1, 1, 1, 1, 1], dtype=bool)
+    assert clear_delay(t, held, FaultSpec(1, "dead", 1.0, 4.0)) == (True, None)
 
 
 def test_episode_counts_by_hand() -> None:

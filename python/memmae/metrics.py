@@ -32,6 +32,7 @@ __all__ = [
     "OBSERVABLE",
     "MARGINAL",
     "FaultEvent",
+    "clear_delay",
     "detection_metrics",
     "episode_counts",
     "fault_events",
@@ -203,6 +204,22 @@ def episode_counts(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tupl
     clears = int(np.sum(seq[:-1] & ~seq[1:]))
     reflags = int(np.sum(~seq[:-1] & seq[1:]))
     return clears, reflags
+
+
+def clear_delay(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tuple[bool, float | None]:
+    """Whether ``fault``'s wheel was flagged at the fault's end, and the time
+    from the end to the flag dropping (``None`` if it did not drop before
+    the run ended, or was not flagged; ``(False, None)`` for a persistent
+    fault)."""
+    if fault.end is None:
+        return False, None
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(flagged, dtype=bool)
+    k = int(np.searchsorted(t, fault.end - 1e-9))
+    if k == 0 or k > len(t) or not x[k - 1]:
+        return False, None
+    off = np.flatnonzero(~x[k:])
+    return True, (float(t[k + off[0]] - fault.end) if len(off) else None)
 
 
 def _rising_edges(x: np.ndarray) -> np.ndarray:

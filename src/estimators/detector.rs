@@ -115,8 +115,8 @@ impl Default for DetectorConfig {
             torque_allowance: 0.0,
             drift: 0.1,
             confirm_samples: 1,
-            clear_margin: 3.0,
-            plausible_ratio: 0.25,
+            clear_margin: 2.0,
+            plausible_ratio: 0.5,
             forgetting_factor: 0.9,
         }
     }

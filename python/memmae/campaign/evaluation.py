@@ -13,6 +13,7 @@ import numpy as np
 from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
 from ..metrics import (
     CLEAR_GRACE_S,
+    clear_delay,
     detection_metrics,
     episode_counts,
     last_decision,
@@ -77,6 +78,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                 (run_.t >= f.onset - 1e-9) & (run_.t < end) & flagged[:, f.wheel - 1]
             )
             clears, reflags = episode_counts(run_.t, flagged[:, f.wheel - 1], f)
+            at_end, cleared_after = clear_delay(run_.t, flagged[:, f.wheel - 1], f)
             stop = run_.t[-1] + 1.0 if f.end is None else f.end + CLEAR_GRACE_S
             found = last_decision(r["events"], f.wheel, f.onset, stop)
             decided = None if found is None else found[0][3]
@@ -96,6 +98,8 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "persistent": f.end is None,
                     "clears_while_active": clears,
                     "reflags": reflags,
+                    "flagged_at_end": at_end,
+                    "clear_delay": cleared_after,
                 }
             )
         roc = []

@@ -57,6 +57,20 @@ def min_detectable(faults: list[dict[str, Any]], kind: str) -> float | None:
     return best
 
 
+def _ended(fs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Faults that end: how many were still flagged at their end, how many
+    of those cleared (within 3 s), and how soon after the end."""
+    delays = [f["clear_delay"] for f in fs if f.get("clear_delay") is not None]
+    return {
+        "faults": len(fs),
+        "flagged_at_end": sum(1 for f in fs if f.get("flagged_at_end")),
+        "cleared": len(delays),
+        "cleared_within_3s": sum(1 for d in delays if d <= 3.0),
+        "median_clear_delay": _percentile(delays, 50),
+        "p95_clear_delay": _percentile(delays, 95),
+    }
+
+
 def summarize(frame: Any) -> dict[str, Any]:
     """Per method: detection by fault kind and observability class, delays,
     false alarms per healthy wheel-hour, persistence (clears while active,
@@ -112,6 +126,7 @@ def summarize(frame: Any) -> dict[str, Any]:
                 "reflags": sum(f["reflags"] for f in persistent),
             },
             "min_detectable": {k: min_detectable(faults, k) for k in _SEVERITY},
+            "ended": _ended([f for f in faults if not f.get("persistent")]),
         }
         rocs = [json.loads(s) for s in g["roc"]]
         if any(rocs):
