@@ -46,7 +46,18 @@ def test_cli_events_match_the_truth_and_the_in_process_run(
     assert r.returncode == 0, r.stderr
     assert "RW1 flagged at" in r.stdout and "cause K" in r.stdout and "no response" in r.stdout
     events = pd.read_csv(tmp_path / "events.csv")
-    assert list(events.columns) == ["t", "wheel", "event", "cause", "probability", "estimate"]
+    assert list(events.columns) == [
+        "t",
+        "wheel",
+        "event",
+        "cause",
+        "probability",
+        "estimate",
+        "estimate_std",
+    ]
+    # every decided cause carries its size and a positive standard deviation
+    decided_causes = events[(events.event == "diagnosed") & (events.cause != "none")]
+    assert (decided_causes.estimate_std > 0).all() and decided_causes.estimate.notna().all()
     truth = pd.read_csv(d / "truth.csv")
     flagged = events[events.event == "flagged"]
     for row in flagged.itertuples():

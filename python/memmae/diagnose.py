@@ -17,11 +17,26 @@ from .config import SpacecraftConfig
 from .estimators import CAUSE_UNITS, make_estimator
 from .telemetry import Telemetry
 
-__all__ = ["Diagnosis", "StreamingDiagnoser", "diagnose"]
+__all__ = ["Diagnosis", "StreamingDiagnoser", "describe_size", "diagnose"]
 
-EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate"]
+EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate", "estimate_std"]
 #: ``rwI_state`` in ``status.csv``, by the estimators' state code.
 WHEEL_STATES = ("healthy", "flagged", "held")
+
+
+def describe_size(cause: str, estimate: float, std: float | None, nominal_k: float) -> str:
+    """A decided cause's size for people: ``K ratio 0.41 +- 0.03`` (and
+    "dead" near 0), else the estimate and its standard deviation in SI."""
+    if cause == "K":
+        ratio = estimate / nominal_k
+        text = f"K ratio {ratio:.2f}"
+        if std is not None:
+            text += f" +- {std / nominal_k:.2f}"
+        return text + (" -> dead (no response)" if abs(ratio) < 0.1 else "")
+    text = f"{cause} estimate {estimate:.3g}"
+    if std is not None:
+        text += f" +- {std:.2g}"
+    return f"{text} {CAUSE_UNITS[cause]}"
 
 
 @dataclass
@@ -29,11 +44,13 @@ class Diagnosis:
     """What :func:`diagnose` found."""
 
     method: str
-    events: list[tuple[float, int, str, str | None, float | None, float | None]]
+    events: list[tuple[float, int, str, str | None, float | None, float | None, float | None]]
     status: Any  # pandas.DataFrame
     result: dict[str, Any]
     telemetry: Telemetry
     skipped: int
+    #: Each wheel's configured motor constant, N m/A (for K ratios).
+    nominal_k: tuple[float, ...] = ()
 
     def events_frame(self) -> Any:
         """``events.csv`` as a DataFrame."""
@@ -44,7 +61,7 @@ class Diagnosis:
     def summary(self) -> list[str]:
         """One line per wheel event, for people."""
         lines = []
-        for t, wheel, event, cause, p, est in self.events:
+        for t, wheel, event, cause, p, est, std in self.events:
             if event == "flagged":
                 lines.append(f"RW{wheel} flagged at {t:.2f} s")
             elif event == "cleared":
@@ -62,9 +79,7 @@ class Diagnosis:
             else:
                 text = f"RW{wheel} at {t:.2f} s: cause {cause} (p={p:.2f})"
                 if est is not None and cause in CAUSE_UNITS:
-                    text += f", {cause} estimate {est:.3g} {CAUSE_UNITS[cause]}"
-                    if cause == "K" and abs(est) < 0.1 * 0.04:
-                        text += " -> no response"
+                    text += ", " + describe_size(cause, est, std, self.nominal_k[wheel - 1])
                 lines.append(text)
         if not lines:
             lines.append("no wheel flagged")
@@ -112,8 +127,13 @@ def diagnose(
         cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
     for i in range(n):
         cols[f"rw{i + 1}_threshold"] = r["threshold"][:, i]
+    for i in range(n):
+        cols[f"rw{i + 1}_estimate"] = r["estimate"][:, i]
+    for i in range(n):
+        cols[f"rw{i + 1}_estimate_std"] = r["estimate_std"][:, i]
     events = [tuple(e) for e in r["events"]]
-    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, int(est.skipped))
+    k0 = tuple(w.motor_constant for w in config.wheels)
+    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, int(est.skipped), k0)
 
 
 class StreamingDiagnoser:

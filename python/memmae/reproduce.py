@@ -51,12 +51,19 @@ def _diagnosis(events: list[tuple], wheel: int, start: float, stop: float) -> di
     """The last confident cause decided for ``wheel`` in ``[start, stop)``."""
     found = last_decision(events, wheel, start, stop)
     if found is None:
-        return {"cause": None, "cause_probability": None, "estimate": None, "decided_at": None}
+        return {
+            "cause": None,
+            "cause_probability": None,
+            "estimate": None,
+            "estimate_std": None,
+            "decided_at": None,
+        }
     last, decided_at = found
     return {
         "cause": last[3],
         "cause_probability": last[4],
         "estimate": last[5],
+        "estimate_std": last[6],
         "decided_at": decided_at,
     }
 

@@ -219,25 +219,21 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         }
         if let Some(prev) = self.declared {
             self.report.wheels_mut()[prev].cleared_now = true;
-            self.report.push_event(
-                prev,
-                EventKind::Cleared(CauseSet::default()),
-                f64::NAN,
-                f64::NAN,
-            );
+            self.report
+                .push_event(prev, EventKind::Cleared(CauseSet::default()));
         }
         if let Some((w, cause)) = declared {
             self.report.wheels_mut()[w].flagged_now = true;
-            self.report
-                .push_event(w, EventKind::Flagged, f64::NAN, f64::NAN);
+            self.report.push_event(w, EventKind::Flagged);
             if let (Some(c), Some(d)) = (cause, self.report.wheels()[w].diagnosis) {
                 self.report.wheels_mut()[w].decided_now = true;
                 let decision = Decision::Causes(CauseSet::single(c));
-                self.report.push_event(
+                self.report.push_decision(
                     w,
                     EventKind::Diagnosed(decision),
                     d.probability,
                     d.estimate,
+                    d.estimate_std,
                 );
             }
         }

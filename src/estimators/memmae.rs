@@ -410,16 +410,13 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     fn bank_life_cycle(&mut self, i: usize, transition: Transition, z: &SVector<f64, OS>) {
         match transition {
             Transition::Held(set) => {
-                self.report
-                    .push_event(i, EventKind::Held(set), f64::NAN, f64::NAN);
+                self.report.push_event(i, EventKind::Held(set));
             }
             Transition::Resumed => {
-                self.report
-                    .push_event(i, EventKind::Resumed, f64::NAN, f64::NAN);
+                self.report.push_event(i, EventKind::Resumed);
             }
             Transition::Cleared(set) => {
-                self.report
-                    .push_event(i, EventKind::Cleared(set), f64::NAN, f64::NAN);
+                self.report.push_event(i, EventKind::Cleared(set));
             }
             _ => {}
         }
@@ -480,16 +477,20 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         for i in 0..N {
             let w = self.report.wheels()[i];
             if w.flagged_now {
-                self.report
-                    .push_event(i, EventKind::Flagged, f64::NAN, f64::NAN);
+                self.report.push_event(i, EventKind::Flagged);
             }
             if let (true, Some(d)) = (w.decided_now, w.diagnosis) {
-                let est = match d.decision {
-                    Decision::Causes(_) => d.estimate,
-                    _ => f64::NAN,
+                let (est, std) = match d.decision {
+                    Decision::Causes(_) => (d.estimate, d.estimate_std),
+                    _ => (f64::NAN, f64::NAN),
                 };
-                self.report
-                    .push_event(i, EventKind::Diagnosed(d.decision), d.probability, est);
+                self.report.push_decision(
+                    i,
+                    EventKind::Diagnosed(d.decision),
+                    d.probability,
+                    est,
+                    std,
+                );
             }
         }
     }

@@ -190,6 +190,8 @@ pub struct Event {
     pub probability: f64,
     /// Estimate of a decided cause (NaN otherwise).
     pub estimate: f64,
+    /// Its standard deviation (NaN otherwise).
+    pub estimate_std: f64,
 }
 
 /// One step's output, the same for every diagnoser and wheel count.
@@ -228,6 +230,7 @@ impl Report {
                 kind: EventKind::Flagged,
                 probability: f64::NAN,
                 estimate: f64::NAN,
+                estimate_std: f64::NAN,
             }; MAX_EVENTS],
             event_count: 0,
             hypothesis_p: [f64::NAN; MAX_HYPOTHESES],
@@ -281,13 +284,26 @@ impl Report {
     pub fn events(&self) -> &[Event] {
         &self.events[..self.event_count]
     }
-    pub(crate) fn push_event(&mut self, wheel: usize, kind: EventKind, p: f64, estimate: f64) {
+    /// An event without a probability or estimate (flag, hold, clear).
+    pub(crate) fn push_event(&mut self, wheel: usize, kind: EventKind) {
+        self.push_decision(wheel, kind, f64::NAN, f64::NAN, f64::NAN);
+    }
+    /// An event with the decision's probability and estimate ± std.
+    pub(crate) fn push_decision(
+        &mut self,
+        wheel: usize,
+        kind: EventKind,
+        p: f64,
+        estimate: f64,
+        estimate_std: f64,
+    ) {
         if self.event_count < MAX_EVENTS {
             self.events[self.event_count] = Event {
                 wheel,
                 kind,
                 probability: p,
                 estimate,
+                estimate_std,
             };
             self.event_count += 1;
         }

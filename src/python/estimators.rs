@@ -196,11 +196,12 @@ fn cause_label(set: CauseSet) -> Option<String> {
     (!set.is_empty()).then(|| set.iter().map(|c| c.letter()).collect::<Vec<_>>().join("|"))
 }
 
-/// One event: `(wheel 1-based, event, cause, probability, estimate)`.
+/// One event: `(wheel 1-based, event, cause, probability, estimate, estimate_std)`.
 type EventTuple = (
     usize,
     &'static str,
     Option<String>,
+    Option<f64>,
     Option<f64>,
     Option<f64>,
 );
@@ -208,16 +209,17 @@ type EventTuple = (
 fn events(r: &Report) -> impl Iterator<Item = EventTuple> + '_ {
     let finite = |v: f64| (!v.is_nan()).then_some(v);
     r.events().iter().map(move |e| match e.kind {
-        EventKind::Flagged => (e.wheel + 1, "flagged", None, None, None),
-        EventKind::Held(set) => (e.wheel + 1, "held", cause_label(set), None, None),
-        EventKind::Resumed => (e.wheel + 1, "resumed", None, None, None),
-        EventKind::Cleared(set) => (e.wheel + 1, "cleared", cause_label(set), None, None),
+        EventKind::Flagged => (e.wheel + 1, "flagged", None, None, None, None),
+        EventKind::Held(set) => (e.wheel + 1, "held", cause_label(set), None, None, None),
+        EventKind::Resumed => (e.wheel + 1, "resumed", None, None, None, None),
+        EventKind::Cleared(set) => (e.wheel + 1, "cleared", cause_label(set), None, None, None),
         EventKind::Diagnosed(d) => (
             e.wheel + 1,
             "diagnosed",
             decision_label(&d),
             finite(e.probability),
             finite(e.estimate),
+            finite(e.estimate_std),
         ),
     })
 }
@@ -468,7 +470,7 @@ impl Columns {
         d.set_item("hypothesis_probabilities", hp.into_pyarray(py))?;
         let ev = PyList::empty(py);
         for (t, e) in self.events {
-            ev.append((t, e.0, e.1, e.2, e.3, e.4))?;
+            ev.append((t, e.0, e.1, e.2, e.3, e.4, e.5))?;
         }
         d.set_item("events", ev)?;
         Ok(d)
