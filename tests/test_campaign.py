@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pytest
 from memmae import campaign
@@ -230,3 +231,34 @@ def test_campaign_cli_writes_outputs(tmp_path: Path) -> None:
     assert (tmp_path / "runs.parquet").exists() and (tmp_path / "summary.png").exists()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary["methods"]) == {"memmae", "emmae"}
+
+
+def test_diagnosis_metrics_by_hand() -> None:
+    from memmae.config import SpacecraftConfig
+    from memmae.metrics import cause_correct, separable, size_error
+    from memmae.scenarios import FaultSpec
+
+    wheel = SpacecraftConfig.reference().wheels[0]
+    t = np.arange(0.0, 10.0, 1.0)
+    f = FaultSpec(1, "coulomb", 0.0, None, 0.02)
+    steady = separable(t, f, wheel, np.full(10, 50.0), np.full(10, 0.01))
+    assert steady == {"K|bias": False, "c|bias": False, "b|c": False, "b|bias": False}
+    moving = separable(t, f, wheel, np.linspace(-50, 50, 10), np.linspace(-0.1, 0.1, 10))
+    assert moving == {"K|bias": True, "c|bias": True, "b|c": True, "b|bias": True}
+    # a pair counts only while the truth cannot separate it
+    assert cause_correct("c|bias", "c", steady) and not cause_correct("c|bias", "c", moving)
+    assert cause_correct("c", "c", moving) and not cause_correct("bias", "c", steady)
+    assert not cause_correct("K|b|c", "c", steady) and not cause_correct(None, "c", steady)
+    # sizes: K ratio absolute, friction and bias relative, within two sigmas
+    gain = FaultSpec(1, "gain", 0.0, None, 0.4)
+    err, inside = size_error(gain, wheel, 0.41 * wheel.motor_constant, 0.004, 0.2)
+    assert err == pytest.approx(0.01) and inside  # 2 sigma = 0.2 in ratio
+    err, inside = size_error(FaultSpec(1, "dead", 0.0), wheel, 0.002, 1e-4, 0.2)
+    assert err == pytest.approx(0.05) and not inside
+    err, inside = size_error(f, wheel, 0.018, 0.002, 0.1)
+    assert err == pytest.approx(0.1) and inside
+    # a Coulomb rise of 4e-3 with friction known to 50 %: below 5 x 0.5 x 2e-3, not sized
+    assert size_error(FaultSpec(1, "coulomb", 0.0, None, 0.006), wheel, 0.006, 1e-4, 0.5) == (
+        None,
+        None,
+    )

@@ -32,6 +32,8 @@ __all__ = [
     "OBSERVABLE",
     "MARGINAL",
     "FaultEvent",
+    "PAIRS",
+    "cause_correct",
     "clear_delay",
     "detection_metrics",
     "episode_counts",
@@ -41,6 +43,8 @@ __all__ = [
     "observability",
     "observability_class",
     "rest_share",
+    "separable",
+    "size_error",
 ]
 
 #: Observability scores at or above this are "observable" (SPEC 8).
@@ -220,6 +224,75 @@ def clear_delay(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tuple[b
         return False, None
     off = np.flatnonzero(~x[k:])
     return True, (float(t[k + off[0]] - fault.end) if len(off) else None)
+
+
+#: SPEC 8: the cause pairs the data may leave unseparated, keyed as decided sets.
+PAIRS = ("K|bias", "c|bias", "b|c", "b|bias")
+
+
+def separable(
+    t: np.ndarray, fault: FaultSpec, wheel: Any, speed: np.ndarray, cmd: np.ndarray
+) -> dict[str, bool]:
+    """Which cause pairs the truth over the fault separates (SPEC 8): ``K``
+    from bias when the delivered command's range exceeds 10 % of the torque
+    limit; ``c`` from bias when the speed changes sign; ``b`` from ``c``
+    and from bias when the speed's range exceeds 20 % of its mean |W|."""
+    t = np.asarray(t, dtype=float)
+    end = np.inf if fault.end is None else fault.end
+    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    w = np.asarray(speed, dtype=float)[inside]
+    k = wheel.motor_constant
+    u = np.clip(np.asarray(cmd, dtype=float)[inside] / k, -wheel.max_current, wheel.max_current) * k
+    if not len(w):
+        return dict.fromkeys(PAIRS, False)
+    u_range = float(u.max() - u.min())
+    sign_change = bool(w.min() < 0.0 < w.max())
+    spread = float(w.max() - w.min()) > 0.2 * float(np.mean(np.abs(w)))
+    return {
+        "K|bias": u_range > 0.1 * wheel.max_torque,
+        "c|bias": sign_change,
+        "b|c": spread,
+        "b|bias": spread,
+    }
+
+
+def cause_correct(decided: str | None, true: str, pairs: dict[str, bool]) -> bool:
+    """SPEC 8: right when the decided set is the true cause, or a pair that
+    holds it while the truth could not separate the pair."""
+    if decided is None:
+        return False
+    if decided == true:
+        return True
+    parts = decided.split("|")
+    return len(parts) == 2 and true in parts and not pairs.get(decided, True)
+
+
+def size_error(
+    fault: FaultSpec,
+    wheel: Any,
+    estimate: float | None,
+    std: float | None,
+    friction_error: float,
+) -> tuple[float | None, bool | None]:
+    """SPEC 8 size error of a decided cause and whether the truth lies
+    within two stated standard deviations: the absolute error of the K
+    ratio for dead and gain; the relative error for ``b``, ``c`` and bias,
+    only when the parameter's change is at least five times the
+    friction-model error drawn for the wheel (``None`` otherwise)."""
+    if estimate is None:
+        return None, None
+    if fault.kind in ("dead", "gain"):
+        truth = 0.0 if fault.kind == "dead" else fault.magnitude
+        err = abs(estimate / wheel.motor_constant - truth)
+        inside = std is not None and err <= 2.0 * std / wheel.motor_constant
+        return err, inside
+    nominal = {"viscous": wheel.viscous, "coulomb": wheel.coulomb, "bias": 0.0}[fault.kind]
+    scale = wheel.coulomb + wheel.stribeck if fault.kind == "bias" else nominal
+    if abs(fault.magnitude - nominal) < 5.0 * abs(friction_error) * scale:
+        return None, None
+    err = abs(estimate - fault.magnitude)
+    inside = std is not None and err <= 2.0 * std
+    return err / abs(fault.magnitude), inside
 
 
 def _rising_edges(x: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ use super::report::{
     BANK_SIZE, MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
-use crate::models::{Cause, Spacecraft, WheelHealth};
+use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
 /// MEMMAE tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +43,12 @@ pub struct MemmaeConfig {
     pub ambiguity_ratio: f64,
     /// Probability at which a bank decides.
     pub decision_probability: f64,
+    /// Plausible size of each cause's parameter change (in `Cause::ALL`
+    /// order: `K` ratio, `b` N m s/rad, `c` N m, bias N m): a cause's
+    /// probability is weighed by `exp(−½ (Δθ / s)²)` of the change its
+    /// filter needs, so a cause that needs an implausible size loses to one
+    /// that does not (an Occam factor; see `diagnose`).
+    pub size_prior: [f64; CAUSE_COUNT],
     /// Gyro noise σ, rad/s (measurement noise of the filters and detector).
     pub gyro_noise: f64,
     /// Tachometer noise σ, rad/s.
@@ -58,6 +64,7 @@ impl Default for MemmaeConfig {
             bank: BankConfig::default(),
             ambiguity_ratio: 0.1,
             decision_probability: 0.9,
+            size_prior: SIZE_PRIOR,
             gyro_noise: 1e-5,
             wheel_speed_noise: 0.05,
             dt: 0.1,
@@ -86,9 +93,30 @@ impl MemmaeConfig {
             0,
             "must be in (0.5, 1)",
         )?;
+        for (k, s) in self.size_prior.iter().enumerate() {
+            ensure(
+                s.is_finite() && *s > 0.0,
+                SIZE_PRIOR_KEYS[k],
+                0,
+                "must be positive",
+            )?;
+        }
         validate_sensors(self.gyro_noise, self.wheel_speed_noise, self.dt)
     }
 }
+
+/// Default [`MemmaeConfig::size_prior`]: a dead motor is a `K`-ratio change
+/// of 1; the campaign's largest faults are a viscous rise of 8e-4 N m s/rad,
+/// a Coulomb rise of 0.04 N m and a 0.05 N m bias.
+pub const SIZE_PRIOR: [f64; CAUSE_COUNT] = [1.0, 1e-3, 0.05, 0.05];
+
+/// Option keys of [`MemmaeConfig::size_prior`], in `Cause::ALL` order.
+pub const SIZE_PRIOR_KEYS: [&str; CAUSE_COUNT] = [
+    "size_prior_K",
+    "size_prior_b",
+    "size_prior_c",
+    "size_prior_bias",
+];
 
 /// Checks the sensor noise and sample time shared by MEMMAE and EMMAE.
 pub(crate) fn validate_sensors(gyro_noise: f64, wheel_speed_noise: f64, dt: f64) -> Result<()> {
@@ -252,8 +280,32 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         h
     }
 
+    /// The bank's probabilities weighed by each cause's size prior and
+    /// renormalized. The bank's own recursion is left as it is (the weight
+    /// is applied once, to what is reported and decided, not compounded
+    /// per sample): with the probability floor and restarts a filter that
+    /// needs an implausible parameter can otherwise catch up with the
+    /// plausible explanation whenever both fit the data alike (a dead motor
+    /// and a bias of minus the command under a constant command).
+    fn weighed(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> [f64; BANK_SIZE] {
+        let mut p = *bank.probabilities();
+        let mut sum = p[0];
+        for k in 1..BANK_SIZE {
+            if let Hypothesis::Cause { wheel, cause } = bank.hypotheses()[k] {
+                let d = (bank.parameter(k) - cause.nominal(&self.sc.wheels()[wheel]))
+                    / self.cfg.size_prior[cause.index()];
+                p[k] *= libm::exp(-0.5 * d * d);
+            }
+            sum += p[k];
+        }
+        for v in &mut p {
+            *v /= sum;
+        }
+        p
+    }
+
     fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> Diagnosis {
-        let p = *bank.probabilities();
+        let p = self.weighed(bank);
         let mut best_cause = 1;
         for k in 2..BANK_SIZE {
             if p[k] > p[best_cause] {

@@ -13,6 +13,7 @@ import numpy as np
 from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
 from ..metrics import (
     CLEAR_GRACE_S,
+    cause_correct,
     clear_delay,
     detection_metrics,
     episode_counts,
@@ -20,6 +21,8 @@ from ..metrics import (
     observability,
     observability_class,
     rest_share,
+    separable,
+    size_error,
 )
 from ..simulation import simulate
 from .scenarios import FRICTION_ERROR, RunSpec, generate
@@ -65,6 +68,16 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         )
         for f in faults
     ]
+    pairs = [
+        separable(
+            run_.t,
+            f,
+            plant.wheels[f.wheel - 1],
+            run_.wheel_speed_true[:, f.wheel - 1],
+            run_.cmd[:, f.wheel - 1],
+        )
+        for f in faults
+    ]
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)
@@ -72,7 +85,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for f, score, rest in zip(faults, scores, rests):
+        for f, score, rest, sep in zip(faults, scores, rests, pairs):
             end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(
                 (run_.t >= f.onset - 1e-9) & (run_.t < end) & flagged[:, f.wheel - 1]
@@ -82,6 +95,11 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
             stop = run_.t[-1] + 1.0 if f.end is None else f.end + CLEAR_GRACE_S
             found = last_decision(r["events"], f.wheel, f.onset, stop)
             decided = None if found is None else found[0][3]
+            delay = float(run_.t[hit[0]] - f.onset) if len(hit) else None
+            estimate, std = (None, None) if found is None else (found[0][5], found[0][6])
+            err, within = size_error(
+                f, plant.wheels[f.wheel - 1], estimate, std, spec.friction_error[f.wheel - 1]
+            )
             per_fault.append(
                 {
                     "wheel": f.wheel,
@@ -89,9 +107,19 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "magnitude": f.magnitude,
                     "onset": f.onset,
                     "end": f.end,
-                    "delay": float(run_.t[hit[0]] - f.onset) if len(hit) else None,
+                    "delay": delay,
                     "cause_true": CAUSE_OF_KIND[f.kind],
                     "cause_decided": decided,
+                    "cause_correct": cause_correct(decided, CAUSE_OF_KIND[f.kind], sep),
+                    "separable": sep,
+                    "decide_time": None
+                    if found is None or delay is None
+                    else float(found[1] - (f.onset + delay)),
+                    "estimate": estimate,
+                    "estimate_std": std,
+                    # only a single decided cause that is the true one is sized
+                    "size_error": err if decided == CAUSE_OF_KIND[f.kind] else None,
+                    "within_2_sigma": within if decided == CAUSE_OF_KIND[f.kind] else None,
                     "observability": score,
                     "observability_class": observability_class(score),
                     "rest_share": rest,

@@ -71,6 +71,33 @@ def _ended(fs: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _diagnosis(detected: list[dict[str, Any]]) -> dict[str, Any]:
+    """Step 2 on detected faults: cause accuracy (SPEC 8: the true cause, or
+    an unseparated pair holding it), the share decided as a set, time from
+    the flag to the final decision, size error median and p95 (SPEC 8), and
+    the share of sized decisions whose truth is within two stated sigmas."""
+    n = len(detected)
+    correct = sum(
+        1 for f in detected if f.get("cause_correct", f["cause_decided"] == f["cause_true"])
+    )
+    times = [f["decide_time"] for f in detected if f.get("decide_time") is not None]
+    errors = [f["size_error"] for f in detected if f.get("size_error") is not None]
+    within = [f["within_2_sigma"] for f in detected if f.get("within_2_sigma") is not None]
+    return {
+        "cause_accuracy": correct / n if n else None,
+        "cause_ambiguous": sum(
+            1 for f in detected if f["cause_decided"] and "|" in f["cause_decided"]
+        )
+        / n
+        if n
+        else None,
+        "decide_time_median": _percentile(times, 50),
+        "size_error_median": _percentile(errors, 50),
+        "size_error_p95": _percentile(errors, 95),
+        "sigma_coverage": sum(within) / len(within) if within else None,
+    }
+
+
 def summarize(frame: Any) -> dict[str, Any]:
     """Per method: detection by fault kind and observability class, delays,
     false alarms per healthy wheel-hour, persistence (clears while active,
@@ -85,14 +112,7 @@ def summarize(frame: Any) -> dict[str, Any]:
             detected = [f for f in fs if f["delay"] is not None]
             entry = _detection(fs)
             if names_causes(method):
-                correct = [f for f in detected if f["cause_decided"] == f["cause_true"]]
-                entry["cause_accuracy"] = len(correct) / len(detected) if detected else None
-                entry["cause_ambiguous"] = (
-                    sum(1 for f in detected if f["cause_decided"] and "|" in f["cause_decided"])
-                    / len(detected)
-                    if detected
-                    else None
-                )
+                entry.update(_diagnosis(detected))
             per_kind[kind] = entry
         persistent = [f for f in faults if f.get("persistent")]
         iso = g["isolation_accuracy"].dropna()
@@ -128,6 +148,15 @@ def summarize(frame: Any) -> dict[str, Any]:
             "min_detectable": {k: min_detectable(faults, k) for k in _SEVERITY},
             "ended": _ended([f for f in faults if not f.get("persistent")]),
         }
+        if names_causes(method):
+            observable = [
+                f
+                for f in faults
+                if f.get("observability_class") == "observable" and f["delay"] is not None
+            ]
+            summary["methods"][method]["by_observability"]["observable"].update(
+                _diagnosis(observable)
+            )
         rocs = [json.loads(s) for s in g["roc"]]
         if any(rocs):
             roc: dict[float, dict[str, float]] = {}

@@ -1,0 +1,45 @@
+"""Step 2 (issue: diagnosis): a dead wheel is not a bias, sizes carry a
+standard deviation, and the size prior is a configuration value."""
+
+from __future__ import annotations
+
+import memmae
+import numpy as np
+import pytest
+from memmae import SpacecraftConfig
+from memmae.scenarios import get_scenario
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_dead_wheel_under_a_saturated_command_is_k_not_bias(seed: int) -> None:
+    # Table 3: RW2 dead from 75 to 90 s with its command at the torque
+    # limit; K = 0 and bias = -u fit alike, but a 0.2 N m bias is far
+    # outside its prior
+    run = memmae.simulate(get_scenario("detection"), seed=seed)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    decided = [e for e in r["events"] if e[1] == 2 and e[2] == "diagnosed" and 75 <= e[0] < 92]
+    assert decided, "no decision"
+    assert all(e[3] != "bias" for e in decided), decided
+    last = decided[-1]
+    assert last[3] == "K" and abs(last[5] / 0.04) < 0.1 and last[6] > 0
+
+
+def test_without_the_size_prior_the_dead_wheel_can_end_as_bias() -> None:
+    # the same run with a bias prior so wide it no longer weighs: the
+    # prior is what decides it (seed 1 ended as bias before the change)
+    run = memmae.simulate(get_scenario("detection"), seed=1)
+    wide = memmae.Memmae(SpacecraftConfig.reference(), size_prior_bias=1e3, size_prior_K=1e3)
+    r = wide.run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    decided = [e for e in r["events"] if e[1] == 2 and e[2] == "diagnosed" and 75 <= e[0] < 92]
+    assert decided[-1][3] == "bias"
+    with pytest.raises(memmae.ConfigError, match="size_prior_b"):
+        memmae.Memmae(SpacecraftConfig.reference(), size_prior_b=0.0)
+
+
+def test_probabilities_stay_normalized_with_the_size_prior() -> None:
+    run = memmae.simulate(get_scenario("comparison"), seed=0)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    p = r["probabilities"]
+    banked = ~np.isnan(p[..., 0])
+    assert banked.any()
+    np.testing.assert_allclose(p[banked].sum(axis=-1), 1.0, atol=1e-12)
