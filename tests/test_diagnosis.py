@@ -43,3 +43,15 @@ def test_probabilities_stay_normalized_with_the_size_prior() -> None:
     banked = ~np.isnan(p[..., 0])
     assert banked.any()
     np.testing.assert_allclose(p[banked].sum(axis=-1), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["detection", "comparison"])
+def test_fused_body_rate_stays_within_three_gyro_sigmas_under_dead_wheels(name: str) -> None:
+    # eq. 18: the banks' fused state; the truth is the simulator's
+    run = memmae.simulate(get_scenario(name), seed=4)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    during = run.faulty.any(axis=1)
+    err = r["fused_state"][during, :3] - run.w_true[during]
+    rms = np.sqrt((err**2).mean(axis=0))
+    assert (rms < 3 * 1e-5).all(), rms
+    assert r["fused_state"].shape == (len(run.t), 6)
