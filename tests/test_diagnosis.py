@@ -55,3 +55,22 @@ def test_fused_body_rate_stays_within_three_gyro_sigmas_under_dead_wheels(name: 
     rms = np.sqrt((err**2).mean(axis=0))
     assert (rms < 3 * 1e-5).all(), rms
     assert r["fused_state"].shape == (len(run.t), 6)
+
+
+def test_a_size_carries_the_friction_error_the_configuration_allows() -> None:
+    # Table 4's viscous fault: the reported standard deviation covers the
+    # filter's own and the +-50 % friction-model error projected on b; with
+    # no allowance only the filter's remains. The truth (4e-4) lies within
+    # two stated sigmas of each b decision.
+    run = memmae.simulate(get_scenario("diagnosis"), seed=0)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    honest = memmae.Memmae(SpacecraftConfig.reference()).run(*args)
+    bare = memmae.Memmae(SpacecraftConfig.reference(), friction_allowance=0.0).run(*args)
+    decided = [e for e in honest["events"] if e[2] == "diagnosed" and e[3] == "b"]
+    assert decided
+    for t, _, _, _, _, est, std in decided:
+        k = int(np.searchsorted(run.t, t - 1e-9))
+        assert std > bare["estimate_std"][k, 0] > 0
+        assert abs(est - 4e-4) <= 2 * std
+    # at rest (the end of the run) b cannot move the torque: a wide sigma
+    assert honest["estimate_std"][-1, 0] > 10 * honest["estimate_std"][k, 0]

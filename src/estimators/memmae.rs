@@ -30,6 +30,7 @@ use super::report::{
     BANK_SIZE, MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
+use crate::models::wheel::friction_parts;
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
 /// MEMMAE tuning.
@@ -110,6 +111,9 @@ impl MemmaeConfig {
 /// a Coulomb rise of 0.04 N m and a 0.05 N m bias.
 pub const SIZE_PRIOR: [f64; CAUSE_COUNT] = [1.0, 1e-3, 0.05, 0.05];
 
+/// Memory of the command and speed averages behind a size's model error, s.
+const EXCITATION_MEMORY_S: f64 = 2.0;
+
 /// Option keys of [`MemmaeConfig::size_prior`], in `Cause::ALL` order.
 pub const SIZE_PRIOR_KEYS: [&str; CAUSE_COUNT] = [
     "size_prior_K",
@@ -187,6 +191,8 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     decisions: [Decision; N],
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
+    /// Per wheel, 2 s averages of `|u|` and `|W|` (for [`Self::model_std`]).
+    excitation: [[f64; 2]; N],
     skipped: u64,
     steps: u64,
     report: Report,
@@ -218,6 +224,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             decisions: [Decision::Pending; N],
             last_t: None,
             last_cmd: SVector::zeros(),
+            excitation: [[0.0; 2]; N],
             skipped: 0,
             steps: 0,
             report: Report::new(N),
@@ -304,6 +311,30 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         p
     }
 
+    /// The part of a parameter's uncertainty the filter does not know: the
+    /// friction-model error the detector allows (`friction_allowance` of
+    /// the nominal friction), taken as uniform and projected on the
+    /// parameter through `∂τ/∂θ`, both at the wheel's recent command and
+    /// speed magnitudes (2 s averages), in `θ` units; infinite while the
+    /// parameter has not moved the torque (`K` with no command).
+    fn model_std(&self, hyp: Hypothesis) -> f64 {
+        let Hypothesis::Cause { wheel, cause } = hyp else {
+            return 0.0;
+        };
+        let p = &self.sc.wheels()[wheel];
+        let [u, w] = self.excitation[wheel];
+        let (tau_f, _, sign) = friction_parts(p, p.viscous, p.coulomb, w, self.sc.sign_eps());
+        let slope = libm::fabs(cause.torque_derivative(p, u, w, sign));
+        let err = self.cfg.detector.friction_allowance * libm::fabs(tau_f);
+        if err == 0.0 {
+            0.0
+        } else if slope > 0.0 {
+            err / slope / libm::sqrt(3.0)
+        } else {
+            f64::INFINITY
+        }
+    }
+
     fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> Diagnosis {
         let p = self.weighed(bank);
         let mut best_cause = 1;
@@ -351,7 +382,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             estimate_std: if none_best {
                 f64::NAN
             } else {
-                bank.parameter_std(best_cause) * scale.abs()
+                let filter = bank.parameter_std(best_cause) * scale.abs();
+                let model = self.model_std(hyp) * scale.abs();
+                libm::sqrt(filter * filter + model * model)
             },
             decision,
         }
@@ -377,6 +410,13 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         for i in 0..N {
             let transition = self.test_wheel(i, dt, gyro, wheel_speed, valid)?;
             self.bank_life_cycle(i, transition, &z);
+        }
+        if valid {
+            let a = (self.cfg.dt / EXCITATION_MEMORY_S).min(1.0);
+            for (i, e) in self.excitation.iter_mut().enumerate() {
+                e[0] += a * (libm::fabs(self.last_cmd[i]) - e[0]);
+                e[1] += a * (libm::fabs(wheel_speed[i]) - e[1]);
+            }
         }
         self.decide_and_fuse(&z);
         self.report.skipped = !valid;
