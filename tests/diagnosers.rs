@@ -65,6 +65,7 @@ fn check_contract<const N: usize>(name: &str, d: &mut dyn Diagnoser, s: &[Sample
                     assert!(w.state == WheelState::Held && !set.is_empty(), "{name}")
                 }
                 EventKind::Resumed => assert!(w.state == WheelState::Flagged, "{name}"),
+                EventKind::Final(_) => assert!(w.cleared_now, "{name}"),
                 EventKind::Diagnosed(_) => assert!(w.decided_now && w.diagnosis.is_some()),
             }
         }

@@ -74,3 +74,18 @@ def test_a_size_carries_the_friction_error_the_configuration_allows() -> None:
         assert abs(est - 4e-4) <= 2 * std
     # at rest (the end of the run) b cannot move the torque: a wide sigma
     assert honest["estimate_std"][-1, 0] > 10 * honest["estimate_std"][k, 0]
+
+
+def test_each_episode_ends_with_one_final_diagnosis() -> None:
+    # Table 3: four episodes on five wheel-faults, each cleared with its
+    # final diagnosis: the last confident decision of the episode
+    run = memmae.simulate(get_scenario("detection"), seed=0)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    ev = r["events"]
+    cleared = [e for e in ev if e[2] == "cleared"]
+    finals = [e for e in ev if e[2] == "final"]
+    assert len(cleared) == len(finals) == 6
+    for f in finals:
+        assert f[3] == "K" and abs(f[5] / 0.04) < 0.1 and f[6] > 0
+        last = [e for e in ev if e[1] == f[1] and e[2] == "diagnosed" and e[0] <= f[0]][-1]
+        assert last[3:] == f[3:]

@@ -74,6 +74,11 @@ class Diagnosis:
                 )
             elif event == "resumed":
                 lines.append(f"RW{wheel} fault shows again at {t:.2f} s")
+            elif event == "final":
+                text = f"RW{wheel} episode ended at {t:.2f} s, final diagnosis: {cause} (p={p:.2f})"
+                if est is not None and cause in CAUSE_UNITS:
+                    text += ", " + describe_size(cause, est, std, self.nominal_k[wheel - 1])
+                lines.append(text)
             elif cause == "none":
                 lines.append(f"RW{wheel} at {t:.2f} s: no fault after all (p={p:.2f})")
             else:

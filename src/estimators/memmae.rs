@@ -189,6 +189,9 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     detectors: [WheelDetector; N],
     banks: [Option<Bank<SS, OS, BANK_SIZE>>; N],
     decisions: [Decision; N],
+    /// Per wheel, the episode's last confident decision with its
+    /// probability, estimate and standard deviation.
+    finals: [Option<(Decision, f64, f64, f64)>; N],
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     /// Per wheel, 2 s averages of `|u|` and `|W|` (for [`Self::model_std`]).
@@ -222,6 +225,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             detectors,
             banks: core::array::from_fn(|_| None),
             decisions: [Decision::Pending; N],
+            finals: [None; N],
             last_t: None,
             last_cmd: SVector::zeros(),
             excitation: [[0.0; 2]; N],
@@ -509,6 +513,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             }
             Transition::Cleared(set) => {
                 self.report.push_event(i, EventKind::Cleared(set));
+                if let Some((d, p, est, std)) = self.finals[i].take() {
+                    self.report
+                        .push_decision(i, EventKind::Final(d), p, est, std);
+                }
             }
             _ => {}
         }
@@ -525,6 +533,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                     self.cfg.dt,
                 ));
                 self.decisions[i] = Decision::Pending;
+                self.finals[i] = None;
             }
             Transition::Cleared(_) => {
                 rep.cleared_now = true;
@@ -550,6 +559,13 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 if d.decision != Decision::Pending && d.decision != self.decisions[i] {
                     rep.decided_now = true;
                     self.decisions[i] = d.decision;
+                }
+                if rep.decided_now {
+                    let (est, std) = match d.decision {
+                        Decision::Causes(_) => (d.estimate, d.estimate_std),
+                        _ => (f64::NAN, f64::NAN),
+                    };
+                    self.finals[i] = Some((d.decision, d.probability, est, std));
                 }
                 rep.diagnosis = Some(d);
             }

@@ -177,6 +177,9 @@ pub enum EventKind {
     Cleared(CauseSet),
     /// A new confident decision (causes or no fault).
     Diagnosed(Decision),
+    /// The episode's final diagnosis (its last confident decision), when
+    /// the wheel clears.
+    Final(Decision),
 }
 
 /// One event of a step.

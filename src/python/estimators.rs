@@ -213,6 +213,14 @@ fn events(r: &Report) -> impl Iterator<Item = EventTuple> + '_ {
         EventKind::Held(set) => (e.wheel + 1, "held", cause_label(set), None, None, None),
         EventKind::Resumed => (e.wheel + 1, "resumed", None, None, None, None),
         EventKind::Cleared(set) => (e.wheel + 1, "cleared", cause_label(set), None, None, None),
+        EventKind::Final(d) => (
+            e.wheel + 1,
+            "final",
+            decision_label(&d),
+            finite(e.probability),
+            finite(e.estimate),
+            finite(e.estimate_std),
+        ),
         EventKind::Diagnosed(d) => (
             e.wheel + 1,
             "diagnosed",
