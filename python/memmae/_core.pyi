@@ -176,7 +176,7 @@ class Diagnoser:
 
 @final
 class Memmae(Diagnoser):
-    """MEMMAE: RLS detection per wheel (step 1), cause banks for flagged wheels (step 2).
+    """MEMMAE: a sequential test per wheel (step 1), cause banks for flagged wheels (step 2).
 
     ``spacecraft`` is a ``memmae.SpacecraftConfig`` (its sensors and
     ``[detector]`` / ``[diagnoser]`` tables apply) or a ``_core.Spacecraft``;

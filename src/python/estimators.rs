@@ -485,7 +485,7 @@ impl Columns {
     }
 }
 
-/// MEMMAE (paper §3): RLS detection per wheel, cause banks for flagged wheels.
+/// MEMMAE (paper §3): a sequential test per wheel (step 1), cause banks for flagged wheels.
 #[pyclass(name = "Memmae", module = "memmae._core", extends = PyDiagnoser)]
 pub struct PyMemmae;
 
