@@ -42,6 +42,10 @@ pub struct MemmaeConfig {
     pub bank: BankConfig,
     /// Causes with probability at least this fraction of the best one stay plausible.
     pub ambiguity_ratio: f64,
+    /// The same fraction for a cause the episode's data separate from the
+    /// best one (command range, zero crossing, speed range; see
+    /// `Excitation::separable`).
+    pub separated_ratio: f64,
     /// Probability at which a bank decides.
     pub decision_probability: f64,
     /// Plausible size of each cause's parameter change (in `Cause::ALL`
@@ -64,6 +68,7 @@ impl Default for MemmaeConfig {
             detector: DetectorConfig::default(),
             bank: BankConfig::default(),
             ambiguity_ratio: 0.1,
+            separated_ratio: 0.5,
             decision_probability: 0.9,
             size_prior: SIZE_PRIOR,
             gyro_noise: 1e-5,
@@ -83,6 +88,14 @@ impl MemmaeConfig {
                 && self.ambiguity_ratio > 0.0
                 && self.ambiguity_ratio <= 1.0,
             "ambiguity_ratio",
+            0,
+            "must be in (0, 1]",
+        )?;
+        ensure(
+            self.separated_ratio.is_finite()
+                && self.separated_ratio > 0.0
+                && self.separated_ratio <= 1.0,
+            "separated_ratio",
             0,
             "must be in (0, 1]",
         )?;
@@ -110,6 +123,73 @@ impl MemmaeConfig {
 /// of 1; the campaign's largest faults are a viscous rise of 8e-4 N m s/rad,
 /// a Coulomb rise of 0.04 N m and a 0.05 N m bias.
 pub const SIZE_PRIOR: [f64; CAUSE_COUNT] = [1.0, 1e-3, 0.05, 0.05];
+
+/// The excitation a flagged wheel has seen since its flag: the range of
+/// the delivered command, the range and mean magnitude of the speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Excitation {
+    u_min: f64,
+    u_max: f64,
+    w_min: f64,
+    w_max: f64,
+    w_abs: f64,
+    count: f64,
+}
+
+impl Default for Excitation {
+    fn default() -> Self {
+        Self {
+            u_min: f64::INFINITY,
+            u_max: f64::NEG_INFINITY,
+            w_min: f64::INFINITY,
+            w_max: f64::NEG_INFINITY,
+            w_abs: 0.0,
+            count: 0.0,
+        }
+    }
+}
+
+impl Excitation {
+    fn add(&mut self, u: f64, w: f64) {
+        self.u_min = self.u_min.min(u);
+        self.u_max = self.u_max.max(u);
+        self.w_min = self.w_min.min(w);
+        self.w_max = self.w_max.max(w);
+        self.w_abs += libm::fabs(w);
+        self.count += 1.0;
+    }
+
+    /// Which cause pairs (in `Cause::ALL` order) the data separate, by the
+    /// criteria of the campaign's scoring measured on the data: `K` from
+    /// bias when the command's range exceeds 10 % of the torque limit, `c`
+    /// from bias when the speed clearly changes sign, `b` from `c` and bias
+    /// when the speed's range exceeds 20 % of its mean magnitude (and six
+    /// tachometer sigmas); `K` from `c` as from bias, `K` from `b` when
+    /// either the command or the speed varies.
+    fn separable(&self, torque_limit: f64, speed_noise: f64) -> [[bool; CAUSE_COUNT]; CAUSE_COUNT] {
+        if self.count < 1.0 {
+            return [[false; CAUSE_COUNT]; CAUSE_COUNT];
+        }
+        let k_bias = self.u_max - self.u_min > 0.1 * torque_limit;
+        let clear = 3.0 * speed_noise;
+        let c_bias = self.w_min < -clear && self.w_max > clear;
+        let range = self.w_max - self.w_min;
+        let b_other = range > (0.2 * self.w_abs / self.count).max(2.0 * clear);
+        let (k, b, c, bias) = (0, 1, 2, 3);
+        let mut m = [[false; CAUSE_COUNT]; CAUSE_COUNT];
+        let mut set = |x: usize, y: usize, v: bool| {
+            m[x][y] = v;
+            m[y][x] = v;
+        };
+        set(k, bias, k_bias);
+        set(k, c, k_bias);
+        set(k, b, k_bias || b_other);
+        set(c, bias, c_bias);
+        set(b, c, b_other);
+        set(b, bias, b_other);
+        m
+    }
+}
 
 /// Memory of the command and speed averages behind a size's model error, s.
 const EXCITATION_MEMORY_S: f64 = 2.0;
@@ -192,6 +272,8 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     /// Per wheel, the episode's last confident decision with its
     /// probability, estimate and standard deviation.
     finals: [Option<(Decision, f64, f64, f64)>; N],
+    /// Per wheel, the excitation seen since its flag.
+    episode: [Excitation; N],
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     /// Per wheel, 2 s averages of `|u|` and `|W|` (for [`Self::model_std`]).
@@ -226,6 +308,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             banks: core::array::from_fn(|_| None),
             decisions: [Decision::Pending; N],
             finals: [None; N],
+            episode: [Excitation::default(); N],
             last_t: None,
             last_cmd: SVector::zeros(),
             excitation: [[0.0; 2]; N],
@@ -347,10 +430,25 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 best_cause = k;
             }
         }
+        let separable = match bank.hypotheses()[best_cause] {
+            Hypothesis::Cause { wheel, .. } => {
+                let w = &self.sc.wheels()[wheel];
+                self.episode[wheel]
+                    .separable(w.motor_constant * w.max_current, self.cfg.wheel_speed_noise)
+            }
+            _ => [[false; CAUSE_COUNT]; CAUSE_COUNT],
+        };
         let mut plausible = CauseSet::default();
         let mut p_set = 0.0;
         for k in 1..BANK_SIZE {
-            if p[k] >= self.cfg.ambiguity_ratio * p[best_cause] {
+            // a cause the data separate from the best one stays in the set
+            // only with strong evidence of its own
+            let ratio = if separable[best_cause - 1][k - 1] {
+                self.cfg.separated_ratio.max(self.cfg.ambiguity_ratio)
+            } else {
+                self.cfg.ambiguity_ratio
+            };
+            if k == best_cause || p[k] >= ratio * p[best_cause] {
                 plausible.0 |= 1 << (k - 1);
                 p_set += p[k];
             }
@@ -416,6 +514,13 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             self.bank_life_cycle(i, transition, &z);
         }
         if valid {
+            for i in 0..N {
+                if self.banks[i].is_some() {
+                    let p = &self.sc.wheels()[i];
+                    let limit = p.motor_constant * p.max_current;
+                    self.episode[i].add(self.last_cmd[i].clamp(-limit, limit), wheel_speed[i]);
+                }
+            }
             let a = (self.cfg.dt / EXCITATION_MEMORY_S).min(1.0);
             for (i, e) in self.excitation.iter_mut().enumerate() {
                 e[0] += a * (libm::fabs(self.last_cmd[i]) - e[0]);
@@ -534,6 +639,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 ));
                 self.decisions[i] = Decision::Pending;
                 self.finals[i] = None;
+                self.episode[i] = Excitation::default();
             }
             Transition::Cleared(_) => {
                 rep.cleared_now = true;
@@ -638,4 +744,50 @@ pub(crate) fn try_from_fn<T, const N: usize>(
         *slot = Some(f(i)?);
     }
     Ok(out.map(|v| v.expect("every slot was filled above")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode(samples: &[(f64, f64)]) -> Excitation {
+        let mut e = Excitation::default();
+        for &(u, w) in samples {
+            e.add(u, w);
+        }
+        e
+    }
+
+    #[test]
+    fn separability_follows_the_excitation_seen() {
+        let (k, b, c, bias) = (0, 1, 2, 3);
+        // constant command, one-signed constant speed: nothing separates
+        let flat = episode(&[(0.05, 100.0), (0.05, 100.1), (0.05, 99.9)]).separable(0.2, 0.05);
+        assert!(flat.iter().flatten().all(|v| !v));
+        // the command sweeps 0.1 N m (half the limit): K leaves bias and c
+        let sweep = episode(&[(-0.05, 100.0), (0.05, 100.0)]).separable(0.2, 0.05);
+        assert!(sweep[k][bias] && sweep[bias][k] && sweep[k][c] && sweep[k][b]);
+        assert!(!sweep[c][bias] && !sweep[b][c]);
+        // a clear zero crossing separates c from bias; its speed range b too
+        let cross = episode(&[(0.05, -5.0), (0.05, 5.0)]).separable(0.2, 0.05);
+        assert!(cross[c][bias] && cross[b][c] && cross[b][bias] && !cross[k][bias]);
+        // noise around zero is no crossing
+        let rest = episode(&[(0.0, -0.1), (0.0, 0.1)]).separable(0.2, 0.05);
+        assert!(!rest[c][bias] && !rest[b][bias]);
+        // nothing seen yet: nothing separated
+        assert!(Excitation::default()
+            .separable(0.2, 0.05)
+            .iter()
+            .flatten()
+            .all(|v| !v));
+    }
+
+    #[test]
+    fn a_bad_separated_ratio_names_its_key() {
+        let cfg = MemmaeConfig {
+            separated_ratio: 0.0,
+            ..MemmaeConfig::default()
+        };
+        assert!(format!("{}", cfg.validate().unwrap_err()).contains("separated_ratio"));
+    }
 }
