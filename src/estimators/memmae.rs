@@ -7,18 +7,24 @@
 //! sample's updates are skipped and counted; the prediction still runs.
 //!
 //! A cause bank (no-fault, `K`, `b`, `c`, bias) is created when a wheel is
-//! flagged and dropped when it clears: only flagged wheels cost EKF steps.
+//! flagged, keeps running while it is held, and is dropped when it clears:
+//! only flagged wheels cost EKF steps.
 //! In a bank, the other flagged wheels are modelled with their own bank's
 //! most probable cause and parameter from the previous sample, so banks of
 //! simultaneously faulty wheels do not blame each other's torque.
 //!
-//! Decision of a bank: the plausible causes are those whose probability is
-//! at least `ambiguity_ratio` times the largest cause probability; the bank
+//! Decision of a bank: the cause probabilities are first weighed by each
+//! cause's size prior (`exp(−½ (Δθ / s)²)` of the parameter change its
+//! filter needs, an Occam factor) and renormalized. The plausible causes
+//! are those whose probability is at least `ambiguity_ratio` times the
+//! largest cause probability, or `separated_ratio` times it for a cause the
+//! excitation seen since the flag separates from the best one; the bank
 //! decides that set (for example `c|bias`) once the set's total probability
 //! reaches `decision_probability`, and decides "no fault" once the no-fault
 //! hypothesis alone reaches it. While the data cannot separate two causes
 //! (no zero crossing for `c` vs bias, nearly constant speed for `b`), both
-//! stay in the set.
+//! stay in the set. When step 1 clears the wheel a `final` event repeats
+//! the episode's last confident decision.
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
