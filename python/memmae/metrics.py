@@ -98,6 +98,12 @@ def last_decision(
     return last, next(e[0] for e in causes if e[3] == last[3])
 
 
+def _window(t: np.ndarray, fault: FaultSpec) -> np.ndarray:
+    """The samples of ``t`` inside ``[onset, end)`` of ``fault``."""
+    end = np.inf if fault.end is None else fault.end
+    return (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+
+
 def fault_torque(
     fault: FaultSpec, wheel: Any, sign_eps: float, speed: np.ndarray, cmd: np.ndarray
 ) -> np.ndarray:
@@ -141,8 +147,7 @@ def observability(
     with ``m = friction_error * |tau_f(W)|``, over ``sqrt(2) Js sigma_W``.
     ``speed`` and ``cmd`` are the faulty wheel's true speed and command."""
     t = np.asarray(t, dtype=float)
-    end = np.inf if fault.end is None else fault.end
-    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    inside = _window(t, fault)
     if inside.sum() < 1:
         return 0.0
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
@@ -176,8 +181,7 @@ def rest_share(
     changes the wheel's speed by less than the tachometer noise, whatever
     its observability score says (the score's allowance vanishes at rest)."""
     t = np.asarray(t, dtype=float)
-    end = np.inf if fault.end is None else fault.end
-    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    inside = _window(t, fault)
     if not inside.any():
         return 0.0
     hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
@@ -199,8 +203,7 @@ def episode_counts(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tupl
     rising edges after such a clear."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(flagged, dtype=bool)
-    end = np.inf if fault.end is None else fault.end
-    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    inside = _window(t, fault)
     seq = x[inside]
     if not seq.any():
         return 0, 0
@@ -238,8 +241,7 @@ def separable(
     limit; ``c`` from bias when the speed changes sign; ``b`` from ``c``
     and from bias when the speed's range exceeds 20 % of its mean |W|."""
     t = np.asarray(t, dtype=float)
-    end = np.inf if fault.end is None else fault.end
-    inside = (t >= fault.onset - 1e-9) & (t < end - 1e-9)
+    inside = _window(t, fault)
     w = np.asarray(speed, dtype=float)[inside]
     k = wheel.motor_constant
     u = np.clip(np.asarray(cmd, dtype=float)[inside] / k, -wheel.max_current, wheel.max_current) * k

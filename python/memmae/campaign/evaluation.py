@@ -33,51 +33,43 @@ __all__ = ["CAUSE_OF_KIND", "ROC_RATES", "evaluate", "run_chunk"]
 ROC_RATES = (10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 
 
+def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
+    """What the simulator's truth says of fault ``f``, whatever the method:
+    observability score and class, rest share, separable cause pairs."""
+    wheel = plant.wheels[f.wheel - 1]
+    speed = run_.wheel_speed_true[:, f.wheel - 1]
+    cmd = run_.cmd[:, f.wheel - 1]
+    score = observability(
+        run_.t,
+        f,
+        wheel,
+        plant.sign_eps,
+        plant.sensors.wheel_speed_noise,
+        speed,
+        cmd,
+        FRICTION_ERROR,
+    )
+    return {
+        "separable": separable(run_.t, f, wheel, speed, cmd),
+        "observability": score,
+        "observability_class": observability_class(score),
+        "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
+        "persistent": f.end is None,
+    }
+
+
 def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
     """Simulates one run and scores each method on it (one row per method)."""
     t0 = time.process_time()
-    run_ = simulate(spec.scenario, spec.plant(), seed=spec.sim_seed)
+    plant = spec.plant()
+    run_ = simulate(spec.scenario, plant, seed=spec.sim_seed)
     sim_cpu = time.process_time() - t0
     model = spec.model()
     n = run_.wheel_count
     args = (run_.t, run_.gyro, run_.wheel_speed, run_.cmd)
     rows = []
     faults = spec.scenario.faults
-    plant = spec.plant()
-    scores = [
-        observability(
-            run_.t,
-            f,
-            plant.wheels[f.wheel - 1],
-            plant.sign_eps,
-            plant.sensors.wheel_speed_noise,
-            run_.wheel_speed_true[:, f.wheel - 1],
-            run_.cmd[:, f.wheel - 1],
-            FRICTION_ERROR,
-        )
-        for f in faults
-    ]
-    rests = [
-        rest_share(
-            run_.t,
-            f,
-            plant.wheels[f.wheel - 1],
-            run_.wheel_speed_true[:, f.wheel - 1],
-            run_.cmd[:, f.wheel - 1],
-            FRICTION_ERROR,
-        )
-        for f in faults
-    ]
-    pairs = [
-        separable(
-            run_.t,
-            f,
-            plant.wheels[f.wheel - 1],
-            run_.wheel_speed_true[:, f.wheel - 1],
-            run_.cmd[:, f.wheel - 1],
-        )
-        for f in faults
-    ]
+    truths = [_truth(run_, plant, f) for f in faults]
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)
@@ -85,7 +77,8 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for f, score, rest, sep in zip(faults, scores, rests, pairs):
+        for f, truth in zip(faults, truths):
+            sep = truth["separable"]
             end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(
                 (run_.t >= f.onset - 1e-9) & (run_.t < end) & flagged[:, f.wheel - 1]
@@ -111,7 +104,6 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "cause_true": CAUSE_OF_KIND[f.kind],
                     "cause_decided": decided,
                     "cause_correct": cause_correct(decided, CAUSE_OF_KIND[f.kind], sep),
-                    "separable": sep,
                     "decide_time": None
                     if found is None or delay is None
                     else float(found[1] - (f.onset + delay)),
@@ -120,10 +112,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     # only a single decided cause that is the true one is sized
                     "size_error": err if decided == CAUSE_OF_KIND[f.kind] else None,
                     "within_2_sigma": within if decided == CAUSE_OF_KIND[f.kind] else None,
-                    "observability": score,
-                    "observability_class": observability_class(score),
-                    "rest_share": rest,
-                    "persistent": f.end is None,
+                    **truth,
                     "clears_while_active": clears,
                     "reflags": reflags,
                     "flagged_at_end": at_end,
