@@ -8,18 +8,6 @@ use memmae::sim::{Fault, Maneuver, Sample};
 
 mod support;
 
-fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
-    let count = (seconds / 0.1).round() as usize + 1;
-    support::simulate_with(
-        Spacecraft::reference(),
-        maneuver,
-        faults,
-        count,
-        seed,
-        [0.0; 3],
-    )
-}
-
 /// The reference spacecraft as an estimator with friction off by `1 + err`
 /// per wheel believes it (the plant's friction is the model's times `1 + err`).
 fn model(err: [f64; 3]) -> Spacecraft<3> {
@@ -62,7 +50,7 @@ fn healthy_wheels_with_friction_off_by_half_raise_no_alarm() {
     ];
     for (m, maneuver) in maneuvers.iter().enumerate() {
         for seed in 0..3 {
-            let s = simulate(*maneuver, vec![], 600.0, 10 + seed);
+            let s = support::reference(*maneuver, vec![], 600.0, 10 + seed);
             for err in MISMATCH {
                 let out = run(model(err), &s);
                 let worst = out
@@ -84,7 +72,7 @@ fn a_large_fault_trips_within_a_few_samples() {
     // a 0.05 N m bias torque: 7 noise floors per sample
     for wheel in 0..3 {
         let f = fault(wheel, FaultKind::Bias(0.05), 20.0, None);
-        let s = simulate(Maneuver::sinusoidal_default(), vec![f], 30.0, 3);
+        let s = support::reference(Maneuver::sinusoidal_default(), vec![f], 30.0, 3);
         let d = first_flag(&run(model([0.5, -0.5, 0.3]), &s), wheel, 20.0).expect("flagged");
         println!("RW{} bias 0.05 N m: delay {d:.1} s", wheel + 1);
         assert!(d <= 0.2 + 1e-9, "RW{}: {d}", wheel + 1);
@@ -98,7 +86,7 @@ fn a_small_persistent_fault_accumulates_evidence() {
     // but the integral grows
     let f = fault(1, FaultKind::Bias(3e-3), 20.0, None);
     for seed in 0..3 {
-        let s = simulate(Maneuver::sinusoidal_default(), vec![f], 80.0, seed);
+        let s = support::reference(Maneuver::sinusoidal_default(), vec![f], 80.0, seed);
         let out = run(model([0.5, 0.5, 0.5]), &s);
         let d = first_flag(&out, 1, 20.0).expect("flagged");
         println!("seed {seed}: RW2 bias 3e-3 N m flagged after {d:.1} s");
@@ -117,7 +105,7 @@ fn viscous_friction_on_a_resting_wheel_is_not_flagged() {
     let hold = Maneuver::Target {
         euler_deg: [0.0, 0.0, 0.0],
     };
-    let s = simulate(hold, vec![f], 120.0, 4);
+    let s = support::reference(hold, vec![f], 120.0, 4);
     let top = s
         .iter()
         .map(|x| x.truth.wheel_speed[0].abs())
@@ -137,7 +125,7 @@ fn a_persistent_fault_that_goes_quiet_is_held_not_cleared() {
         euler_deg: [60.0, 40.0, 80.0],
     };
     for seed in 0..3 {
-        let s = simulate(slew, vec![f], 150.0, seed);
+        let s = support::reference(slew, vec![f], 150.0, seed);
         let out = run(Spacecraft::reference(), &s);
         let d = first_flag(&out, 0, 2.0).expect("flagged");
         let cleared = out.iter().any(|o| o.t > 2.0 + d && !o.wheels()[0].flagged);
@@ -175,7 +163,7 @@ fn an_intermittent_fault_clears_soon_after_each_end_and_flags_again() {
         fault(0, FaultKind::Dead, 45.0, Some(60.0)),
     ];
     for seed in 0..5 {
-        let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 75.0, seed);
+        let s = support::reference(Maneuver::sinusoidal_default(), faults.clone(), 75.0, seed);
         let out = run(model([0.3, -0.3, 0.5]), &s);
         let mut clears = vec![];
         let mut flags = vec![];

@@ -11,28 +11,6 @@ use nalgebra::SVector;
 
 mod support;
 
-fn simulate_from(
-    maneuver: Maneuver,
-    faults: Vec<Fault>,
-    seconds: f64,
-    seed: u64,
-    wheel0: [f64; 3],
-) -> Vec<Sample<3>> {
-    let count = (seconds / 0.1).round() as usize + 1;
-    support::simulate_with(
-        Spacecraft::reference(),
-        maneuver,
-        faults,
-        count,
-        seed,
-        wheel0,
-    )
-}
-
-fn simulate(maneuver: Maneuver, faults: Vec<Fault>, seconds: f64, seed: u64) -> Vec<Sample<3>> {
-    simulate_from(maneuver, faults, seconds, seed, [0.0; 3])
-}
-
 fn run_memmae(samples: &[Sample<3>]) -> Vec<Report> {
     let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
     support::run(&mut m, samples)
@@ -76,7 +54,7 @@ fn single_dead_wheels_are_flagged_quickly_and_nothing_else() {
     for wheel in 0..3 {
         for onset in [20.0, 47.0, 71.0] {
             let faults = vec![dead(wheel, onset, onset + 10.0)];
-            let s = simulate(
+            let s = support::reference(
                 Maneuver::sinusoidal_default(),
                 faults.clone(),
                 onset + 15.0,
@@ -113,7 +91,7 @@ fn single_dead_wheels_are_flagged_quickly_and_nothing_else() {
 fn two_simultaneous_dead_wheels_both_flagged_by_memmae_emmae_isolates_at_most_one() {
     let faults = vec![dead(1, 44.0, 55.0), dead(2, 44.0, 55.0)];
     for seed in 0..3 {
-        let s = simulate(Maneuver::sinusoidal_default(), faults.clone(), 60.0, seed);
+        let s = support::reference(Maneuver::sinusoidal_default(), faults.clone(), 60.0, seed);
         let out = run_memmae(&s);
         let d2 = delay(&out, 1, 44.0, 55.0).expect("RW2 flagged");
         let d3 = delay(&out, 2, 44.0, 55.0).expect("RW3 flagged");
@@ -132,7 +110,7 @@ fn two_simultaneous_dead_wheels_both_flagged_by_memmae_emmae_isolates_at_most_on
 #[test]
 fn no_false_alarm_on_the_nofault_run() {
     for seed in 0..5 {
-        let s = simulate(Maneuver::sinusoidal_default(), vec![], 150.0, seed);
+        let s = support::reference(Maneuver::sinusoidal_default(), vec![], 150.0, seed);
         let out = run_memmae(&s);
         assert!(out.iter().all(|o| o.mode == 0), "seed {seed}");
     }
@@ -154,7 +132,7 @@ fn viscous_fault_is_diagnosed_as_b_with_its_size() {
         end: None,
     }];
     for seed in 0..3 {
-        let s = simulate(
+        let s = support::reference(
             Maneuver::Target {
                 euler_deg: [40.0, -60.0, 80.0],
             },
@@ -192,7 +170,7 @@ fn coulomb_versus_bias_is_reported_ambiguous_until_data_separate_them() {
         end: None,
     }];
     // ambiguous: RW1 biased to +200 rad/s never crosses zero
-    let s = simulate_from(
+    let s = support::reference_from(
         Maneuver::sinusoidal_default(),
         fault.clone(),
         60.0,
@@ -216,7 +194,7 @@ fn coulomb_versus_bias_is_reported_ambiguous_until_data_separate_them() {
     );
     assert!(last.plausible.len() >= 2);
     // separable: RW1 swings through zero
-    let s = simulate(Maneuver::sinusoidal_default(), fault, 60.0, 2);
+    let s = support::reference(Maneuver::sinusoidal_default(), fault, 60.0, 2);
     assert!(
         s.iter().any(|x| x.truth.wheel_speed[0] > 5.0)
             && s.iter().any(|x| x.truth.wheel_speed[0] < -5.0)
@@ -241,7 +219,7 @@ fn coulomb_versus_bias_is_reported_ambiguous_until_data_separate_them() {
 
 #[test]
 fn missing_samples_are_skipped_counted_and_raise_no_alarm() {
-    let mut s = simulate(Maneuver::sinusoidal_default(), vec![], 60.0, 3);
+    let mut s = support::reference(Maneuver::sinusoidal_default(), vec![], 60.0, 3);
     for k in (50..s.len()).step_by(37) {
         s[k].measurement.wheel_speed[k % 3] = f64::NAN;
     }

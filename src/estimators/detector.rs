@@ -395,7 +395,10 @@ impl WheelDetector {
     }
     /// Causes plausible for the current episode and not yet ruled out.
     pub fn unresolved(&self, cfg: &DetectorConfig) -> CauseSet {
-        let p = self.plausible(cfg);
+        self.unresolved_of(self.plausible(cfg))
+    }
+
+    fn unresolved_of(&self, p: CauseSet) -> CauseSet {
         let mut out = CauseSet::default();
         for (k, f) in self.fits.iter().enumerate() {
             if p.contains_index(k) && !f.ruled_out {
@@ -515,7 +518,7 @@ impl WheelDetector {
             f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
             f.ruled_out = f.up.max(f.down) >= bound;
         }
-        let unresolved = self.unresolved(cfg);
+        let unresolved = self.unresolved_of(plausible);
         if unresolved.is_empty() && !plausible.is_empty() {
             self.flagged = false;
             self.held = false;

@@ -36,7 +36,7 @@ use super::report::{
     BANK_SIZE, MAX_WHEELS,
 };
 use crate::error::{ensure, Error, Result};
-use crate::models::wheel::friction_parts;
+use crate::models::wheel::{commanded_current, friction_parts};
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
 /// MEMMAE tuning.
@@ -520,17 +520,16 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             self.bank_life_cycle(i, transition, &z);
         }
         if valid {
+            let a = (self.cfg.dt / EXCITATION_MEMORY_S).min(1.0);
             for i in 0..N {
+                let (u, w) = (self.last_cmd[i], wheel_speed[i]);
+                let e = &mut self.excitation[i];
+                e[0] += a * (libm::fabs(u) - e[0]);
+                e[1] += a * (libm::fabs(w) - e[1]);
                 if self.banks[i].is_some() {
                     let p = &self.sc.wheels()[i];
-                    let limit = p.motor_constant * p.max_current;
-                    self.episode[i].add(self.last_cmd[i].clamp(-limit, limit), wheel_speed[i]);
+                    self.episode[i].add(p.motor_constant * commanded_current(p, u), w);
                 }
-            }
-            let a = (self.cfg.dt / EXCITATION_MEMORY_S).min(1.0);
-            for (i, e) in self.excitation.iter_mut().enumerate() {
-                e[0] += a * (libm::fabs(self.last_cmd[i]) - e[0]);
-                e[1] += a * (libm::fabs(wheel_speed[i]) - e[1]);
             }
         }
         self.decide_and_fuse(&z);

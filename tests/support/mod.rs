@@ -66,6 +66,36 @@ pub fn simulate_with<const N: usize>(
     out
 }
 
+/// `seconds` of the reference spacecraft flying `maneuver` (10 Hz, both
+/// ends included), the wheels starting at `wheel0` rad/s.
+pub fn reference_from(
+    maneuver: Maneuver,
+    faults: Vec<Fault>,
+    seconds: f64,
+    seed: u64,
+    wheel0: [f64; 3],
+) -> Vec<Sample<3>> {
+    let count = (seconds / 0.1).round() as usize + 1;
+    simulate_with(
+        Spacecraft::reference(),
+        maneuver,
+        faults,
+        count,
+        seed,
+        wheel0,
+    )
+}
+
+/// [`reference_from`] with the wheels at rest.
+pub fn reference(
+    maneuver: Maneuver,
+    faults: Vec<Fault>,
+    seconds: f64,
+    seed: u64,
+) -> Vec<Sample<3>> {
+    reference_from(maneuver, faults, seconds, seed, [0.0; 3])
+}
+
 /// `count` samples of the sinusoidal maneuver with the wheels in `dead`
 /// dead from the start (the benches' data).
 pub fn samples<const N: usize>(dead: &[usize], count: usize) -> Vec<Sample<N>> {
