@@ -1,7 +1,9 @@
-//! Zero heap allocations per `step()` (counting global allocator).
+//! Zero heap allocations per `step()` (counting global allocator). The
+//! count is per thread, so the test harness's own threads (output capture,
+//! other tests) cannot make it flaky.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use memmae::estimators::{Emmae3, EmmaeConfig, EmmaeFull3, Memmae3, MemmaeConfig};
 use memmae::models::{FaultKind, Spacecraft};
@@ -9,11 +11,17 @@ use memmae::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -48,7 +56,7 @@ fn estimator_steps_do_not_allocate() {
     let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
     let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
     let mut f = EmmaeFull3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     let mut banks = 0;
     for s in &samples {
         let (t, g, w, c) = (
@@ -62,10 +70,10 @@ fn estimator_steps_do_not_allocate() {
         e.step(t, g, w, c).unwrap();
         f.step(t, g, w, c).unwrap();
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert!(banks > 0, "the run must exercise the cause banks");
     assert_eq!(after - before, 0, "heap allocations during step()");
     // the counter itself works
     let v = std::hint::black_box(vec![1u8; 16]);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && v.len() == 16);
+    assert!(allocations() > after && v.len() == 16);
 }

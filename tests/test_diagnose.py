@@ -112,7 +112,13 @@ HEADER = "t,wx,wy,wz,rw1_speed,rw2_speed,rw3_speed,rw1_cmd,rw2_cmd,rw3_cmd\n"
 
 
 def _rows(n: int, start: float = 0.0) -> list[str]:
-    return [f"{start + 0.1 * k:.1f},0,0,0,1,2,3,0,0,0\n" for k in range(n)]
+    # small alternating values: real sensors never repeat exactly (a value
+    # repeated three times in a row is a stuck sensor)
+    def row(k: int) -> str:
+        e = 1e-6 * (k % 3 - 1)
+        return f"{start + 0.1 * k:.1f},{e},{-e},{e},{1 + 1e3 * e},{2 - 1e3 * e},{3 + 1e3 * e},0,0,0\n"
+
+    return [row(k) for k in range(n)]
 
 
 @pytest.mark.parametrize(

@@ -81,7 +81,7 @@ def test_bad_arguments_name_the_argument() -> None:
         Memmae("reference")
     b = Memmae(SpacecraftConfig.reference())
     t = np.array([0.0, 0.1, 0.1])
-    with pytest.raises(InputError, match="row 2"):
+    with pytest.raises(InputError, match=r"row 3 \(t = 0.1 s\)"):
         b.run(t, np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
     with pytest.raises(InputError, match="gyro"):
         b.run(t, np.zeros((2, 3)), np.zeros((3, 3)), np.zeros((3, 3)))
@@ -147,20 +147,27 @@ def test_toml_tables_tune_the_estimators(tmp_path) -> None:
 
 @pytest.mark.parametrize("method", ["memmae", "emmae", "emmae-full"])
 def test_extreme_inputs_raise_memmae_errors_never_panics(method: str) -> None:
+    # wild measurements are rejected by the screen and counted; whatever
+    # happens is a result with finite outputs or a memmae error, never a panic
     rng = np.random.default_rng(0)
     cfg = SpacecraftConfig.reference()
     errors: list[str] = []
+    rejected = 0
     for _ in range(40):
         est = memmae.make_estimator(cfg, method)
         for k in range(20):
             scale = 10.0 ** rng.uniform(-3, 300)
             args = [rng.normal(size=3) * scale for _ in range(3)]
             try:
-                est.step(0.1 * (k + 1), *args)
+                step = est.step(0.1 * (k + 1), *args)
             except memmae.MemmaeError as e:  # a PanicException would not be caught here
                 errors.append(type(e).__name__)
                 break
-    assert errors and set(errors) <= {"NumericalError", "InputError"}
+            assert np.isfinite(step.fused_state).all() or step.skipped
+            assert all(np.isfinite(x) for x in step.statistic if x is not None)
+        rejected += est.screen_counts["rejected_samples"]
+    assert set(errors) <= {"NumericalError", "InputError"}
+    assert rejected > 400
 
 
 def test_cause_table_stubs_and_python_constants_agree() -> None:
@@ -219,12 +226,12 @@ def test_validation_is_the_cores_and_names_the_key() -> None:
     # the same failure gives the same class from step() and run()
     big = SpacecraftConfig.reference()
     run = memmae.simulate(get_scenario("comparison"), big, seed=0, duration=3)
-    speeds = run.wheel_speed.copy()
-    speeds[5, 0] = np.inf
+    cmd = run.cmd.copy()
+    cmd[5, 0] = np.inf
     m = Memmae(big)
     with pytest.raises(InputError) as streamed:
         for k in range(len(run.t)):
-            m.step(run.t[k], run.gyro[k], speeds[k], run.cmd[k])
+            m.step(run.t[k], run.gyro[k], run.wheel_speed[k], cmd[k])
     with pytest.raises(InputError) as batch:
-        Memmae(big).run(run.t, run.gyro, speeds, run.cmd)
-    assert "row 5" in str(batch.value) and str(streamed.value) in str(batch.value)
+        Memmae(big).run(run.t, run.gyro, run.wheel_speed, cmd)
+    assert "row 6 (t = 0.5 s)" in str(batch.value) and str(streamed.value) in str(batch.value)

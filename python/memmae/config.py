@@ -23,6 +23,9 @@ The TOML format is the one of SPEC section 7::
     gyro_bias = [5e-06, -5e-06, 5e-06]
     wheel_speed_noise = 0.05
     attitude_noise = 4.8e-05
+    gyro_range = 7.0          # rad/s; a larger body rate is rejected as wild
+    stuck_samples = 3         # exact repeats in a row that make a sensor stuck (0: off)
+    gap_samples = 5           # samples without data after which the estimators restart
 
     [detector]                 # optional estimator tuning, passed through
     [diagnoser]
@@ -85,6 +88,10 @@ class SensorConfig:
     gyro_bias: tuple[float, float, float] = (5e-6, -5e-6, 5e-6)
     wheel_speed_noise: float = 0.05
     attitude_noise: float = 4.8e-5
+    #: Screening of the telemetry by the estimators (not used by the simulator).
+    gyro_range: float = 7.0
+    stuck_samples: int = 3
+    gap_samples: float = 5.0
 
 
 def _reference_wheels() -> tuple[WheelConfig, ...]:

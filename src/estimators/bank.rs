@@ -226,6 +226,22 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Ok(())
     }
 
+    /// After a gap in the data: every filter restarts its states `[ω, W]`
+    /// at the measurement `z` with the measurement's covariance `r` (no
+    /// prediction across the gap), keeping its fault parameter with its
+    /// variance, and the hypothesis probabilities.
+    pub fn restart_at(&mut self, z: &SVector<f64, OS>, r: &SMatrix<f64, OS, OS>) {
+        for f in &mut self.filters {
+            f.x.fixed_rows_mut::<OS>(0).copy_from(z);
+            let var = f.p[(SS - 1, SS - 1)];
+            f.p = SMatrix::zeros();
+            for i in 0..OS {
+                f.p[(i, i)] = r[(i, i)];
+            }
+            f.p[(SS - 1, SS - 1)] = var;
+        }
+    }
+
     /// Filters whose probability sits at the floor restart their common
     /// states `[ω, W]` (and that block of `P`) from the most probable filter,
     /// keeping their own parameter. A filter that has been wrong for a while

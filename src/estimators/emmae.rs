@@ -22,6 +22,7 @@ use super::report::{
     typed_inputs, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
     BANK_SIZE, MAX_WHEELS,
 };
+use super::screen::{Screen, ScreenConfig, ScreenCounts};
 use crate::error::{ensure, Error, Result};
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
@@ -38,6 +39,8 @@ pub struct EmmaeConfig {
     pub wheel_speed_noise: f64,
     /// Nominal sample time, s.
     pub dt: f64,
+    /// Screening of the measurements (range, jump, stuck, gaps).
+    pub screen: ScreenConfig,
 }
 
 impl Default for EmmaeConfig {
@@ -48,6 +51,7 @@ impl Default for EmmaeConfig {
             gyro_noise: 1e-5,
             wheel_speed_noise: 0.05,
             dt: 0.1,
+            screen: ScreenConfig::default(),
         }
     }
 }
@@ -62,6 +66,7 @@ pub struct Emmae<const N: usize, const SS: usize, const OS: usize, const H: usiz
     hypotheses: [Hypothesis; H],
     bank: Option<Bank<SS, OS, H>>,
     base: [WheelHealth; N],
+    screen: Screen<OS>,
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     skipped: u64,
@@ -112,7 +117,15 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         )?;
         validate_sensors(cfg.gyro_noise, cfg.wheel_speed_noise, cfg.dt)?;
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let screen = Screen::new(
+            &sc,
+            cfg.screen,
+            cfg.dt,
+            cfg.gyro_noise,
+            cfg.wheel_speed_noise,
+        )?;
         Ok(Self {
+            screen,
             r: measurement_noise(cfg.gyro_noise, cfg.wheel_speed_noise),
             sc,
             cfg,
@@ -135,9 +148,13 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
     pub fn bank(&self) -> Option<&Bank<SS, OS, H>> {
         self.bank.as_ref()
     }
-    /// Samples skipped because a measurement was missing.
+    /// Samples skipped because a measurement was missing or rejected.
     pub fn skipped(&self) -> u64 {
         self.skipped
+    }
+    /// What the measurement screen has rejected so far.
+    pub fn screen_counts(&self) -> ScreenCounts {
+        self.screen.counts()
     }
 
     /// The last report.
@@ -153,9 +170,13 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         wheel_speed: &SVector<f64, N>,
         wheel_cmds: &SVector<f64, N>,
     ) -> Result<&Report> {
-        let (z, valid) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
+        let (mut z, _) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
+        let screened = self.screen.screen(t, &mut z);
+        let valid = screened.valid;
         self.report.begin(t);
         match (&mut self.bank, self.last_t) {
+            // after a gap: nothing is integrated across it
+            (Some(bank), Some(_)) if screened.restart => bank.restart_at(&z, &self.r),
             (Some(bank), Some(prev)) => {
                 bank.step(
                     &self.sc,
@@ -186,6 +207,8 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Emmae<N, 
         self.last_t = Some(t);
         self.last_cmd = *wheel_cmds;
         self.report.skipped = !valid;
+        self.report.rejected = screened.rejected;
+        self.report.restarted = screened.restart;
         match self.bank.as_ref() {
             Some(bank) => {
                 let declared = report_bank(
@@ -259,6 +282,9 @@ impl<const N: usize, const SS: usize, const OS: usize, const H: usize> Diagnoser
     }
     fn report(&self) -> &Report {
         &self.report
+    }
+    fn screen_counts(&self) -> ScreenCounts {
+        self.screen.counts()
     }
     fn skipped(&self) -> u64 {
         self.skipped

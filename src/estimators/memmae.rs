@@ -4,7 +4,10 @@
 //! One [`Memmae::step`] per sample takes the time, the measured body rate and
 //! wheel speeds, and the wheel torque commands issued at that time (held over
 //! the next sample, SPEC §7). A NaN in a measurement means "missing": that
-//! sample's updates are skipped and counted; the prediction still runs.
+//! sample's updates are skipped and counted; the prediction still runs. A
+//! measurement the plant cannot produce (infinite, out of range, a jump, a
+//! stuck sensor) is rejected by the screen (`super::screen`) and then
+//! treated as missing; after a gap the estimators restart from the data.
 //!
 //! A cause bank (no-fault, `K`, `b`, `c`, bias) is created when a wheel is
 //! flagged, keeps running while it is held, and is dropped when it clears:
@@ -35,6 +38,7 @@ use super::report::{
     typed_inputs, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
     BANK_SIZE, MAX_WHEELS,
 };
+use super::screen::{Screen, ScreenConfig, ScreenCounts};
 use crate::error::{ensure, Error, Result};
 use crate::models::wheel::{commanded_current, friction_parts};
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
@@ -66,6 +70,8 @@ pub struct MemmaeConfig {
     pub wheel_speed_noise: f64,
     /// Nominal sample time, s (used for the first sample's noise model).
     pub dt: f64,
+    /// Screening of the measurements (range, jump, stuck, gaps).
+    pub screen: ScreenConfig,
 }
 
 impl Default for MemmaeConfig {
@@ -80,6 +86,7 @@ impl Default for MemmaeConfig {
             gyro_noise: 1e-5,
             wheel_speed_noise: 0.05,
             dt: 0.1,
+            screen: ScreenConfig::default(),
         }
     }
 }
@@ -121,6 +128,7 @@ impl MemmaeConfig {
                 "must be positive",
             )?;
         }
+        self.screen.validate()?;
         validate_sensors(self.gyro_noise, self.wheel_speed_noise, self.dt)
     }
 }
@@ -252,15 +260,6 @@ pub(crate) fn observation<const N: usize, const OS: usize>(
     if cmd.iter().any(|v| !v.is_finite()) {
         return Err(Error::NonFinite { what: "wheel_cmds" });
     }
-    if gyro
-        .iter()
-        .chain(wheel_speed.iter())
-        .any(|v| v.is_infinite())
-    {
-        return Err(Error::NonFinite {
-            what: "measurement (infinite; use NaN for a missing sample)",
-        });
-    }
     let z = SVector::<f64, OS>::from_fn(|i, _| if i < 3 { gyro[i] } else { wheel_speed[i - 3] });
     let valid = z.iter().all(|v| v.is_finite());
     Ok((z, valid))
@@ -280,6 +279,7 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     finals: [Option<(Decision, f64, f64, f64)>; N],
     /// Per wheel, the excitation seen since its flag.
     episode: [Excitation; N],
+    screen: Screen<OS>,
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
     /// Per wheel, 2 s averages of `|u|` and `|W|` (for [`Self::model_std`]).
@@ -306,11 +306,19 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 cfg.gyro_noise,
             )
         })?;
+        let screen = Screen::new(
+            &sc,
+            cfg.screen,
+            cfg.dt,
+            cfg.gyro_noise,
+            cfg.wheel_speed_noise,
+        )?;
         Ok(Self {
             r: measurement_noise(cfg.gyro_noise, cfg.wheel_speed_noise),
             sc,
             cfg,
             detectors,
+            screen,
             banks: core::array::from_fn(|_| None),
             decisions: [Decision::Pending; N],
             finals: [None; N],
@@ -332,9 +340,14 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     pub fn config(&self) -> &MemmaeConfig {
         &self.cfg
     }
-    /// Samples skipped because a measurement was missing.
+    /// Samples skipped because a measurement was missing or rejected.
     pub fn skipped(&self) -> u64 {
         self.skipped
+    }
+
+    /// What the measurement screen has rejected so far.
+    pub fn screen_counts(&self) -> ScreenCounts {
+        self.screen.counts()
     }
     /// Samples processed.
     pub fn steps(&self) -> u64 {
@@ -509,10 +522,22 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         wheel_speed: &SVector<f64, N>,
         wheel_cmds: &SVector<f64, N>,
     ) -> Result<&Report> {
-        let (z, valid) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
+        let (mut z, _) = observation::<N, OS>(self.last_t, t, gyro, wheel_speed, wheel_cmds)?;
+        let screened = self.screen.screen(t, &mut z);
+        let valid = screened.valid;
+        let gyro = &z.fixed_rows::<3>(0).into_owned();
+        let wheel_speed = &z.fixed_rows::<N>(3).into_owned();
         let dt = self.last_t.map(|p| t - p);
         self.report.begin(t);
-        if let Some(dt) = dt {
+        if screened.restart {
+            // after a gap: nothing is integrated across it
+            for det in &mut self.detectors {
+                det.break_sequence();
+            }
+            for bank in self.banks.iter_mut().flatten() {
+                bank.restart_at(&z, &self.r);
+            }
+        } else if let Some(dt) = dt {
             self.report.ekf_steps = self.step_banks(dt, valid.then_some(&z))?;
         }
         for i in 0..N {
@@ -534,6 +559,8 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
         self.decide_and_fuse(&z);
         self.report.skipped = !valid;
+        self.report.rejected = screened.rejected;
+        self.report.restarted = screened.restart;
         self.report.finish();
         self.push_events();
         if !valid {
@@ -734,6 +761,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Diagnoser for Memmae<N, S
     }
     fn skipped(&self) -> u64 {
         self.skipped
+    }
+    fn screen_counts(&self) -> ScreenCounts {
+        self.screen.counts()
     }
     fn hypotheses(&self) -> &[Hypothesis] {
         &[]

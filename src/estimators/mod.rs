@@ -12,6 +12,7 @@ pub mod model;
 pub mod options;
 pub mod report;
 pub mod rls;
+pub mod screen;
 
 pub use bank::{Bank, BankConfig, ParameterTuning};
 pub use detector::{DetectorConfig, WheelDetector};
@@ -24,6 +25,7 @@ pub use report::{
     BANK_SIZE, MAX_WHEELS,
 };
 pub use rls::Rls;
+pub use screen::{Screen, ScreenConfig, ScreenCounts};
 
 /// MEMMAE for the 3-wheel triad (state 7, observation 6).
 pub type Memmae3 = Memmae<3, 7, 6>;

@@ -91,6 +91,9 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("dt", Table::Sensors, true, true, "s", "sample time"),
     opt("gyro_noise", Table::Sensors, true, true, "rad/s", "gyro noise standard deviation"),
     opt("wheel_speed_noise", Table::Sensors, true, true, "rad/s", "tachometer noise standard deviation"),
+    opt("gyro_range", Table::Sensors, true, true, "rad/s", "largest body rate the gyro measures (per axis); beyond it a sample is rejected"),
+    opt("stuck_samples", Table::Sensors, true, true, "samples", "a value repeated exactly this many times in a row is a stuck sensor and rejected (0: off)"),
+    opt("gap_samples", Table::Sensors, true, true, "samples", "a time without an accepted sample longer than this many sample times is a gap; the estimators restart after it"),
 ];
 
 /// The option named `key`.
@@ -103,6 +106,21 @@ fn unknown() -> Error {
         name: "option",
         wheel: 0,
         reason: "unknown key (see OPTIONS)",
+    }
+}
+
+/// A whole number of samples, 0 (off) or at least 2.
+fn count_or_off(v: f64, name: &'static str) -> Result<u32> {
+    if v == 0.0 {
+        return Ok(0);
+    }
+    match count(v, name) {
+        Ok(n) if n >= 2 => Ok(n),
+        _ => Err(Error::InvalidParameter {
+            name,
+            wheel: 0,
+            reason: "must be 0 (off) or a whole number from 2 to 1000000",
+        }),
     }
 }
 
@@ -147,6 +165,9 @@ impl MemmaeConfig {
             "dt" => self.dt,
             "gyro_noise" => self.gyro_noise,
             "wheel_speed_noise" => self.wheel_speed_noise,
+            "gyro_range" => self.screen.gyro_range,
+            "stuck_samples" => f64::from(self.screen.stuck_samples),
+            "gap_samples" => self.screen.gap_samples,
             _ => return None,
         })
     }
@@ -177,6 +198,9 @@ impl MemmaeConfig {
             "dt" => self.dt = v,
             "gyro_noise" => self.gyro_noise = v,
             "wheel_speed_noise" => self.wheel_speed_noise = v,
+            "gyro_range" => self.screen.gyro_range = v,
+            "stuck_samples" => self.screen.stuck_samples = count_or_off(v, "stuck_samples")?,
+            "gap_samples" => self.screen.gap_samples = v,
             _ => return Err(unknown()),
         }
         Ok(())
@@ -196,6 +220,9 @@ impl EmmaeConfig {
             "dt" => self.dt,
             "gyro_noise" => self.gyro_noise,
             "wheel_speed_noise" => self.wheel_speed_noise,
+            "gyro_range" => self.screen.gyro_range,
+            "stuck_samples" => f64::from(self.screen.stuck_samples),
+            "gap_samples" => self.screen.gap_samples,
             _ => return None,
         })
     }
@@ -212,6 +239,9 @@ impl EmmaeConfig {
             "dt" => self.dt = v,
             "gyro_noise" => self.gyro_noise = v,
             "wheel_speed_noise" => self.wheel_speed_noise = v,
+            "gyro_range" => self.screen.gyro_range = v,
+            "stuck_samples" => self.screen.stuck_samples = count_or_off(v, "stuck_samples")?,
+            "gap_samples" => self.screen.gap_samples = v,
             _ => return Err(unknown()),
         }
         Ok(())

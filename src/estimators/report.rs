@@ -7,6 +7,7 @@
 //! flight loop see one shape. Per-wheel fields that a method does not
 //! estimate are NaN (for example EMMAE has no RLS `κ`, `β`).
 
+use super::screen::ScreenCounts;
 use nalgebra::{SVector, Vector3};
 
 use super::model::Hypothesis;
@@ -211,6 +212,10 @@ pub struct Report {
     pub ekf_steps: u32,
     /// Whether this sample's measurement was missing (NaN) and skipped.
     pub skipped: bool,
+    /// Whether the screen rejected a channel of this sample (then skipped).
+    pub rejected: bool,
+    /// Whether the estimators restarted at this sample after a gap.
+    pub restarted: bool,
     events: [Event; MAX_EVENTS],
     event_count: usize,
     hypothesis_p: [f64; MAX_HYPOTHESES],
@@ -228,6 +233,8 @@ impl Report {
             fused: [f64::NAN; MAX_WHEELS + 3],
             ekf_steps: 0,
             skipped: false,
+            rejected: false,
+            restarted: false,
             events: [Event {
                 wheel: 0,
                 kind: EventKind::Flagged,
@@ -342,8 +349,10 @@ pub trait Diagnoser {
     ) -> Result<&Report>;
     /// The last report.
     fn report(&self) -> &Report;
-    /// Samples skipped so far because a measurement was missing.
+    /// Samples skipped so far because a measurement was missing or rejected.
     fn skipped(&self) -> u64;
+    /// What the measurement screen has rejected so far.
+    fn screen_counts(&self) -> ScreenCounts;
     /// The hypotheses of the method's always-running bank, in probability
     /// order (EMMAE); empty for MEMMAE, whose per-wheel banks hold one
     /// filter per cause of the cause table.

@@ -11,7 +11,7 @@ use pyo3::types::{PyDict, PyList};
 
 use super::errors::{config_error, input_error, row_error};
 use super::spacecraft::{AnySpacecraft, PySpacecraft};
-use crate::estimators::options::{option, OPTIONS};
+use crate::estimators::options::{option, Table, OPTIONS};
 use crate::estimators::{
     CauseSet, Decision, Diagnoser, Emmae, EmmaeConfig, EventKind, Hypothesis, Memmae, MemmaeConfig,
     Report, Rls, BANK_SIZE,
@@ -118,7 +118,8 @@ fn configure(
             input_error("spacecraft: expected a memmae.SpacecraftConfig or memmae._core.Spacecraft")
         })?;
         let sensors = spacecraft.getattr("sensors")?;
-        for key in ["dt", "gyro_noise", "wheel_speed_noise"] {
+        for o in OPTIONS.iter().filter(|o| o.table == Table::Sensors) {
+            let key = o.key;
             let v = sensors.getattr(key)?;
             apply(method, &mut m, &mut e, key, &v, "sensors.", false)?;
         }
@@ -246,10 +247,24 @@ impl PyDiagnoser {
     fn wheel_count(&self) -> usize {
         self.n
     }
-    /// Samples skipped so far because a measurement was NaN.
+    /// Samples skipped so far because a measurement was missing (NaN) or rejected.
     #[getter]
     fn skipped(&self) -> u64 {
         self.inner.skipped()
+    }
+    /// What the measurement screen rejected so far: channel values
+    /// `out_of_range`, `jumps` and `stuck`, `rejected_samples` (samples
+    /// with a rejected channel) and `restarts` (after gaps).
+    #[getter]
+    fn screen_counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = self.inner.screen_counts();
+        let d = PyDict::new(py);
+        d.set_item("out_of_range", c.out_of_range)?;
+        d.set_item("jumps", c.jumps)?;
+        d.set_item("stuck", c.stuck)?;
+        d.set_item("rejected_samples", c.rejected_samples)?;
+        d.set_item("restarts", c.restarts)?;
+        Ok(d)
     }
     /// Labels of the always-running bank's hypotheses (`none`, `RW1`, ... or
     /// `RW1:K`, ...; empty for MEMMAE, whose banks are per flagged wheel).
@@ -298,18 +313,20 @@ impl PyDiagnoser {
         let g = matrix(py, gyro, "gyro", rows, 3)?;
         let w = matrix(py, wheel_speeds, "wheel_speeds", rows, n)?;
         let c = matrix(py, wheel_cmds, "wheel_cmds", rows, n)?;
-        let inner = &mut self.inner;
+        let (inner, times) = (&mut self.inner, &t);
         let cols = py.detach(move || {
             let mut cols = Columns::new(rows, n, inner.hypotheses().len());
             for k in 0..rows {
                 let gk = [g[[k, 0]], g[[k, 1]], g[[k, 2]]];
                 let (wk, ck) = (w.row(k).to_vec(), c.row(k).to_vec());
-                let r = inner.step_slices(t[k], &gk, &wk, &ck).map_err(|e| (k, e))?;
+                let r = inner
+                    .step_slices(times[k], &gk, &wk, &ck)
+                    .map_err(|e| (k, e))?;
                 cols.push(r);
             }
             Ok::<_, (usize, crate::Error)>(cols)
         });
-        cols.map_err(|e| row_error(py, e))?.into_dict(py)
+        cols.map_err(|e| row_error(py, &t, e))?.into_dict(py)
     }
 }
 
@@ -364,6 +381,8 @@ struct Columns {
     mode: Vec<u32>,
     ekf_steps: Vec<u32>,
     skipped: Vec<bool>,
+    rejected: Vec<bool>,
+    restarted: Vec<bool>,
     fused: Vec<f64>,
     hypothesis_p: Vec<f64>,
     h: usize,
@@ -398,6 +417,8 @@ impl Columns {
             mode: Vec::with_capacity(rows),
             ekf_steps: Vec::with_capacity(rows),
             skipped: Vec::with_capacity(rows),
+            rejected: Vec::with_capacity(rows),
+            restarted: Vec::with_capacity(rows),
             fused: Vec::with_capacity(rows * (n + 3)),
             hypothesis_p: Vec::with_capacity(rows * h),
             h,
@@ -430,6 +451,8 @@ impl Columns {
         self.mode.push(r.mode);
         self.ekf_steps.push(r.ekf_steps);
         self.skipped.push(r.skipped);
+        self.rejected.push(r.rejected);
+        self.restarted.push(r.restarted);
         self.fused.extend_from_slice(r.fused_state());
         self.hypothesis_p
             .extend_from_slice(r.hypothesis_probabilities());
@@ -472,6 +495,8 @@ impl Columns {
         d.set_item("mode", Array1::from(self.mode).into_pyarray(py))?;
         d.set_item("ekf_steps", Array1::from(self.ekf_steps).into_pyarray(py))?;
         d.set_item("skipped", Array1::from(self.skipped).into_pyarray(py))?;
+        d.set_item("rejected", Array1::from(self.rejected).into_pyarray(py))?;
+        d.set_item("restarted", Array1::from(self.restarted).into_pyarray(py))?;
         let fused = Array2::from_shape_vec((m, n + 3), self.fused).map_err(bad)?;
         d.set_item("fused_state", fused.into_pyarray(py))?;
         let hp = Array2::from_shape_vec((m, self.h), self.hypothesis_p).map_err(bad)?;
@@ -655,10 +680,20 @@ impl PyStep {
     fn ekf_steps(&self) -> u32 {
         self.r.ekf_steps
     }
-    /// Whether the sample was missing (NaN) and skipped.
+    /// Whether the sample was missing (NaN) or rejected, and skipped.
     #[getter]
     fn skipped(&self) -> bool {
         self.r.skipped
+    }
+    /// Whether the measurement screen rejected a channel of this sample.
+    #[getter]
+    fn rejected(&self) -> bool {
+        self.r.rejected
+    }
+    /// Whether the estimators restarted at this sample after a gap.
+    #[getter]
+    fn restarted(&self) -> bool {
+        self.r.restarted
     }
 
     /// All attributes as a plain dict.
@@ -680,7 +715,7 @@ impl PyStep {
 }
 
 /// The attributes of a `Step`, in `to_dict` order.
-const STEP_FIELDS: [&str; 18] = [
+const STEP_FIELDS: [&str; 20] = [
     "t",
     "flagged",
     "state",
@@ -699,6 +734,8 @@ const STEP_FIELDS: [&str; 18] = [
     "hypothesis_probabilities",
     "ekf_steps",
     "skipped",
+    "rejected",
+    "restarted",
 ];
 
 /// Recursive least squares of 1 to 4 parameters with stabilized forgetting.
