@@ -99,19 +99,18 @@ def _rate(s: str) -> float:
 
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     from .config import SpacecraftConfig
-    from .diagnose import diagnose
+    from .diagnose import diagnose_file
     from .estimators import has_option
-    from .telemetry import read_telemetry
 
     cfg = SpacecraftConfig.load(args.config)
-    tel = read_telemetry(args.telemetry, wheels=cfg.wheel_count)
     options = {}
     if args.false_alarm_rate is not None:
         if not has_option(args.method, "false_alarm_rate"):
             raise MemmaeError(f"--false-alarm-rate: not an option of --method {args.method}")
         options["false_alarm_rate"] = args.false_alarm_rate
-    result = diagnose(tel, cfg, args.method, **options)
-    result.write(args.out)
+    result = diagnose_file(
+        args.telemetry, cfg, args.out, args.method, inputs=(args.config,), **options
+    )
     for line in result.summary():
         print(line)
     return 0

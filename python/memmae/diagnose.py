@@ -7,17 +7,24 @@ configuration beside it; nothing about the truth is used.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .config import SpacecraftConfig
+from .errors import MemmaeError, TelemetryError
 from .estimators import CAUSE_UNITS, make_estimator
-from .telemetry import Telemetry
+from .outputs import OutputSet
+from .telemetry import CHUNK_ROWS, JITTER, Telemetry, iter_telemetry
 
-__all__ = ["Diagnosis", "StreamingDiagnoser", "describe_size", "diagnose"]
+__all__ = ["Diagnosis", "StreamingDiagnoser", "describe_size", "diagnose", "diagnose_file"]
+
+#: The files of ``memmae diagnose``.
+OUTPUT_NAMES = ("events.csv", "status.csv", "report.png")
+#: Rows of a long file kept for the figure (between this and twice it).
+PLOT_POINTS = 20_000
 
 EVENT_COLUMNS = ["t", "wheel", "event", "cause", "probability", "estimate", "estimate_std"]
 #: ``rwI_state`` in ``status.csv``, by the estimators' state code.
@@ -51,6 +58,32 @@ class Diagnosis:
     skipped: int
     #: Each wheel's configured motor constant, N m/A (for K ratios).
     nominal_k: tuple[float, ...] = ()
+    #: What the estimator's measurement screen rejected (``screen_counts``).
+    screen: dict[str, int] = field(default_factory=dict)
+    #: Rows of the telemetry (``status`` and ``telemetry`` hold every
+    #: ``stride``-th row after :func:`diagnose_file`).
+    total_rows: int | None = None
+    stride: int = 1
+
+    @property
+    def rows(self) -> int:
+        """Samples in the telemetry."""
+        return self.total_rows if self.total_rows is not None else len(self.telemetry)
+
+    @property
+    def gaps(self) -> int:
+        """Gaps in the time column."""
+        return self.telemetry.gaps
+
+    @property
+    def missing_samples(self) -> int:
+        """Samples missing in the gaps."""
+        return self.telemetry.missing_samples
+
+    @property
+    def nan_rows(self) -> int:
+        """Rows with a NaN measurement or command."""
+        return self.telemetry.nan_rows
 
     def events_frame(self) -> Any:
         """``events.csv`` as a DataFrame."""
@@ -90,23 +123,55 @@ class Diagnosis:
             lines.append("no wheel flagged")
         tel = self.telemetry
         lines.append(
-            f"{len(tel)} samples at dt = {tel.dt:g} s, {tel.gaps} gaps "
-            f"({tel.missing_samples} samples missing), {tel.nan_rows} rows with NaN "
-            f"skipped by the {self.method} estimator"
+            f"{self.rows} samples at dt = {tel.dt:g} s, {self.gaps} gaps "
+            f"({self.missing_samples} samples missing), {self.nan_rows} rows with NaN; "
+            f"{self.skipped} samples skipped by the {self.method} estimator"
         )
+        c = self.screen
+        if c.get("rejected_samples") or c.get("restarts"):
+            lines.append(
+                f"screen: {c['rejected_samples']} samples rejected ({c['out_of_range']} values "
+                f"out of range, {c['jumps']} jumps, {c['stuck']} stuck), "
+                f"{c['restarts']} restarts after gaps"
+            )
         return lines
 
-    def write(self, out: str | Path) -> list[Path]:
-        """``events.csv``, ``status.csv`` and ``report.png`` into ``out``."""
+    def write(self, out: str | Path, inputs: tuple[Path | None, ...] = ()) -> list[Path]:
+        """``events.csv``, ``status.csv`` and ``report.png`` into ``out``,
+        all or none (see :mod:`memmae.outputs`)."""
         from .plots import plot_diagnosis
 
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        paths = [d / "events.csv", d / "status.csv", d / "report.png"]
-        self.events_frame().to_csv(paths[0], index=False)
-        self.status.to_csv(paths[1], index=False)
-        plot_diagnosis(self, paths[2])
-        return paths
+        with OutputSet(out, OUTPUT_NAMES, inputs) as files:
+            self.events_frame().to_csv(files.path("events.csv"), index=False)
+            self.status.to_csv(files.path("status.csv"), index=False)
+            plot_diagnosis(self, files.path("report.png"))
+            return files.commit()
+
+
+def _status(tel: Telemetry, r: dict[str, Any]) -> Any:
+    """``status.csv`` rows for one run of the estimator."""
+    import pandas as pd
+
+    n = tel.wheel_count
+    cols: dict[str, Any] = {"t": tel.t, "mode": r["mode"]}
+    for i in range(n):
+        cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
+    states = np.array(WHEEL_STATES)
+    for i in range(n):
+        cols[f"rw{i + 1}_state"] = states[r["state"][:, i]]
+    for key in ("statistic", "threshold", "estimate", "estimate_std"):
+        for i in range(n):
+            cols[f"rw{i + 1}_{key}"] = r[key][:, i]
+    for name in ("skipped", "rejected", "restarted"):
+        cols[name] = r[name].astype(np.int8)
+    return pd.DataFrame(cols)
+
+
+def _run(est: Any, tel: Telemetry) -> dict[str, Any]:
+    try:
+        return est.run(tel.t, tel.gyro, tel.wheel_speed, tel.cmd, first_row=tel.first_row)
+    except MemmaeError as e:
+        raise type(e)(f"{tel.source}: {e}" if tel.source else str(e)) from None
 
 
 def diagnose(
@@ -115,30 +180,143 @@ def diagnose(
     method: str = "memmae",
     **options: Any,
 ) -> Diagnosis:
-    """Runs the estimator over the whole telemetry in Rust."""
-    import pandas as pd
-
-    est = make_estimator(config, method, **options)
+    """Runs the estimator over the whole telemetry in Rust (in memory; for
+    a file of any size use :func:`diagnose_file`). The telemetry's sample
+    time must be the configuration's ``sensors.dt``."""
     tel = telemetry
-    r = est.run(tel.t, tel.gyro, tel.wheel_speed, tel.cmd)
-    n = tel.wheel_count
-    cols: dict[str, Any] = {"t": tel.t, "mode": r["mode"]}
-    for i in range(n):
-        cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
-    states = np.array(WHEEL_STATES)
-    for i in range(n):
-        cols[f"rw{i + 1}_state"] = states[r["state"][:, i]]
-    for i in range(n):
-        cols[f"rw{i + 1}_statistic"] = r["statistic"][:, i]
-    for i in range(n):
-        cols[f"rw{i + 1}_threshold"] = r["threshold"][:, i]
-    for i in range(n):
-        cols[f"rw{i + 1}_estimate"] = r["estimate"][:, i]
-    for i in range(n):
-        cols[f"rw{i + 1}_estimate_std"] = r["estimate_std"][:, i]
+    _check_dt(tel, config)
+    est = make_estimator(config, method, **options)
+    r = _run(est, tel)
     events = [tuple(e) for e in r["events"]]
     k0 = tuple(w.motor_constant for w in config.wheels)
-    return Diagnosis(method, events, pd.DataFrame(cols), r, tel, int(est.skipped), k0)
+    return Diagnosis(
+        method,
+        events,
+        _status(tel, r),
+        r,
+        tel,
+        int(est.skipped),
+        k0,
+        screen=dict(est.screen_counts),
+    )
+
+
+def _check_dt(tel: Telemetry, config: SpacecraftConfig) -> None:
+    cfg = config.sensors.dt
+    if len(tel) > 1 and abs(tel.dt - cfg) > JITTER * cfg:
+        raise TelemetryError(
+            f"{tel.source or 'telemetry'}: the telemetry's sample time is {tel.dt:g} s (median "
+            f"time step of column t, which must be in seconds) but the configuration's "
+            f"sensors.dt is {cfg:g} s"
+        )
+
+
+class _Decimated:
+    """Every ``stride``-th row of a long run, the stride doubling whenever
+    more than ``2 * points`` rows are kept (for the figure)."""
+
+    def __init__(self, points: int) -> None:
+        self.points = points
+        self.stride = 1
+        self.parts: list[tuple[np.ndarray, Any, Telemetry, np.ndarray]] = []
+        self.kept = 0
+
+    def add(self, first: int, tel: Telemetry, status: Any, probs: np.ndarray) -> None:
+        idx = np.arange(first, first + len(tel))
+        keep = np.flatnonzero(idx % self.stride == 0)
+        self.parts.append((idx[keep], status.iloc[keep], _take(tel, keep), probs[keep]))
+        self.kept += len(keep)
+        while self.kept > 2 * self.points:
+            self.stride *= 2
+            parts = []
+            for i, st, t, p in self.parts:
+                k = np.flatnonzero(i % self.stride == 0)
+                parts.append((i[k], st.iloc[k], _take(t, k), p[k]))
+            self.parts = parts
+            self.kept = sum(len(i) for i, *_ in parts)
+
+
+def _take(tel: Telemetry, rows: np.ndarray) -> Telemetry:
+    return replace(
+        tel,
+        t=tel.t[rows],
+        gyro=tel.gyro[rows],
+        wheel_speed=tel.wheel_speed[rows],
+        cmd=tel.cmd[rows],
+        attitude=None if tel.attitude is None else tel.attitude[rows],
+    )
+
+
+def diagnose_file(
+    path: str | Path,
+    config: SpacecraftConfig,
+    out: str | Path,
+    method: str = "memmae",
+    *,
+    inputs: tuple[Path | None, ...] = (),
+    chunk_rows: int = CHUNK_ROWS,
+    plot_points: int = PLOT_POINTS,
+    **options: Any,
+) -> Diagnosis:
+    """Diagnoses a telemetry file of any size in bounded memory and writes
+    ``events.csv``, ``status.csv`` (every row) and ``report.png`` (at most
+    about ``2 * plot_points`` rows) into ``out``, all or none. The file is
+    read in chunks of ``chunk_rows`` rows; the results equal
+    :func:`diagnose` on the whole file. ``inputs`` are paths the outputs
+    must not overwrite (the telemetry is always one). Returns the
+    diagnosis with the figure's rows in ``status`` and ``telemetry``."""
+    import pandas as pd
+
+    from .plots import plot_diagnosis
+
+    est = make_estimator(config, method, **options)
+    src = Path(path)
+    keep = _Decimated(plot_points)
+    events: list[tuple] = []
+    counts = {"rows": 0, "gaps": 0, "missing": 0, "nan": 0}
+    first: Telemetry | None = None
+    with OutputSet(out, OUTPUT_NAMES, (src, *inputs)) as files:
+        status_path = files.path("status.csv")
+        for tel in iter_telemetry(src, config.wheel_count, config.sensors.dt, chunk_rows):
+            first = first or tel
+            r = _run(est, tel)
+            status = _status(tel, r)
+            status.to_csv(status_path, mode="a", header=counts["rows"] == 0, index=False)
+            events.extend(tuple(e) for e in r["events"])
+            keep.add(counts["rows"], tel, status, r["probabilities"])
+            counts["rows"] += len(tel)
+            counts["gaps"] += tel.gaps
+            counts["missing"] += tel.missing_samples
+            counts["nan"] += tel.nan_rows
+        assert first is not None  # iter_telemetry raises on a file without rows
+        parts = keep.parts
+        tel = replace(
+            first,
+            t=np.concatenate([p[2].t for p in parts]),
+            gyro=np.concatenate([p[2].gyro for p in parts]),
+            wheel_speed=np.concatenate([p[2].wheel_speed for p in parts]),
+            cmd=np.concatenate([p[2].cmd for p in parts]),
+            attitude=None,
+            gaps=counts["gaps"],
+            missing_samples=counts["missing"],
+            nan_rows=counts["nan"],
+        )
+        diag = Diagnosis(
+            method,
+            events,
+            pd.concat([p[1] for p in parts], ignore_index=True),
+            {"probabilities": np.concatenate([p[3] for p in parts])},
+            tel,
+            int(est.skipped),
+            tuple(w.motor_constant for w in config.wheels),
+            screen=dict(est.screen_counts),
+            total_rows=counts["rows"],
+            stride=keep.stride,
+        )
+        diag.events_frame().to_csv(files.path("events.csv"), index=False)
+        plot_diagnosis(diag, files.path("report.png"))
+        files.commit()
+    return diag
 
 
 class StreamingDiagnoser:

@@ -107,8 +107,11 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
     """``memmae diagnose`` report: speeds and commands, flags, cause probabilities."""
     tel = diag.telemetry
     fig, (a, b, c, d) = _figure(4)
+    # samples the estimator's screen rejected are not data: not drawn
+    rejected = diag.status["rejected"].to_numpy(dtype=bool)
+    speeds = np.where(rejected[:, None], np.nan, tel.wheel_speed)
     for i in range(tel.wheel_count):
-        a.plot(tel.t, tel.wheel_speed[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
+        a.plot(tel.t, speeds[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
         b.plot(tel.t, tel.cmd[:, i], label=f"RW{i + 1}")
         c.step(tel.t, diag.status[f"rw{i + 1}_flagged"] * (i + 1), where="post", label=f"RW{i + 1}")
     a.set_ylabel("wheel speed (rpm)")

@@ -1,33 +1,52 @@
-"""Reading recorded telemetry (SPEC section 7) from CSV or Parquet.
+"""Reading recorded telemetry from CSV or Parquet, whole or in chunks.
 
 Columns: ``t``; ``wx, wy, wz`` (gyro, rad/s); optional ``q1..q4``;
 ``rw1_speed .. rwN_speed`` (rad/s); ``rw1_cmd .. rwN_cmd`` (N m, issued at
 ``t`` and held over ``[t, t + dt)``). The wheel count comes from the columns.
+The time ``t`` is in **seconds** (any origin), or ISO-8601 timestamps
+(``2026-03-01T12:00:00.100Z``; without a zone they are UTC), which become
+seconds since the first sample (the first timestamp is kept as
+:attr:`Telemetry.epoch`).
 
 Checks, each failing with a :class:`~memmae.errors.TelemetryError` naming
-the row (1-based data row; the CSV line is one more for the header) and
-column: non-numeric cells, a missing or non-finite time, duplicated or
-decreasing times, missing columns, an empty file. Sample time is the median
-time step; steps within 1 % of it are jitter, longer ones are gaps (counted,
-never interpolated: the estimators integrate over the real interval). NaN
-measurements are kept as NaN (the estimators skip that update and count it);
-a NaN command is replaced by the previous one (by zero on the first row) and
-that row's measurements are marked missing, so its update is skipped.
+the file, the row (1-based data row; the CSV line is one more for the
+header) and the column: a duplicated column name, non-numeric cells, a
+boolean column, a column with no value at all, a missing or non-finite
+time, duplicated or decreasing times, missing columns, an empty file, and,
+when the configuration's sample time is given, a median time step that is
+not it (a time column in milliseconds fails here). Steps within 1 % of the
+sample time are jitter, longer ones are gaps (counted, never interpolated:
+the estimators restart after them). NaN measurements are kept as NaN (the
+estimators skip that update and count it); wild values (infinite, beyond
+the sensor's range) are left for the estimators' screen, which rejects and
+counts them. A missing or infinite command is replaced by the previous one
+(by zero on the first row) and that row's measurements are marked missing,
+so its update is skipped.
+
+:func:`iter_telemetry` reads a file in chunks of ``chunk_rows`` rows (bounded
+memory for files of any size); :func:`read_telemetry` is the whole file.
 """
 
 from __future__ import annotations
 
+import csv
 import re
-from dataclasses import dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .errors import TelemetryError
 
-__all__ = ["Telemetry", "read_telemetry"]
+__all__ = ["Telemetry", "iter_telemetry", "read_telemetry"]
 
+#: A time step within this fraction of the sample time is jitter.
 JITTER = 0.01
+#: Rows per chunk of :func:`iter_telemetry`.
+CHUNK_ROWS = 100_000
+_NA = ["", "nan", "NaN", "NA"]
 
 
 @dataclass
@@ -44,6 +63,10 @@ class Telemetry:
     missing_samples: int
     nan_rows: int
     source: str = ""
+    #: The first ISO-8601 timestamp when the file's time column has them.
+    epoch: str | None = None
+    #: 1-based row number of this chunk's first row in the file.
+    first_row: int = field(default=1)
 
     @property
     def wheel_count(self) -> int:
@@ -65,43 +88,12 @@ def _wheel_count(columns: list[str], source: str) -> int:
     return n
 
 
-def _numeric(frame, column: str, source: str) -> np.ndarray:
-    import pandas as pd
-
-    col = frame[column]
-    values = pd.to_numeric(col, errors="coerce")
-    bad = values.isna() & col.notna() & (col.astype(str).str.strip() != "")
-    if bad.any():
-        k = int(np.flatnonzero(bad.to_numpy())[0])
-        raise TelemetryError(
-            f"{source}: row {k + 1}, column {column}: {col.iloc[k]!r} is not a number"
-        )
-    return values.to_numpy(dtype=float)
-
-
-def read_telemetry(path: str | Path, wheels: int | None = None) -> Telemetry:
-    """Reads a ``.csv`` or ``.parquet`` telemetry file; ``wheels`` checks N."""
-    import pandas as pd
-
-    p = Path(path)
-    source = str(p)
-    try:
-        if p.suffix.lower() in (".parquet", ".pq"):
-            frame = pd.read_parquet(p)
-        else:
-            frame = pd.read_csv(
-                p, dtype=str, keep_default_na=False, na_values=["", "nan", "NaN", "NA"]
-            )
-    except FileNotFoundError:
-        raise TelemetryError(f"{source}: no such file") from None
-    except pd.errors.EmptyDataError:
-        raise TelemetryError(f"{source}: the file is empty") from None
-    except (OSError, ValueError) as e:
-        raise TelemetryError(f"{source}: cannot read: {e}") from None
-    if len(frame) == 0:
-        raise TelemetryError(f"{source}: no data rows")
-    columns = [str(c).strip() for c in frame.columns]
-    frame.columns = columns
+def _check_columns(columns: list[str], source: str, wheels: int | None) -> tuple[int, list[str]]:
+    seen: set[str] = set()
+    for c in columns:
+        if c in seen:
+            raise TelemetryError(f"{source}: column {c} appears twice in the header")
+        seen.add(c)
     for c in ("t", "wx", "wy", "wz"):
         if c not in columns:
             raise TelemetryError(f"{source}: missing column {c}")
@@ -117,61 +109,271 @@ def read_telemetry(path: str | Path, wheels: int | None = None) -> Telemetry:
     if quats and len(quats) != 4:
         missing = next(c for c in ("q1", "q2", "q3", "q4") if c not in columns)
         raise TelemetryError(f"{source}: missing column {missing} (attitude needs q1..q4)")
+    return n, quats
 
-    t = _numeric(frame, "t", source)
-    bad_t = np.flatnonzero(~np.isfinite(t))
-    if len(bad_t):
-        raise TelemetryError(f"{source}: row {bad_t[0] + 1}, column t: missing or non-finite time")
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0)
-    if len(bad):
-        k = int(bad[0]) + 1
-        what = "duplicated" if steps[bad[0]] == 0 else "decreasing"
-        raise TelemetryError(
-            f"{source}: row {k + 1}, column t: {what} time {t[k]!r} after {t[k - 1]!r}"
-        )
-    dt = float(np.median(steps)) if len(steps) else 0.1
-    ratio = steps / dt
-    irregular = np.flatnonzero(
-        np.abs(ratio - np.round(ratio)) > JITTER * np.maximum(1.0, np.round(ratio))
-    )
-    if len(irregular):
-        k = int(irregular[0]) + 1
-        raise TelemetryError(
-            f"{source}: row {k + 1}, column t: time step {steps[k - 1]!r} s is neither the sample "
-            f"time {dt!r} s (within 1 %) nor a whole number of samples"
-        )
-    big = ratio[ratio > 1.5]
-    gaps = len(big)
-    missing = int(np.round(big).sum()) - gaps
 
-    gyro = np.column_stack([_numeric(frame, c, source) for c in ("wx", "wy", "wz")])
-    speed = np.column_stack([_numeric(frame, f"rw{i}_speed", source) for i in range(1, n + 1)])
-    cmd = np.column_stack([_numeric(frame, f"rw{i}_cmd", source) for i in range(1, n + 1)])
-    attitude = np.column_stack([_numeric(frame, c, source) for c in quats]) if quats else None
-    for name, arr in (("wx..wz", gyro), ("rwI_speed", speed), ("rwI_cmd", cmd)):
-        if np.isinf(arr).any():
-            k, j = np.argwhere(np.isinf(arr))[0]
+def _numeric(frame: Any, column: str, source: str, row0: int) -> np.ndarray:
+    import pandas as pd
+
+    col = frame[column]
+    if pd.api.types.is_bool_dtype(col.dtype):
+        raise TelemetryError(f"{source}: column {column}: boolean values, expected numbers")
+    if pd.api.types.is_numeric_dtype(col.dtype):
+        return col.to_numpy(dtype=float)
+    values = pd.to_numeric(col, errors="coerce")
+    bad = values.isna() & col.notna() & (col.astype(str).str.strip() != "")
+    if bad.any():
+        k = int(np.flatnonzero(bad.to_numpy())[0])
+        raise TelemetryError(
+            f"{source}: row {row0 + k}, column {column}: {col.iloc[k]!r} is not a number"
+        )
+    return values.to_numpy(dtype=float)
+
+
+class _Reader:
+    """State carried from one chunk to the next."""
+
+    def __init__(self, source: str, wheels: int | None, dt: float | None) -> None:
+        self.source = source
+        self.wheels = wheels
+        self.config_dt = dt
+        self.row = 1
+        self.prev_t: float | None = None
+        self.prev_cmd: np.ndarray | None = None
+        self.dt: float | None = None
+        self.iso: bool | None = None
+        self.epoch_ns: int | None = None
+        self.epoch: str | None = None
+        self.seen_value: dict[str, bool] = {}
+        self.columns: list[str] = []
+        self.n = 0
+        self.quats: list[str] = []
+
+    def header(self, columns: list[str]) -> None:
+        self.columns = [str(c).strip() for c in columns]
+        self.n, self.quats = _check_columns(self.columns, self.source, self.wheels)
+        names = ["wx", "wy", "wz"] + [f"rw{i}_speed" for i in range(1, self.n + 1)]
+        self.seen_value = dict.fromkeys(names, False)
+
+    def _time(self, frame: Any) -> np.ndarray:
+        import pandas as pd
+
+        src, row0 = self.source, self.row
+        col = frame["t"]
+        if self.iso is None:
+            first = col.dropna()
+            first = first.iloc[0] if len(first) else ""
+            self.iso = (
+                isinstance(first, str)
+                and pd.isna(pd.to_numeric(pd.Series([first]), errors="coerce")).all()
+                and re.match(r"\s*\d{4}-\d{2}-\d{2}", first) is not None
+            ) or pd.api.types.is_datetime64_any_dtype(col.dtype)
+        if not self.iso:
+            t = _numeric(frame, "t", src, row0)
+        else:
+            ts = pd.to_datetime(col, utc=True, format="ISO8601", errors="coerce")
+            bad = ts.isna()
+            if bad.any():
+                k = int(np.flatnonzero(bad.to_numpy())[0])
+                raise TelemetryError(
+                    f"{src}: row {row0 + k}, column t: {col.iloc[k]!r} is neither a number "
+                    "of seconds nor an ISO-8601 timestamp"
+                )
+            ns = ts.to_numpy(dtype="datetime64[ns]").astype(np.int64)
+            if self.epoch_ns is None:
+                self.epoch_ns = int(ns[0])
+                self.epoch = str(ts.iloc[0].isoformat())
+            t = (ns - self.epoch_ns) / 1e9
+        bad_t = np.flatnonzero(~np.isfinite(t))
+        if len(bad_t):
             raise TelemetryError(
-                f"{source}: row {k + 1}: infinite value in {name} (column {j + 1})"
+                f"{src}: row {row0 + bad_t[0]}, column t: missing or non-finite time "
+                "(t must be in seconds, or ISO-8601 timestamps)"
             )
-    nan_cmd = np.isnan(cmd).any(axis=1)
-    if nan_cmd[0]:
-        cmd[0] = np.where(np.isnan(cmd[0]), 0.0, cmd[0])
-    for k in np.flatnonzero(nan_cmd):
-        if k > 0:
-            cmd[k] = np.where(np.isnan(cmd[k]), cmd[k - 1], cmd[k])
-    speed[nan_cmd] = np.nan
-    nan_rows = int((np.isnan(gyro).any(axis=1) | np.isnan(speed).any(axis=1)).sum())
+        return t
+
+    def chunk(self, frame: Any) -> Telemetry:
+        src, row0 = self.source, self.row
+        frame.columns = self.columns
+        t = self._time(frame)
+        full = t if self.prev_t is None else np.concatenate([[self.prev_t], t])
+        steps = np.diff(full)
+        offset = 0 if self.prev_t is None else 1  # steps[j] ends at row row0 + j + 1 - offset
+        bad = np.flatnonzero(steps <= 0)
+        if len(bad):
+            j = int(bad[0])
+            k = j + 1 - offset
+            what = "duplicated" if steps[j] == 0 else "decreasing"
+            raise TelemetryError(
+                f"{src}: row {row0 + k}, column t: {what} time {full[j + 1]!r} after {full[j]!r}"
+            )
+        if self.dt is None:
+            if len(steps):
+                self.dt = float(np.median(steps))
+                cfg = self.config_dt
+                if cfg is not None and abs(self.dt - cfg) > JITTER * cfg:
+                    unit = "ISO-8601 timestamps" if self.iso else "column t, which must be in seconds"
+                    raise TelemetryError(
+                        f"{src}: the telemetry's sample time is {self.dt:g} s (median time step "
+                        f"of {unit}) but the configuration's sensors.dt is {cfg:g} s"
+                    )
+            else:
+                self.dt = self.config_dt or 0.1
+        dt = self.dt
+        ratio = steps / dt
+        irregular = np.flatnonzero(
+            np.abs(ratio - np.round(ratio)) > JITTER * np.maximum(1.0, np.round(ratio))
+        )
+        if len(irregular):
+            j = int(irregular[0])
+            raise TelemetryError(
+                f"{src}: row {row0 + j + 1 - offset}, column t: time step {steps[j]!r} s is "
+                f"neither the sample time {dt!r} s (within 1 %) nor a whole number of samples"
+            )
+        big = ratio[ratio > 1.5]
+        gaps = len(big)
+        missing = int(np.round(big).sum()) - gaps
+
+        n = self.n
+        gyro = np.column_stack([_numeric(frame, c, src, row0) for c in ("wx", "wy", "wz")])
+        speed = np.column_stack(
+            [_numeric(frame, f"rw{i}_speed", src, row0) for i in range(1, n + 1)]
+        )
+        cmd = np.column_stack([_numeric(frame, f"rw{i}_cmd", src, row0) for i in range(1, n + 1)])
+        attitude = (
+            np.column_stack([_numeric(frame, c, src, row0) for c in self.quats])
+            if self.quats
+            else None
+        )
+        for j, c in enumerate(("wx", "wy", "wz")):
+            self.seen_value[c] = self.seen_value[c] or bool((~np.isnan(gyro[:, j])).any())
+        for i in range(n):
+            c = f"rw{i + 1}_speed"
+            self.seen_value[c] = self.seen_value[c] or bool((~np.isnan(speed[:, i])).any())
+        # a missing or infinite command: the previous one is held, the row skipped
+        bad_cmd = ~np.isfinite(cmd)
+        nan_cmd = bad_cmd.any(axis=1)
+        prev = self.prev_cmd if self.prev_cmd is not None else np.zeros(n)
+        for k in np.flatnonzero(nan_cmd):
+            before = cmd[k - 1] if k > 0 else prev
+            cmd[k] = np.where(bad_cmd[k], before, cmd[k])
+        speed[nan_cmd] = np.nan
+        nan_rows = int((np.isnan(gyro).any(axis=1) | np.isnan(speed).any(axis=1)).sum())
+        self.prev_t = float(t[-1])
+        self.prev_cmd = cmd[-1].copy()
+        self.row += len(t)
+        return Telemetry(
+            t=t,
+            gyro=gyro,
+            wheel_speed=speed,
+            cmd=cmd,
+            attitude=attitude,
+            dt=dt,
+            gaps=gaps,
+            missing_samples=missing,
+            nan_rows=nan_rows,
+            source=src,
+            epoch=self.epoch,
+            first_row=row0,
+        )
+
+    def finish(self) -> None:
+        if self.row == 1:
+            raise TelemetryError(f"{self.source}: no data rows")
+        for c, seen in self.seen_value.items():
+            if not seen:
+                raise TelemetryError(f"{self.source}: column {c}: no value in any row")
+
+
+def _csv_header(p: Path, source: str) -> list[str]:
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as f:
+            header = next(csv.reader(f), None)
+    except UnicodeDecodeError:
+        raise TelemetryError(f"{source}: not a text CSV file (expected UTF-8)") from None
+    if header is None:
+        raise TelemetryError(f"{source}: the file is empty")
+    return header
+
+
+def iter_telemetry(
+    path: str | Path,
+    wheels: int | None = None,
+    dt: float | None = None,
+    chunk_rows: int = CHUNK_ROWS,
+) -> Iterator[Telemetry]:
+    """The file as consecutive :class:`Telemetry` chunks of at most
+    ``chunk_rows`` rows. ``wheels`` checks N; ``dt`` (the configuration's
+    ``sensors.dt``, s) checks the telemetry's sample time. A check that
+    needs the whole file (a column without any value) fails after the last
+    chunk."""
+    import pandas as pd
+
+    p = Path(path)
+    source = str(p)
+    reader = _Reader(source, wheels, dt)
+    try:
+        if p.suffix.lower() in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+
+            pf = pq.ParquetFile(p)
+            reader.header(list(pf.schema_arrow.names))
+            if pf.metadata.num_rows == 0:
+                raise TelemetryError(f"{source}: no data rows")
+            for batch in pf.iter_batches(batch_size=chunk_rows):
+                if batch.num_rows:
+                    yield reader.chunk(batch.to_pandas())
+        else:
+            reader.header(_csv_header(p, source))
+            chunks = pd.read_csv(
+                p,
+                dtype=str,
+                keep_default_na=False,
+                na_values=_NA,
+                chunksize=chunk_rows,
+                encoding="utf-8-sig",
+            )
+            with chunks:
+                for frame in chunks:
+                    if len(frame) == 0:
+                        continue
+                    if len(frame.columns) != len(reader.columns):
+                        raise TelemetryError(f"{source}: the rows do not match the header")
+                    yield reader.chunk(frame)
+    except FileNotFoundError:
+        raise TelemetryError(f"{source}: no such file") from None
+    except IsADirectoryError:
+        raise TelemetryError(f"{source}: is a folder, expected a telemetry file") from None
+    except pd.errors.EmptyDataError:
+        raise TelemetryError(f"{source}: the file is empty") from None
+    except (OSError, ValueError, pd.errors.ParserError) as e:
+        if isinstance(e, TelemetryError):
+            raise
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise TelemetryError(f"{source}: cannot read: {msg}") from None
+    reader.finish()
+
+
+def read_telemetry(
+    path: str | Path, wheels: int | None = None, dt: float | None = None
+) -> Telemetry:
+    """Reads a whole ``.csv`` or ``.parquet`` telemetry file; ``wheels``
+    checks N and ``dt`` (s) the sample time (see :func:`iter_telemetry`)."""
+    parts = list(iter_telemetry(path, wheels, dt))
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+    att = [p.attitude for p in parts]
     return Telemetry(
-        t=t,
-        gyro=gyro,
-        wheel_speed=speed,
-        cmd=cmd,
-        attitude=attitude,
-        dt=dt,
-        gaps=gaps,
-        missing_samples=missing,
-        nan_rows=nan_rows,
-        source=source,
+        t=np.concatenate([p.t for p in parts]),
+        gyro=np.concatenate([p.gyro for p in parts]),
+        wheel_speed=np.concatenate([p.wheel_speed for p in parts]),
+        cmd=np.concatenate([p.cmd for p in parts]),
+        attitude=None if att[0] is None else np.concatenate(att),  # type: ignore[arg-type]
+        dt=first.dt,
+        gaps=sum(p.gaps for p in parts),
+        missing_samples=sum(p.missing_samples for p in parts),
+        nan_rows=sum(p.nan_rows for p in parts),
+        source=first.source,
+        epoch=first.epoch,
     )

@@ -33,12 +33,12 @@ pub fn config_error(msg: impl Into<String>) -> PyErr {
     raise("ConfigError", msg.into())
 }
 
-/// A batch error naming the 1-based row and its time; the exception class is the one
+/// A batch error naming the row (counted from `first_row`) and its time; the exception class is the one
 /// the same failure raises from `step()`.
-pub fn row_error(py: Python<'_>, t: &[f64], (k, e): (usize, Error)) -> PyErr {
+pub fn row_error(py: Python<'_>, t: &[f64], first_row: usize, (k, e): (usize, Error)) -> PyErr {
     let err: PyErr = e.into();
     let time = t.get(k).copied().unwrap_or(f64::NAN);
-    let msg = format!("row {} (t = {time} s): {}", k + 1, err.value(py));
+    let msg = format!("row {} (t = {time} s): {}", k + first_row, err.value(py));
     PyErr::from_type(err.get_type(py), msg)
 }
 

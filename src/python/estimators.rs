@@ -295,8 +295,11 @@ impl PyDiagnoser {
 
     /// Whole arrays (`t` (n,), `gyro` (n, 3), `wheel_speeds` (n, N),
     /// `wheel_cmds` (n, N), any numeric dtype) in Rust with the GIL
-    /// released; same numbers as stepping. Returns a dict of arrays and the
-    /// list of events.
+    /// released; same numbers as stepping, and a later call continues
+    /// where the last one ended (a file in chunks). Returns a dict of
+    /// arrays and the list of events. `first_row` numbers the rows in
+    /// error messages (the chunk's first row in its file).
+    #[pyo3(signature = (t, gyro, wheel_speeds, wheel_cmds, *, first_row = 1))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
@@ -304,6 +307,7 @@ impl PyDiagnoser {
         gyro: &Bound<'py, PyAny>,
         wheel_speeds: &Bound<'py, PyAny>,
         wheel_cmds: &Bound<'py, PyAny>,
+        first_row: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = as_f64(py, t, "t", 1)?;
         let t: PyReadonlyArray1<'py, f64> = t.extract()?;
@@ -326,7 +330,7 @@ impl PyDiagnoser {
             }
             Ok::<_, (usize, crate::Error)>(cols)
         });
-        cols.map_err(|e| row_error(py, &t, e))?.into_dict(py)
+        cols.map_err(|e| row_error(py, &t, first_row, e))?.into_dict(py)
     }
 }
 
