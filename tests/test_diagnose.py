@@ -116,7 +116,8 @@ def _rows(n: int, start: float = 0.0) -> list[str]:
     # repeated three times in a row is a stuck sensor)
     def row(k: int) -> str:
         e = 1e-6 * (k % 3 - 1)
-        return f"{start + 0.1 * k:.1f},{e},{-e},{e},{1 + 1e3 * e},{2 - 1e3 * e},{3 + 1e3 * e},0,0,0\n"
+        w = 1e3 * e
+        return f"{start + 0.1 * k:.1f},{e},{-e},{e},{1 + w},{2 - w},{3 + w},0,0,0\n"
 
     return [row(k) for k in range(n)]
 

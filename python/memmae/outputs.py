@@ -54,9 +54,7 @@ class OutputSet:
         # hidden, unique to this process, with the final suffix (writers
         # such as matplotlib choose the format by it)
         tag = f".tmp-{os.getpid()}"
-        self.temp = {
-            n: self.folder / f".{Path(n).stem}{tag}{Path(n).suffix}" for n in self.names
-        }
+        self.temp = {n: self.folder / f".{Path(n).stem}{tag}{Path(n).suffix}" for n in self.names}
 
     def path(self, name: str) -> Path:
         """Where to write ``name`` now (its temporary name)."""

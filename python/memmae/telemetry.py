@@ -212,7 +212,7 @@ class _Reader:
                 self.dt = float(np.median(steps))
                 cfg = self.config_dt
                 if cfg is not None and abs(self.dt - cfg) > JITTER * cfg:
-                    unit = "ISO-8601 timestamps" if self.iso else "column t, which must be in seconds"
+                    unit = "ISO-8601 timestamps" if self.iso else "t, which must be in seconds"
                     raise TelemetryError(
                         f"{src}: the telemetry's sample time is {self.dt:g} s (median time step "
                         f"of {unit}) but the configuration's sensors.dt is {cfg:g} s"
