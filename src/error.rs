@@ -82,6 +82,20 @@ impl fmt::Display for Error {
 #[cfg(feature = "std")]
 impl std::error::Error for Error {}
 
+/// Returns an [`Error::InvalidParameter`] unless `v` is finite and within
+/// `[lo, hi]` (the physical range of a configuration value; `reason` states
+/// it with its unit).
+pub(crate) fn ensure_range(
+    v: f64,
+    lo: f64,
+    hi: f64,
+    name: &'static str,
+    wheel: usize,
+    reason: &'static str,
+) -> Result<()> {
+    ensure(v.is_finite() && (lo..=hi).contains(&v), name, wheel, reason)
+}
+
 /// Returns an [`Error::InvalidParameter`] unless `ok`.
 pub(crate) fn ensure(
     ok: bool,

@@ -87,8 +87,10 @@ def test_wheel_config_is_constructible_in_python() -> None:
         SpacecraftConfig(wheels=(wheels[0], WheelConfig(axis=(0, 2, 0)), wheels[2]))
 
 
-_pos = st.floats(min_value=1e-6, max_value=1e3, allow_nan=False, allow_infinity=False)
-_nonneg = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, allow_infinity=False)
+# within the documented physical ranges (motor constant [1e-5, 10] N m/A,
+# viscous [0, 0.1] N m s/rad, Coulomb [0, 10] N m)
+_pos = st.floats(min_value=1e-5, max_value=10.0, allow_nan=False, allow_infinity=False)
+_nonneg = st.floats(min_value=0.0, max_value=0.1, allow_nan=False, allow_infinity=False)
 
 
 @settings(max_examples=40, deadline=None)

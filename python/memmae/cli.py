@@ -7,7 +7,9 @@ User errors (bad arguments, unknown names, malformed files) print one line,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -64,7 +66,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     sc = _spacecraft(args.spacecraft)
     run = simulate(scenario, sc, seed=args.seed, duration=args.duration)
-    paths = run.write(args.out)
+    source = Path(args.spacecraft) if Path(args.spacecraft).exists() else None
+    paths = run.write(args.out, inputs=(source,))
     print(
         f"simulated {scenario.name} ({len(run.t)} samples, {run.t[-1]:.1f} s, "
         f"{sc.wheel_count} wheels, seed {args.seed}) -> {', '.join(str(p) for p in paths)}"
@@ -243,8 +246,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MemmaeError as e:
         print(f"memmae: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (`| head`); every output file is written
+        # already. Quiet, like a command killed by SIGPIPE.
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except OSError as e:
-        print(f"memmae: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"memmae: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("memmae: interrupted", file=sys.stderr)

@@ -175,13 +175,14 @@ class SimRun:
             cols[f"rw{i + 1}_faulty"] = a["faulty"][:, i].astype(np.int8)
         return pd.DataFrame(cols)
 
-    def write(self, out: str | Path) -> list[Path]:
-        """Writes ``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml``."""
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        paths = [d / "telemetry.csv", d / "truth.csv", d / "spacecraft.toml"]
-        # pandas writes the shortest repr that reads back as the same float.
-        self.telemetry_frame().to_csv(paths[0], index=False)
-        self.truth_frame().to_csv(paths[1], index=False)
-        self.spacecraft.save(paths[2])
-        return paths
+    def write(self, out: str | Path, inputs: tuple[Path | None, ...] = ()) -> list[Path]:
+        """Writes ``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml``,
+        all or none, never over one of ``inputs``."""
+        from .outputs import OutputSet
+
+        with OutputSet(out, ("telemetry.csv", "truth.csv", "spacecraft.toml"), inputs) as f:
+            # pandas writes the shortest repr that reads back as the same float.
+            self.telemetry_frame().to_csv(f.path("telemetry.csv"), index=False)
+            self.truth_frame().to_csv(f.path("truth.csv"), index=False)
+            self.spacecraft.save(f.path("spacecraft.toml"))
+            return f.commit()

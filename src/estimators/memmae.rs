@@ -218,11 +218,20 @@ pub const SIZE_PRIOR_KEYS: [&str; CAUSE_COUNT] = [
 
 /// Checks the sensor noise and sample time shared by MEMMAE and EMMAE.
 pub(crate) fn validate_sensors(gyro_noise: f64, wheel_speed_noise: f64, dt: f64) -> Result<()> {
-    let pos = |v: f64| v.is_finite() && v > 0.0;
-    let why = "must be positive for the estimators (their noise model)";
-    ensure(pos(gyro_noise), "sensors.gyro_noise", 0, why)?;
-    ensure(pos(wheel_speed_noise), "sensors.wheel_speed_noise", 0, why)?;
-    ensure(pos(dt), "sensors.dt", 0, "must be positive")
+    let pos = |v: f64, hi: f64| v.is_finite() && v > 0.0 && v <= hi;
+    ensure(
+        pos(gyro_noise, 1.0),
+        "sensors.gyro_noise",
+        0,
+        "must be positive for the estimators (their noise model), at most 1 rad/s",
+    )?;
+    ensure(
+        pos(wheel_speed_noise, 100.0),
+        "sensors.wheel_speed_noise",
+        0,
+        "must be positive for the estimators (their noise model), at most 100 rad/s",
+    )?;
+    ensure(pos(dt, 100.0), "sensors.dt", 0, "must be in (0, 100] s")
 }
 
 /// The measurement noise covariance `R = diag(σ_ω², σ_W²)`.

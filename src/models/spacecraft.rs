@@ -6,7 +6,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
-use crate::error::{ensure, Error, Result};
+use crate::error::{ensure, ensure_range, Error, Result};
 
 /// Parameters of one reaction wheel (SPEC §7 `[[wheels]]` table).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +53,6 @@ impl WheelParams {
     }
 
     fn validate(&self, wheel: usize) -> Result<()> {
-        let finite = |x: f64| x.is_finite();
         ensure(
             self.axis.iter().all(|x| x.is_finite()),
             "axis",
@@ -66,53 +65,72 @@ impl WheelParams {
             wheel,
             "must be a unit vector",
         )?;
-        ensure(
-            finite(self.inertia) && self.inertia > 0.0,
+        // physical ranges: wide enough for any reaction wheel flown, narrow
+        // enough that the filters' arithmetic stays well conditioned
+        let w = wheel;
+        ensure_range(
+            self.inertia,
+            1e-7,
+            10.0,
             "inertia",
-            wheel,
-            "must be positive",
+            w,
+            "must be in [1e-7, 10] kg m^2",
         )?;
-        ensure(
-            finite(self.motor_constant) && self.motor_constant > 0.0,
+        ensure_range(
+            self.motor_constant,
+            1e-5,
+            10.0,
             "motor_constant",
-            wheel,
-            "must be positive",
+            w,
+            "must be in [1e-5, 10] N m/A",
         )?;
-        ensure(
-            finite(self.max_current) && self.max_current > 0.0,
+        ensure_range(
+            self.max_current,
+            1e-3,
+            1e3,
             "max_current",
-            wheel,
-            "must be positive",
+            w,
+            "must be in [1e-3, 1000] A",
         )?;
-        ensure(
-            finite(self.max_speed) && self.max_speed > 0.0,
+        ensure_range(
+            self.max_speed,
+            1.0,
+            1e4,
             "max_speed",
-            wheel,
-            "must be positive",
+            w,
+            "must be in [1, 10000] rad/s",
         )?;
-        ensure(
-            finite(self.viscous) && self.viscous >= 0.0,
+        ensure_range(
+            self.viscous,
+            0.0,
+            0.1,
             "viscous",
-            wheel,
-            "must be non-negative",
+            w,
+            "must be in [0, 0.1] N m s/rad",
         )?;
-        ensure(
-            finite(self.coulomb) && self.coulomb >= 0.0,
+        ensure_range(
+            self.coulomb,
+            0.0,
+            10.0,
             "coulomb",
-            wheel,
-            "must be non-negative",
+            w,
+            "must be in [0, 10] N m",
         )?;
-        ensure(
-            finite(self.stribeck) && self.stribeck >= 0.0,
+        ensure_range(
+            self.stribeck,
+            0.0,
+            10.0,
             "stribeck",
-            wheel,
-            "must be non-negative",
+            w,
+            "must be in [0, 10] N m",
         )?;
-        ensure(
-            finite(self.stribeck_speed) && self.stribeck_speed > 0.0,
+        ensure_range(
+            self.stribeck_speed,
+            1e-3,
+            1e4,
             "stribeck_speed",
-            wheel,
-            "must be positive",
+            w,
+            "must be in [1e-3, 10000] rad/s",
         )
     }
 }
@@ -154,11 +172,20 @@ impl<const N: usize> Spacecraft<N> {
             0,
             "must be positive definite",
         )?;
+        let moments = inertia.symmetric_eigenvalues();
         ensure(
-            sign_eps.is_finite() && sign_eps > 0.0,
+            moments.min() >= 1e-5 && moments.max() <= 1e9,
+            "spacecraft.inertia",
+            0,
+            "principal moments must be in [1e-5, 1e9] kg m^2",
+        )?;
+        ensure_range(
+            sign_eps,
+            1e-6,
+            100.0,
             "spacecraft.sign_eps",
             0,
-            "must be positive",
+            "must be in [1e-6, 100] rad/s",
         )?;
         for (i, w) in wheels.iter().enumerate() {
             w.validate(i + 1)?;
@@ -328,7 +355,7 @@ mod tests {
             Error::InvalidParameter {
                 name: "viscous",
                 wheel: 3,
-                reason: "must be non-negative"
+                reason: "must be in [0, 0.1] N m s/rad"
             }
         );
         w[2].viscous = 0.0;

@@ -330,7 +330,8 @@ impl PyDiagnoser {
             }
             Ok::<_, (usize, crate::Error)>(cols)
         });
-        cols.map_err(|e| row_error(py, &t, first_row, e))?.into_dict(py)
+        cols.map_err(|e| row_error(py, &t, first_row, e))?
+            .into_dict(py)
     }
 }
 

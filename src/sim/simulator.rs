@@ -14,7 +14,7 @@ use rand_distr::StandardNormal;
 
 use super::controller::{AttitudeController, ControllerGains};
 use super::maneuvers::Maneuver;
-use crate::error::{ensure, Result};
+use crate::error::{ensure, ensure_range, Result};
 use crate::math::{quat_canonical, quat_from_rotation_vector, quat_mul, Quat};
 use crate::models::dynamics::{derivative, PlantState};
 use crate::models::{Disturbances, FaultKind, Spacecraft, WheelHealth};
@@ -120,24 +120,41 @@ impl SensorConfig {
     /// Checks every value (noise may be zero: a noise-free simulation).
     pub fn validate(&self) -> Result<()> {
         let s = self;
-        ensure(
-            s.dt.is_finite() && s.dt > 0.0,
+        ensure_range(
+            s.dt,
+            1e-4,
+            100.0,
             "sensors.dt",
             0,
-            "must be positive",
+            "must be in [1e-4, 100] s",
         )?;
-        for (name, v) in [
-            ("sensors.gyro_noise", s.gyro_noise),
-            ("sensors.wheel_speed_noise", s.wheel_speed_noise),
-            ("sensors.attitude_noise", s.attitude_noise),
+        for (name, v, hi, why) in [
+            (
+                "sensors.gyro_noise",
+                s.gyro_noise,
+                1.0,
+                "must be in [0, 1] rad/s",
+            ),
+            (
+                "sensors.wheel_speed_noise",
+                s.wheel_speed_noise,
+                100.0,
+                "must be in [0, 100] rad/s",
+            ),
+            (
+                "sensors.attitude_noise",
+                s.attitude_noise,
+                1.0,
+                "must be in [0, 1] rad",
+            ),
         ] {
-            ensure(v.is_finite() && v >= 0.0, name, 0, "must be non-negative")?;
+            ensure_range(v, 0.0, hi, name, 0, why)?;
         }
         ensure(
-            s.gyro_bias.iter().all(|b| b.is_finite()),
+            s.gyro_bias.iter().all(|b| b.is_finite() && b.abs() <= 1.0),
             "sensors.gyro_bias",
             0,
-            "must be finite",
+            "must be in [-1, 1] rad/s",
         )?;
         Ok(())
     }

@@ -57,12 +57,80 @@ def _local(
             raise
 
 
+#: Seconds to wait for a Dask scheduler.
+CONNECT_TIMEOUT = 10.0
+
+
+def _connect(client_class: Any, address: str) -> Any:
+    try:
+        return client_class(address, timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as e:
+        why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise InputError(
+            f"--scheduler: cannot reach the Dask scheduler at {address} "
+            f"within {CONNECT_TIMEOUT:g} s ({why})"
+        ) from None
+
+
+def _import_distributed() -> None:
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "--scheduler: Dask's distributed package is not installed; "
+            "install it with: pip install 'memmae[cluster]'"
+        ) from None
+
+
+#: The file that records a campaign's parameters in its folder.
+PARAMETERS = "campaign.json"
+
+
+def _parameters(runs: int, seed: int, methods: tuple[str, ...], chunk: int) -> dict[str, Any]:
+    from .. import __version__
+
+    return {
+        "runs": runs,
+        "seed": seed,
+        "methods": list(methods),
+        "chunk": chunk,
+        "memmae_version": __version__,
+    }
+
+
+def _check_resume(out: Path, params: dict[str, Any]) -> None:
+    import json
+
+    path = out / PARAMETERS
+    parts = list((out / "parts").glob("chunk-*.parquet"))
+    if not path.exists():
+        if parts:
+            raise InputError(
+                f"--resume: {out} has finished chunks but no {PARAMETERS}, so what they "
+                "were computed with cannot be checked; start a new --out"
+            )
+        return
+    try:
+        recorded = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"--resume: {path} cannot be read ({e})") from None
+    for key, value in params.items():
+        if recorded.get(key) != value:
+            shown = ",".join(value) if isinstance(value, list) else value
+            was = recorded.get(key)
+            was = ",".join(was) if isinstance(was, list) else was
+            raise InputError(
+                f"--resume: {out} holds a campaign with {key} = {was}, not {shown}; "
+                "rerun with the same parameters or start a new --out"
+            )
+
+
 def _dask(
     todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], scheduler: Any
 ) -> Iterator[tuple[int, list]]:
     from distributed import Client, as_completed
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    client = scheduler if isinstance(scheduler, Client) else _connect(Client, scheduler)
     try:
         window = max(2 * sum(client.nthreads().values()), 2)
         queue = list(todo)
@@ -108,8 +176,12 @@ def run(
 ) -> Any:
     """Runs a campaign; returns the ``runs`` table as a pandas DataFrame.
 
-    With ``out``, each finished chunk is written under ``out/parts`` and the
-    table to ``out/runs.parquet``; ``resume`` reuses finished chunks.
+    With ``out``, the parameters are recorded in ``out/campaign.json``,
+    each finished chunk is written under ``out/parts`` and the table to
+    ``out/runs.parquet``; ``resume`` reuses finished chunks after checking
+    that they were computed with the same parameters (runs, seed, methods,
+    chunk size, memmae version), and refuses otherwise, naming the one
+    that differs.
     ``on_chunk(start)`` is called after each chunk is stored (tests use it to
     interrupt or kill workers).
     """
@@ -124,11 +196,19 @@ def run(
     workers = workers or os.cpu_count() or 1
     if chunk < 1:
         raise InputError(f"chunk: must be at least 1, got {chunk}")
+    if scheduler is not None and isinstance(scheduler, str):
+        _import_distributed()
     chunks = _chunks(runs, chunk)
     results: dict[int, list[dict[str, Any]]] = {}
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
+        import json
+
+        params = _parameters(runs, seed, methods, chunk)
         (out_dir / "parts").mkdir(parents=True, exist_ok=True)
+        if resume:
+            _check_resume(out_dir, params)
+        (out_dir / PARAMETERS).write_text(json.dumps(params, indent=2) + "\n")
         if resume:
             for start, _ in chunks:
                 if _part_path(out_dir, start).exists():
@@ -168,5 +248,7 @@ def run(
     frame = pd.DataFrame([r for start in sorted(results) for r in results[start]])
     frame = frame.sort_values(["run", "method"], kind="stable").reset_index(drop=True)
     if out_dir is not None:
-        frame.to_parquet(out_dir / "runs.parquet", index=False)
+        tmp = out_dir / ".runs.tmp.parquet"
+        frame.to_parquet(tmp, index=False)
+        os.replace(tmp, out_dir / "runs.parquet")
     return frame

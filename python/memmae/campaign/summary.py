@@ -183,7 +183,11 @@ def write_outputs(frame: Any, out: Path) -> dict[str, Any]:
     """``summary.json`` and ``summary.png`` beside ``runs.parquet``."""
     from ..plots import plot_summary
 
+    from ..outputs import OutputSet
+
     summary = summarize(frame)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    plot_summary(frame, summary, out / "summary.png")
+    with OutputSet(out, ("summary.json", "summary.png")) as f:
+        f.path("summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        plot_summary(frame, summary, f.path("summary.png"))
+        f.commit()
     return summary
