@@ -80,8 +80,8 @@ fn a_stuck_sensor_is_rejected_until_it_moves() {
     let mut m = memmae();
     let out = support::run(&mut m, &s);
     assert_eq!(flags(&out), expected);
-    assert_eq!(m.screen_counts().stuck, 38);
-    assert!(!out[101].skipped && out[102].skipped && out[139].skipped);
+    assert_eq!(m.screen_counts().stuck, 39);
+    assert!(!out[100].skipped && out[101].skipped && out[139].skipped && !out[140].skipped);
 }
 
 #[test]

@@ -115,7 +115,7 @@ def _rows(n: int, start: float = 0.0) -> list[str]:
     # small alternating values: real sensors never repeat exactly (a value
     # repeated three times in a row is a stuck sensor)
     def row(k: int) -> str:
-        e = 1e-6 * (k % 3 - 1)
+        e = 1e-6 * (k + 1)
         w = 1e3 * e
         return f"{start + 0.1 * k:.1f},{e},{-e},{e},{1 + w},{2 - w},{3 + w},0,0,0\n"
 

@@ -24,7 +24,7 @@ The TOML format is the one of SPEC section 7::
     wheel_speed_noise = 0.05
     attitude_noise = 4.8e-05
     gyro_range = 7.0          # rad/s; a larger body rate is rejected as wild
-    stuck_samples = 3         # exact repeats in a row that make a sensor stuck (0: off)
+    stuck_samples = 2         # samples of one exact value that make a sensor stuck (0: off)
     gap_samples = 5           # samples without data after which the estimators restart
 
     [detector]                 # optional estimator tuning, passed through
@@ -90,7 +90,7 @@ class SensorConfig:
     attitude_noise: float = 4.8e-5
     #: Screening of the telemetry by the estimators (not used by the simulator).
     gyro_range: float = 7.0
-    stuck_samples: int = 3
+    stuck_samples: int = 2
     gap_samples: float = 5.0
 
 

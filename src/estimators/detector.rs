@@ -428,6 +428,17 @@ impl WheelDetector {
         self.prev = None;
     }
 
+    /// `seconds` passed without a residual (a missing or rejected sample, a
+    /// gap, the sample after one): the evidence is discounted by the drift
+    /// over that time, as if the samples had been nominal, so a gap neither
+    /// keeps old evidence fresh nor removes the relief later samples give.
+    pub fn idle(&mut self, cfg: &DetectorConfig, seconds: f64) {
+        let nu = cfg.drift * self.floor * seconds.max(0.0);
+        self.up = (self.up - nu).max(0.0);
+        self.down = (self.down - nu).max(0.0);
+        self.statistic = self.up.max(self.down) / self.floor;
+    }
+
     fn plausible(&self, cfg: &DetectorConfig) -> CauseSet {
         let best = self
             .fits
@@ -461,6 +472,7 @@ impl WheelDetector {
     ) -> Result<Transition> {
         let prev = self.prev.replace((speed, axis_rate));
         let Some((speed0, rate0)) = prev else {
+            self.idle(cfg, dt);
             return Ok(Transition::None);
         };
         let p = &sc.wheels()[i];

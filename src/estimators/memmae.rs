@@ -274,6 +274,9 @@ pub(crate) fn observation<const N: usize, const OS: usize>(
     Ok((z, valid))
 }
 
+/// A time step longer than this many sample times has a missing row.
+const MISSING_ROW: f64 = 1.5;
+
 /// MEMMAE for `N` wheels, state size `SS = N + 4`, observation size `OS = N + 3`.
 #[derive(Debug, Clone)]
 pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
@@ -538,11 +541,17 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let wheel_speed = &z.fixed_rows::<N>(3).into_owned();
         let dt = self.last_t.map(|p| t - p);
         self.report.begin(t);
-        if screened.restart {
-            // after a gap: nothing is integrated across it
+        // the commands over a missing row are unknown: the detector never
+        // integrates its residual across one (the banks, which carry process
+        // noise, predict across short gaps and restart after long ones)
+        let missing_row = dt.is_some_and(|d| d > MISSING_ROW * self.cfg.dt);
+        if screened.restart || missing_row {
             for det in &mut self.detectors {
                 det.break_sequence();
             }
+        }
+        if screened.restart {
+            // after a gap: nothing is integrated across it
             for bank in self.banks.iter_mut().flatten() {
                 bank.restart_at(&z, &self.r);
             }
@@ -633,6 +642,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             }
         } else {
             det.break_sequence();
+            if let Some(dt) = dt {
+                det.idle(&self.cfg.detector, dt);
+            }
         }
         let rep = &mut self.report.wheels_mut()[i];
         rep.state = match (det.flagged(), det.held()) {

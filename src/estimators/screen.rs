@@ -15,11 +15,14 @@
 //!   rejected samples in a row that agree with each other, the new level is
 //!   accepted (the reference was the outlier, or the sensor re-zeroed) and
 //!   the estimators restart from it.
-//! - **Stuck**: a value repeated bit for bit `stuck_samples` times in a row
-//!   is a frozen sensor (with the configured noise an exact repeat is
-//!   practically impossible); from that sample on, until it changes, the
-//!   channel is missing. `stuck_samples = 0` turns the test off (quantized
-//!   sensors whose resolution is near their noise).
+//! - **Stuck**: a value that appears bit for bit in `stuck_samples`
+//!   consecutive samples is a frozen sensor or a repeated packet (with the
+//!   configured noise an exact repeat is practically impossible); from that
+//!   sample on, until it changes, the channel is missing. The default, 2,
+//!   rejects the first repeat: a frozen tachometer on an accelerating wheel
+//!   already looks like a fault after one sample. Quantized sensors whose
+//!   resolution is near their noise repeat values honestly: set it higher,
+//!   or 0 to turn the test off.
 //!
 //! A **gap** is a time since the last accepted sample longer than
 //! `gap_samples` sample times (missing rows, or rows whose measurements were
@@ -60,7 +63,7 @@ impl Default for ScreenConfig {
     fn default() -> Self {
         Self {
             gyro_range: 7.0,
-            stuck_samples: 3,
+            stuck_samples: 2,
             gap_samples: 5.0,
         }
     }
@@ -326,16 +329,24 @@ mod tests {
     }
 
     #[test]
-    fn a_stuck_channel_is_rejected_from_the_third_repeat() {
-        let mut s = screen();
-        let mut valid = [false; 6];
-        for (k, v) in valid.iter_mut().enumerate() {
-            let mut zk = z(100.0, k);
-            zk[4] = 20.0; // RW2 frozen
-            *v = s.screen(k as f64 * 0.1, &mut zk).valid;
+    fn a_stuck_channel_is_rejected_from_the_first_repeat_by_default() {
+        for (stuck_samples, expected) in [
+            (2, [true, false, false, false, false, false]),
+            (3, [true, true, false, false, false, false]),
+            (0, [true; 6]),
+        ] {
+            let mut s = screen();
+            s.cfg.stuck_samples = stuck_samples;
+            let mut valid = [false; 6];
+            for (k, v) in valid.iter_mut().enumerate() {
+                let mut zk = z(100.0, k);
+                zk[4] = 20.0; // RW2 frozen
+                *v = s.screen(k as f64 * 0.1, &mut zk).valid;
+            }
+            assert_eq!(valid, expected, "stuck_samples {stuck_samples}");
+            let rejected = expected.iter().filter(|v| !**v).count() as u64;
+            assert_eq!(s.counts().stuck, rejected);
         }
-        assert_eq!(valid, [true, true, false, false, false, false]);
-        assert_eq!(s.counts().stuck, 4);
     }
 
     #[test]
