@@ -181,9 +181,8 @@ def summarize(frame: Any) -> dict[str, Any]:
 
 def write_outputs(frame: Any, out: Path) -> dict[str, Any]:
     """``summary.json`` and ``summary.png`` beside ``runs.parquet``."""
-    from ..plots import plot_summary
-
     from ..outputs import OutputSet
+    from ..plots import plot_summary
 
     summary = summarize(frame)
     with OutputSet(out, ("summary.json", "summary.png")) as f:
