@@ -5,7 +5,7 @@ DEPS   := $(VENV)/.deps-installed
 BUILT  := $(VENV)/.memmae-built
 SOURCES := $(shell find src python -name '*.rs' -o -name '*.py' -o -name '*.pyi') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: demo test install rust-test python-test lint nostd bench clean
+.PHONY: demo test install rust-test python-test lint nostd bench soak fuzz bigfile clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -51,6 +51,17 @@ bench: install
 	$(PY) -m pip install --quiet -r requirements-bench.lock
 	cargo bench --bench estimators
 	$(VENV)/bin/memmae bench --json out/bench.json
+
+# robustness runs (not part of `make test`): 1000 healthy wheel-hours with
+# defective telemetry, 10,000 fuzzed inputs, a 200 MB telemetry file
+soak: install
+	$(PY) -m memmae.soak --wheel-hours 1000 --out out/soak
+
+fuzz: install
+	$(PY) tests/test_fuzz.py 10000
+
+bigfile: install
+	$(PY) benches/big_telemetry.py --megabytes 200 --out out/bigfile
 
 clean:
 	rm -rf $(VENV) target out

@@ -9,12 +9,12 @@ from __future__ import annotations
 from . import _core
 from ._core import Diagnoser, Emmae, Memmae, Rls, Step
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
-from .diagnose import StreamingDiagnoser, diagnose
+from .diagnose import StreamingDiagnoser, diagnose, diagnose_file
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
 from .estimators import make_estimator
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
 from .simulation import SimRun, Simulator, simulate
-from .telemetry import Telemetry, read_telemetry
+from .telemetry import Telemetry, iter_telemetry, read_telemetry
 
 __version__: str = _core.__version__
 
@@ -42,8 +42,10 @@ __all__ = [
     "WheelConfig",
     "__version__",
     "diagnose",
+    "diagnose_file",
     "get_scenario",
     "make_estimator",
+    "iter_telemetry",
     "read_telemetry",
     "simulate",
 ]

@@ -45,7 +45,7 @@ __all__ = ["Telemetry", "iter_telemetry", "read_telemetry"]
 #: A time step within this fraction of the sample time is jitter.
 JITTER = 0.01
 #: Rows per chunk of :func:`iter_telemetry`.
-CHUNK_ROWS = 100_000
+CHUNK_ROWS = 50_000
 _NA = ["", "nan", "NaN", "NA"]
 
 

@@ -99,7 +99,13 @@ fn apply(
     } else {
         e.set(key, v)
     };
-    r.map_err(|err| config_error(format!("{prefix}{key}: {err}")))
+    r.map_err(|err| {
+        let why = match err {
+            crate::Error::InvalidParameter { reason, .. } => reason.to_string(),
+            other => other.to_string(),
+        };
+        config_error(format!("{prefix}{key}: {why}"))
+    })
 }
 
 /// The spacecraft and the configuration a `Memmae` / `Emmae` is built with:
