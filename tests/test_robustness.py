@@ -5,6 +5,7 @@ malformed columns, the detector table, and the messages."""
 from __future__ import annotations
 
 import dataclasses
+import io
 import os
 import subprocess
 import sys
@@ -439,3 +440,17 @@ def test_config_errors_are_config_errors() -> None:
         memmae.Memmae(SpacecraftConfig.reference(), stuck_samples=1)
     with pytest.raises(ConfigError, match="gyro_range"):
         memmae.Emmae(SpacecraftConfig.reference(), gyro_range=-1.0)
+
+
+def test_a_file_in_chunks_gives_the_whole_files_results(sim: Path, tmp_path: Path) -> None:
+    cfg = SpacecraftConfig.load(sim / "spacecraft.toml")
+    whole = diagnose(read_telemetry(sim / "telemetry.csv", dt=cfg.sensors.dt), cfg)
+    chunked = memmae.diagnose_file(
+        sim / "telemetry.csv", cfg, tmp_path, chunk_rows=137, plot_points=100
+    )
+    assert chunked.events == whole.events
+    assert chunked.rows == len(whole.telemetry) and chunked.stride > 1
+    assert len(chunked.status) <= 2 * 100 + 137
+    written = pd.read_csv(tmp_path / "status.csv")
+    expected = pd.read_csv(io.StringIO(whole.status.to_csv(index=False)))
+    pd.testing.assert_frame_equal(written, expected)
