@@ -195,3 +195,35 @@ fn an_intermittent_fault_clears_soon_after_each_end_and_flags_again() {
             .all(|o| !o.wheels()[1].flagged && !o.wheels()[2].flagged));
     }
 }
+
+#[test]
+fn detect_only_gives_the_same_flags_without_any_bank() {
+    let s = support::reference(
+        Maneuver::sinusoidal_default(),
+        vec![
+            fault(0, FaultKind::Dead, 20.0, Some(35.0)),
+            fault(1, FaultKind::Bias(0.02), 30.0, None),
+        ],
+        90.0,
+        5,
+    );
+    let full = run(Spacecraft::reference(), &s);
+    let cfg = MemmaeConfig {
+        detect_only: true,
+        ..MemmaeConfig::default()
+    };
+    let mut m = Memmae3::new(Spacecraft::reference(), cfg).unwrap();
+    let only = support::run(&mut m, &s);
+    assert!(full.iter().any(|o| o.ekf_steps > 0));
+    assert!(only.iter().all(|o| o.ekf_steps == 0));
+    for (a, b) in full.iter().zip(&only) {
+        assert_eq!(a.mode, b.mode, "t = {}", a.t);
+        for i in 0..3 {
+            assert_eq!(a.wheels()[i].state, b.wheels()[i].state, "t = {}", a.t);
+            assert_eq!(
+                a.wheels()[i].statistic.to_bits(),
+                b.wheels()[i].statistic.to_bits()
+            );
+        }
+    }
+}

@@ -92,31 +92,56 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
             s[(i, i)] += r[i];
         }
         let s = (s + s.transpose()) * 0.5;
-        let chol = s.cholesky().ok_or(Error::NotPositiveDefinite {
+        let l = cholesky_lower(&s).ok_or(Error::NotPositiveDefinite {
             what: "innovation covariance",
         })?;
-        // Lᵀ = S⁻¹ (H P) = S⁻¹ P₁
-        let gain = chol
-            .solve(&self.p.fixed_view::<OS, SS>(0, 0).into_owned())
-            .transpose();
+        // Lᵀ = S⁻¹ (H P) = S⁻¹ P₁, by two triangular solves
+        let mut y = self.p.fixed_view::<OS, SS>(0, 0).into_owned();
+        solve_lower_in_place(&l, &mut y);
+        solve_upper_transposed_in_place(&l, &mut y);
+        let gain = y.transpose();
         self.x += gain * residual;
-        let ap = self.p - gain * self.p.fixed_view::<OS, SS>(0, 0);
-        let mut p = ap - ap.fixed_view::<SS, OS>(0, 0) * gain.transpose();
-        let mut gr = gain;
-        for j in 0..OS {
-            gr.column_mut(j).scale_mut(r[j]);
+        // Joseph form with H = [I 0]: A = P − L P₁, then
+        // P⁺ = A − A₁ Lᵀ + L R Lᵀ = A + M Lᵀ with M = L R − A₁, of which
+        // only the upper triangle is computed (P⁺ is symmetric by
+        // construction) and mirrored
+        let mut a = self.p;
+        for i in 0..SS {
+            for j in 0..SS {
+                let mut v = a[(i, j)];
+                for k in 0..OS {
+                    v -= gain[(i, k)] * self.p[(k, j)];
+                }
+                a[(i, j)] = v;
+            }
         }
-        p += gr * gain.transpose();
-        self.p = (p + p.transpose()) * 0.5;
-        self.finish(residual, s, &chol)
+        let mut m = SMatrix::<f64, SS, OS>::zeros();
+        for i in 0..SS {
+            for k in 0..OS {
+                m[(i, k)] = gain[(i, k)] * r[k] - a[(i, k)];
+            }
+        }
+        for i in 0..SS {
+            for j in i..SS {
+                let mut v = a[(i, j)];
+                for k in 0..OS {
+                    v += m[(i, k)] * gain[(j, k)];
+                }
+                self.p[(i, j)] = v;
+                self.p[(j, i)] = v;
+            }
+        }
+        self.check_finite()?;
+        let mut white = residual;
+        solve_lower_in_place(&l, &mut white);
+        Ok(Innovation {
+            residual,
+            covariance: s,
+            log_likelihood: log_likelihood(&l, &white),
+        })
     }
 
-    fn finish(
-        &self,
-        residual: SVector<f64, OS>,
-        s: SMatrix<f64, OS, OS>,
-        chol: &nalgebra::Cholesky<f64, nalgebra::Const<OS>>,
-    ) -> Result<Innovation<OS>> {
+    fn check_finite(&self) -> Result<()> {
         if self
             .p
             .diagonal()
@@ -128,14 +153,22 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
                 what: "state covariance",
             });
         }
+        Ok(())
+    }
+
+    fn finish(
+        &self,
+        residual: SVector<f64, OS>,
+        s: SMatrix<f64, OS, OS>,
+        chol: &nalgebra::Cholesky<f64, nalgebra::Const<OS>>,
+    ) -> Result<Innovation<OS>> {
+        self.check_finite()?;
         let l = chol.l();
-        let log_det: f64 = (0..OS).map(|i| libm::log(l[(i, i)])).sum::<f64>() * 2.0;
         let white = l.solve_lower_triangular(&residual).unwrap_or(residual);
-        let log_likelihood = -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI);
         Ok(Innovation {
             residual,
             covariance: s,
-            log_likelihood,
+            log_likelihood: log_likelihood(&l, &white),
         })
     }
 
@@ -162,6 +195,76 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         let p = i_lh * self.p * i_lh.transpose() + gain * r * gain.transpose();
         self.p = (p + p.transpose()) * 0.5;
         self.finish(residual, s, &chol)
+    }
+}
+
+/// `ln N(r; 0, S)` from the lower Cholesky factor `L` of `S` and the
+/// whitened residual `L⁻¹ r`: one `log` of the product of `L`'s diagonal.
+fn log_likelihood<const OS: usize>(l: &SMatrix<f64, OS, OS>, white: &SVector<f64, OS>) -> f64 {
+    let mut det = 1.0;
+    for i in 0..OS {
+        det *= l[(i, i)];
+    }
+    let log_det = 2.0 * libm::log(det);
+    -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI)
+}
+
+/// Lower Cholesky factor of the symmetric positive definite `s` (its lower
+/// triangle is read), straight-line for the fixed size; `None` unless
+/// positive definite.
+fn cholesky_lower<const M: usize>(s: &SMatrix<f64, M, M>) -> Option<SMatrix<f64, M, M>> {
+    let mut l = SMatrix::<f64, M, M>::zeros();
+    for j in 0..M {
+        let mut d = s[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return None;
+        }
+        let ljj = libm::sqrt(d);
+        l[(j, j)] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..M {
+            let mut v = s[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v * inv;
+        }
+    }
+    Some(l)
+}
+
+/// `B ← L⁻¹ B` for lower-triangular `L`, column by column.
+fn solve_lower_in_place<const M: usize, const C: usize>(
+    l: &SMatrix<f64, M, M>,
+    b: &mut SMatrix<f64, M, C>,
+) {
+    for c in 0..C {
+        for i in 0..M {
+            let mut v = b[(i, c)];
+            for k in 0..i {
+                v -= l[(i, k)] * b[(k, c)];
+            }
+            b[(i, c)] = v / l[(i, i)];
+        }
+    }
+}
+
+/// `B ← L⁻ᵀ B` for lower-triangular `L`.
+fn solve_upper_transposed_in_place<const M: usize, const C: usize>(
+    l: &SMatrix<f64, M, M>,
+    b: &mut SMatrix<f64, M, C>,
+) {
+    for c in 0..C {
+        for i in (0..M).rev() {
+            let mut v = b[(i, c)];
+            for k in i + 1..M {
+                v -= l[(k, i)] * b[(k, c)];
+            }
+            b[(i, c)] = v / l[(i, i)];
+        }
     }
 }
 

@@ -72,6 +72,10 @@ pub struct MemmaeConfig {
     pub dt: f64,
     /// Screening of the measurements (range, jump, stuck, gaps).
     pub screen: ScreenConfig,
+    /// Step 1 only: flags, holds and clears exactly as the full method,
+    /// but no cause bank is started (no diagnosis, no EKF cost). The
+    /// campaign's ROC sweep uses it; so can a processor that only detects.
+    pub detect_only: bool,
 }
 
 impl Default for MemmaeConfig {
@@ -87,6 +91,7 @@ impl Default for MemmaeConfig {
             wheel_speed_noise: 0.05,
             dt: 0.1,
             screen: ScreenConfig::default(),
+            detect_only: false,
         }
     }
 }
@@ -682,14 +687,16 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         match transition {
             Transition::Flagged => {
                 rep.flagged_now = true;
-                self.banks[i] = Some(Bank::new(
-                    &self.sc,
-                    &self.cfg.bank,
-                    Self::hypotheses(i),
-                    z,
-                    &self.r,
-                    self.cfg.dt,
-                ));
+                if !self.cfg.detect_only {
+                    self.banks[i] = Some(Bank::new(
+                        &self.sc,
+                        &self.cfg.bank,
+                        Self::hypotheses(i),
+                        z,
+                        &self.r,
+                        self.cfg.dt,
+                    ));
+                }
                 self.decisions[i] = Decision::Pending;
                 self.finals[i] = None;
                 self.episode[i] = Excitation::default();

@@ -163,10 +163,20 @@ impl<const N: usize> FilterModel<'_, N> {
         u: &SVector<f64, N>,
     ) -> SVector<f64, SS> {
         assert_sizes::<N, SS>();
-        let w = Vector3::new(x[0], x[1], x[2]);
         let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
         let (tau, _, _) = self.torques(&speed, x[N + 3], u);
-        let dw = body_acceleration(self.sc, &w, &speed, &tau, &Vector3::zeros());
+        self.derivative_with(x, &speed, &tau)
+    }
+
+    /// [`Self::derivative`] with the wheel torques already evaluated.
+    fn derivative_with<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        speed: &SVector<f64, N>,
+        tau: &SVector<f64, N>,
+    ) -> SVector<f64, SS> {
+        let w = Vector3::new(x[0], x[1], x[2]);
+        let dw = body_acceleration(self.sc, &w, speed, tau, &Vector3::zeros());
         let mut f = SVector::<f64, SS>::zeros();
         f.fixed_rows_mut::<3>(0).copy_from(&dw);
         for i in 0..N {
@@ -183,11 +193,22 @@ impl<const N: usize> FilterModel<'_, N> {
         u: &SVector<f64, N>,
     ) -> SMatrix<f64, SS, SS> {
         assert_sizes::<N, SS>();
-        let sc = self.sc;
-        let w = Vector3::new(x[0], x[1], x[2]);
         let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
         let (_, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
-        let h = sc.momentum(&w, &speed);
+        self.jacobian_with(x, &speed, &d_speed, &d_theta)
+    }
+
+    /// [`Self::jacobian`] with the torques' derivatives already evaluated.
+    fn jacobian_with<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        speed: &SVector<f64, N>,
+        d_speed: &SVector<f64, N>,
+        d_theta: &SVector<f64, N>,
+    ) -> SMatrix<f64, SS, SS> {
+        let sc = self.sc;
+        let w = Vector3::new(x[0], x[1], x[2]);
+        let h = sc.momentum(&w, speed);
         let jbi = sc.body_inertia_inv();
         let wx = skew(&w);
         // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
@@ -223,7 +244,8 @@ impl<const N: usize> FilterModel<'_, N> {
     }
 
     /// State after one sample `dt` (RK4 in `substeps` steps, `u` held) and the
-    /// discrete transition Jacobian for the covariance.
+    /// discrete transition Jacobian for the covariance. The wheel torques at
+    /// `x` are evaluated once, for the Jacobian and the first RK4 stage.
     pub fn propagate<const SS: usize>(
         &self,
         x: &SVector<f64, SS>,
@@ -231,13 +253,19 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: f64,
         substeps: u32,
     ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
-        let ac = self.jacobian(x, u) * dt;
+        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+        let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
+        let ac = self.jacobian_with(x, &speed, &d_speed, &d_theta) * dt;
         let f = SMatrix::<f64, SS, SS>::identity() + ac + ac * ac * 0.5;
         let n = substeps.max(1);
         let h = dt / n as f64;
         let mut y = *x;
-        for _ in 0..n {
-            let k1 = self.derivative(&y, u);
+        for step in 0..n {
+            let k1 = if step == 0 {
+                self.derivative_with(&y, &speed, &tau)
+            } else {
+                self.derivative(&y, u)
+            };
             let k2 = self.derivative(&(y + k1 * (h / 2.0)), u);
             let k3 = self.derivative(&(y + k2 * (h / 2.0)), u);
             let k4 = self.derivative(&(y + k3 * h), u);

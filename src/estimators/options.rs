@@ -76,6 +76,7 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("clear_margin", Table::Detector, true, false, "", "noise floors beyond the threshold a cause's predicted fault must reach on nominal data to be ruled out"),
     opt("plausible_ratio", Table::Detector, true, false, "", "a cause fit explaining this fraction of the best fit must be ruled out before clearing, in (0, 1]"),
     opt("forgetting_factor", Table::Detector, true, false, "", "forgetting factor of the reported kappa, beta estimate, in (0, 1)"),
+    opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the same flags, no cause banks, no diagnosis); 0: both steps"),
     opt("probability_floor", Table::Diagnoser, true, true, "", "lower bound of every hypothesis probability"),
     opt("ambiguity_ratio", Table::Diagnoser, true, false, "", "causes within this ratio of the best stay plausible"),
     opt("separated_ratio", Table::Diagnoser, true, false, "", "the same for a cause the data separate from the best (command range, zero crossing, speed range), in (0, 1]"),
@@ -152,6 +153,7 @@ impl MemmaeConfig {
             "clear_margin" => d.clear_margin,
             "plausible_ratio" => d.plausible_ratio,
             "forgetting_factor" => d.forgetting_factor,
+            "detect_only" => f64::from(u8::from(self.detect_only)),
             "probability_floor" => b.probability_floor,
             "ambiguity_ratio" => self.ambiguity_ratio,
             "separated_ratio" => self.separated_ratio,
@@ -185,6 +187,19 @@ impl MemmaeConfig {
             "clear_margin" => d.clear_margin = v,
             "plausible_ratio" => d.plausible_ratio = v,
             "forgetting_factor" => d.forgetting_factor = v,
+            "detect_only" => {
+                self.detect_only = match v {
+                    0.0 => false,
+                    1.0 => true,
+                    _ => {
+                        return Err(Error::InvalidParameter {
+                            name: "detect_only",
+                            wheel: 0,
+                            reason: "must be 0 or 1",
+                        })
+                    }
+                }
+            }
             "probability_floor" => b.probability_floor = v,
             "ambiguity_ratio" => self.ambiguity_ratio = v,
             "separated_ratio" => self.separated_ratio = v,

@@ -8,6 +8,9 @@ use super::faults::WheelHealth;
 use super::spacecraft::WheelParams;
 use crate::math::smooth_sign;
 
+/// `(W / ws)²` beyond which the Stribeck term is taken as zero.
+pub const STRIBECK_CUTOFF: f64 = 40.0;
+
 /// Friction torque (paper eq. 5), its derivative with respect to the
 /// speed, and the smooth sign `s(W)`, sharing one `tanh` and one `exp`.
 pub fn friction_parts(
@@ -19,7 +22,13 @@ pub fn friction_parts(
 ) -> (f64, f64, f64) {
     let s = smooth_sign(speed, sign_eps);
     let x = speed / p.stribeck_speed;
-    let stribeck = p.stribeck * libm::exp(-x * x);
+    // beyond 6.3 Stribeck speeds the term is below exp(-40) = 4e-18 of the
+    // static excess: zero, without the exp
+    let stribeck = if x * x > STRIBECK_CUTOFF {
+        0.0
+    } else {
+        p.stribeck * libm::exp(-x * x)
+    };
     let f = viscous * speed + s * (coulomb + stribeck);
     let ds = (1.0 - s * s) / sign_eps;
     let df = viscous

@@ -121,8 +121,9 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
             )
         roc = []
         if has_option(method, "false_alarm_rate"):
+            # step 1 only: the same flags as the full method, no bank cost
             for rate in ROC_RATES:
-                est = make_estimator(model, method, false_alarm_rate=rate)
+                est = make_estimator(model, method, false_alarm_rate=rate, detect_only=1)
                 ra = est.run(*args)
                 ma = detection_metrics(run_.t, ra["flagged"], run_.faulty, faults)
                 roc.append(
