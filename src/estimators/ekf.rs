@@ -69,75 +69,74 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         q: &SVector<f64, SS>,
     ) {
         self.x = x_next;
-        let mut p = f * self.p * f.transpose();
+        // F P Fᵀ: F P in full, then only the upper triangle of (F P) Fᵀ
+        // (symmetric by construction), mirrored
+        let fp = f * self.p;
         for i in 0..SS {
-            p[(i, i)] += q[i];
+            for j in i..SS {
+                let mut v = 0.0;
+                for k in 0..SS {
+                    v += fp[(i, k)] * f[(j, k)];
+                }
+                if i == j {
+                    v += q[i];
+                }
+                self.p[(i, j)] = v;
+                self.p[(j, i)] = v;
+            }
         }
-        self.p = (p + p.transpose()) * 0.5;
     }
 
     /// Measurement update when the observation is the first `OS` states,
-    /// `h(x) = [I 0] x`, with independent noise `R = diag(r)`. The same
-    /// Joseph-form update as [`Self::update`], computed without forming `H`:
-    /// `A P Aᵀ` with `A = I − L H` is `P − L P₁` followed by `− (·)₁ Lᵀ`,
-    /// where `(·)₁` takes the first `OS` rows or columns.
+    /// `h(x) = [I 0] x`, with independent noise `R = diag(r)`: the `OS`
+    /// measurements are processed one after the other (sequential
+    /// processing), which with a diagonal `R` is the same update as the
+    /// batch one of [`Self::update`] (tested) without forming, factorizing
+    /// or inverting `S`. Each scalar update is `P ← P − P eᵢ eᵢᵀ P / sᵢ`,
+    /// what the Joseph form reduces to at the optimal gain, computed on the
+    /// upper triangle and mirrored so `P` stays exactly symmetric. The
+    /// log-likelihood is the sum of the scalar ones (the joint Gaussian
+    /// factorizes into the sequential conditionals), with one `log` of the
+    /// product of the scalar variances.
     pub fn update_leading(
         &mut self,
         z: &SVector<f64, OS>,
         r: &SVector<f64, OS>,
     ) -> Result<Innovation<OS>> {
         let residual = z - self.x.fixed_rows::<OS>(0);
-        let mut s = self.p.fixed_view::<OS, OS>(0, 0).into_owned();
+        let mut covariance = self.p.fixed_view::<OS, OS>(0, 0).into_owned();
         for i in 0..OS {
-            s[(i, i)] += r[i];
+            covariance[(i, i)] += r[i];
         }
-        let s = (s + s.transpose()) * 0.5;
-        let l = cholesky_lower(&s).ok_or(Error::NotPositiveDefinite {
-            what: "innovation covariance",
-        })?;
-        // Lᵀ = S⁻¹ (H P) = S⁻¹ P₁, by two triangular solves
-        let mut y = self.p.fixed_view::<OS, SS>(0, 0).into_owned();
-        solve_lower_in_place(&l, &mut y);
-        solve_upper_transposed_in_place(&l, &mut y);
-        let gain = y.transpose();
-        self.x += gain * residual;
-        // Joseph form with H = [I 0]: A = P − L P₁, then
-        // P⁺ = A − A₁ Lᵀ + L R Lᵀ = A + M Lᵀ with M = L R − A₁, of which
-        // only the upper triangle is computed (P⁺ is symmetric by
-        // construction) and mirrored
-        let mut a = self.p;
-        for i in 0..SS {
-            for j in 0..SS {
-                let mut v = a[(i, j)];
-                for k in 0..OS {
-                    v -= gain[(i, k)] * self.p[(k, j)];
+        let mut quadratic = 0.0;
+        let mut det = 1.0;
+        for i in 0..OS {
+            let nu = z[i] - self.x[i];
+            let s = self.p[(i, i)] + r[i];
+            if !(s > 0.0 && s.is_finite()) {
+                return Err(Error::NotPositiveDefinite {
+                    what: "innovation covariance",
+                });
+            }
+            let inv = 1.0 / s;
+            let col: SVector<f64, SS> = self.p.column(i).into_owned();
+            let gain = col * inv;
+            self.x += gain * nu;
+            for a in 0..SS {
+                for b in a..SS {
+                    let v = self.p[(a, b)] - gain[a] * col[b];
+                    self.p[(a, b)] = v;
+                    self.p[(b, a)] = v;
                 }
-                a[(i, j)] = v;
             }
-        }
-        let mut m = SMatrix::<f64, SS, OS>::zeros();
-        for i in 0..SS {
-            for k in 0..OS {
-                m[(i, k)] = gain[(i, k)] * r[k] - a[(i, k)];
-            }
-        }
-        for i in 0..SS {
-            for j in i..SS {
-                let mut v = a[(i, j)];
-                for k in 0..OS {
-                    v += m[(i, k)] * gain[(j, k)];
-                }
-                self.p[(i, j)] = v;
-                self.p[(j, i)] = v;
-            }
+            quadratic += nu * nu * inv;
+            det *= s;
         }
         self.check_finite()?;
-        let mut white = residual;
-        solve_lower_in_place(&l, &mut white);
         Ok(Innovation {
             residual,
-            covariance: s,
-            log_likelihood: log_likelihood(&l, &white),
+            covariance,
+            log_likelihood: -0.5 * (quadratic + libm::log(det) + OS as f64 * LN_2PI),
         })
     }
 
@@ -207,65 +206,6 @@ fn log_likelihood<const OS: usize>(l: &SMatrix<f64, OS, OS>, white: &SVector<f64
     }
     let log_det = 2.0 * libm::log(det);
     -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI)
-}
-
-/// Lower Cholesky factor of the symmetric positive definite `s` (its lower
-/// triangle is read), straight-line for the fixed size; `None` unless
-/// positive definite.
-fn cholesky_lower<const M: usize>(s: &SMatrix<f64, M, M>) -> Option<SMatrix<f64, M, M>> {
-    let mut l = SMatrix::<f64, M, M>::zeros();
-    for j in 0..M {
-        let mut d = s[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if !(d > 0.0 && d.is_finite()) {
-            return None;
-        }
-        let ljj = libm::sqrt(d);
-        l[(j, j)] = ljj;
-        let inv = 1.0 / ljj;
-        for i in j + 1..M {
-            let mut v = s[(i, j)];
-            for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = v * inv;
-        }
-    }
-    Some(l)
-}
-
-/// `B ← L⁻¹ B` for lower-triangular `L`, column by column.
-fn solve_lower_in_place<const M: usize, const C: usize>(
-    l: &SMatrix<f64, M, M>,
-    b: &mut SMatrix<f64, M, C>,
-) {
-    for c in 0..C {
-        for i in 0..M {
-            let mut v = b[(i, c)];
-            for k in 0..i {
-                v -= l[(i, k)] * b[(k, c)];
-            }
-            b[(i, c)] = v / l[(i, i)];
-        }
-    }
-}
-
-/// `B ← L⁻ᵀ B` for lower-triangular `L`.
-fn solve_upper_transposed_in_place<const M: usize, const C: usize>(
-    l: &SMatrix<f64, M, M>,
-    b: &mut SMatrix<f64, M, C>,
-) {
-    for c in 0..C {
-        for i in (0..M).rev() {
-            let mut v = b[(i, c)];
-            for k in i + 1..M {
-                v -= l[(k, i)] * b[(k, c)];
-            }
-            b[(i, c)] = v / l[(i, i)];
-        }
-    }
 }
 
 #[cfg(test)]
