@@ -1,19 +1,30 @@
-//! Profiling driver: EMMAE (4 filters) over 3000 samples with RW1 dead,
-//! `reps` times (`cargo build --release --example profile_bank`, then
-//! `valgrind --tool=callgrind target/release/examples/profile_bank 3` or
-//! `perf record`); `reps = 0` runs the simulation only, to subtract.
+//! Profiling driver: an estimator over 3000 samples of the sinusoidal
+//! maneuver with RW1 dead from the start, `reps` times:
+//! `cargo build --release --example profile_bank`, then
+//! `valgrind --tool=callgrind target/release/examples/profile_bank REPS KIND`
+//! (or `perf record`), KIND `emmae` (4 filters, default), `full` (13) or
+//! `memmae` (RW1 flagged: one 5-filter bank). `REPS = 0` runs the
+//! simulation only, to subtract.
 #[path = "../tests/support/mod.rs"]
 mod support;
-use memmae::estimators::{Diagnoser, Emmae3, EmmaeConfig};
+use memmae::estimators::{Diagnoser, Emmae3, EmmaeConfig, EmmaeFull3, Memmae3, MemmaeConfig};
 use memmae::models::Spacecraft;
+
 fn main() {
+    let mut args = std::env::args().skip(1);
+    let reps: usize = args.next().map_or(60, |a| a.parse().unwrap());
+    let kind = args.next().unwrap_or_else(|| "emmae".into());
     let s = support::samples::<3>(&[0], 3000);
     let mut total = 0u32;
-    let reps: usize = std::env::args().nth(1).map_or(60, |a| a.parse().unwrap());
     for _ in 0..reps {
-        let mut e = Emmae3::new(Spacecraft::reference(), EmmaeConfig::default()).unwrap();
+        let sc = Spacecraft::reference();
+        let mut d: Box<dyn Diagnoser> = match kind.as_str() {
+            "full" => Box::new(EmmaeFull3::new(sc, EmmaeConfig::default()).unwrap()),
+            "memmae" => Box::new(Memmae3::new(sc, MemmaeConfig::default()).unwrap()),
+            _ => Box::new(Emmae3::new(sc, EmmaeConfig::default()).unwrap()),
+        };
         for x in &s {
-            total += support::step(&mut e as &mut dyn Diagnoser, x).ekf_steps;
+            total += support::step(d.as_mut(), x).ekf_steps;
         }
     }
     println!("{total}");

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import memmae
 import numpy as np
+import pytest
 from memmae.benchmark import _build_kernels, _Params
 from memmae.cli import main
 
@@ -52,3 +53,26 @@ def test_bench_quick_writes_every_key(tmp_path: Path) -> None:
     ):
         assert key in res, key
     assert res["memmae_step_us"] > 0 and res["batch_samples_per_s"] > 0
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_the_fair_numba_peer_is_the_same_mathematics(full: bool) -> None:
+    # the kernel's plain-Python source (what numba compiles) against the core
+    import numpy as np
+    from memmae import SpacecraftConfig, get_scenario, simulate
+    from memmae._core import Emmae
+    from memmae.fair_kernel import fair_bank_inputs, fair_bank_run
+
+    cfg = SpacecraftConfig.reference()
+    run = simulate(get_scenario("comparison"), cfg, seed=0)
+    sl = slice(138, 170)  # RW1 dead from 14 s: the bank moves
+    t, g, w, c = run.t[sl], run.gyro[sl], run.wheel_speed[sl], run.cmd[sl]
+    p = fair_bank_inputs(cfg, full)
+    out = np.zeros((len(t), len(p["kind"])))
+    names = ("kind", "wheel", "theta0", "lo", "hi", "q", "prior", "r", "floor", "J", "Jbi")
+    names += ("A", "Js", "K", "imax", "wmax", "b", "c", "d", "ws", "eps")
+    fair_bank_run(t, np.hstack([g, w]), c, *[p[k] for k in names], out)
+    ref = Emmae(cfg, full=full).run(t, g, w, c)["hypothesis_probabilities"]
+    assert np.abs(ref - out).max() < 1e-12
+    assert (ref.argmax(1) == out.argmax(1)).all()
+    assert out[-1].max() > 0.9  # the data decided something: not a trivial match

@@ -1,6 +1,15 @@
 """``memmae bench``: per-call and batch costs of the estimators from Python,
-and the same EKF bank written the way a user would today (NumPy, FilterPy,
-numba), measured in the same process on the same data.
+and the same EKF bank written in NumPy, FilterPy and numba, measured in the
+same process on the same data.
+
+Two numba versions: the **fair peer** (:mod:`memmae.fair_kernel`: the whole
+run in one jitted function, preallocated, fixed sizes, structure used, the
+same mathematics as the core; its probabilities are checked against
+``memmae.Emmae`` in the same run, ``numba_fair_*_max_difference`` and
+``numba_fair_*_best_equal``), and the **per-step** one below (called from
+Python every sample, small arrays allocated, ``inv`` and BLAS products:
+how a first numba port often looks, kept for reference and labelled so;
+its ratio is not a claim).
 
 The comparison bank is EMMAE's for the reference spacecraft: 4 filters with
 state 7 (body rates, 3 wheel speeds, one augmented torque) and 6
@@ -349,6 +358,7 @@ def run_benchmarks(quick: bool = False) -> dict[str, Any]:
             jitted = _build_kernels(numba.njit)
             _time_bank(jitted, p, z, c, 2)  # compile
         res["numba_bank_step_us"] = _time_bank(jitted, p, z, c, len(t) - 1)
+    _fair_peer(res, cfg, faulty, reps)
     res["memmae_bank_step_us"] = res["emmae_step_us"]
     fp = res["filterpy_bank_step_us"]
     res["ratio_filterpy_over_memmae_bank"] = None if fp is None else fp / res["emmae_step_us"]
@@ -356,6 +366,57 @@ def run_benchmarks(quick: bool = False) -> dict[str, Any]:
     nb = res["numba_bank_step_us"]
     res["ratio_numba_over_memmae_bank"] = None if nb is None else nb / res["emmae_step_us"]
     return res
+
+
+def _fair_peer(res: dict[str, Any], cfg: SpacecraftConfig, run: Any, reps: int) -> None:
+    """The fair numba kernel against ``Emmae.run``, both over the whole run,
+    interleaved repetitions, best of each; agreement checked on the way."""
+    keys = (
+        "numba_fair_bank_step_us",
+        "numba_fair_full_bank_step_us",
+        "emmae_run_us_per_sample",
+        "ratio_numba_fair_over_memmae_bank",
+        "ratio_numba_fair_over_memmae_full_bank",
+        "numba_fair_bank_max_difference",
+        "numba_fair_full_bank_max_difference",
+        "numba_fair_bank_best_equal",
+        "numba_fair_full_bank_best_equal",
+    )
+    from .fair_kernel import fair_bank_inputs, jitted
+
+    try:
+        kernel = jitted(cfg.wheel_count)
+    except ImportError:
+        res.update(dict.fromkeys(keys))
+        return
+    z = np.hstack([run.gyro, run.wheel_speed])
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    n = len(run.t)
+    names = ("kind", "wheel", "theta0", "lo", "hi", "q", "prior", "r", "floor", "J", "Jbi")
+    names += ("A", "Js", "K", "imax", "wmax", "b", "c", "d", "ws", "eps")
+    for full, tag in ((False, "bank"), (True, "full_bank")):
+        p = fair_bank_inputs(cfg, full)
+        kargs = [p[k] for k in names]
+        out = np.zeros((n, len(p["kind"])))
+        kernel(run.t, z, run.cmd, *kargs, out)  # compiles on the first call
+        ref = Emmae(cfg, full=full).run(*args)["hypothesis_probabilities"]
+        res[f"numba_fair_{tag}_max_difference"] = float(np.abs(ref - out).max())
+        res[f"numba_fair_{tag}_best_equal"] = bool((ref.argmax(1) == out.argmax(1)).all())
+        t_nb, t_mm = math.inf, math.inf
+        for _ in range(max(reps, 5)):
+            t0 = time.perf_counter()
+            kernel(run.t, z, run.cmd, *kargs, out)
+            t_nb = min(t_nb, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            Emmae(cfg, full=full).run(*args)
+            t_mm = min(t_mm, time.perf_counter() - t0)
+        res[f"numba_fair_{tag}_step_us"] = t_nb / n * 1e6
+        memmae_us = t_mm / n * 1e6
+        if full:
+            res["ratio_numba_fair_over_memmae_full_bank"] = t_nb / t_mm
+        else:
+            res["emmae_run_us_per_sample"] = memmae_us
+            res["ratio_numba_fair_over_memmae_bank"] = t_nb / t_mm
 
 
 def write_json(res: dict[str, Any], path: Path) -> None:

@@ -125,7 +125,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     res = run_benchmarks(quick=args.quick)
     width = max(len(k) for k in res)
     for k, v in res.items():
-        text = "null" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
+        text = "null" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
         print(f"{k:<{width}}  {text}")
     if args.json is not None:
         write_json(res, args.json)
