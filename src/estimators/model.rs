@@ -256,7 +256,18 @@ impl<const N: usize> FilterModel<'_, N> {
         let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
         let ac = self.jacobian_with(x, &speed, &d_speed, &d_theta) * dt;
-        let f = SMatrix::<f64, SS, SS>::identity() + ac + ac * ac * 0.5;
+        // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
+        // zero and the product skips it
+        let mut f = SMatrix::<f64, SS, SS>::identity() + ac;
+        for j in 0..SS {
+            for i in 0..SS - 1 {
+                let mut v = 0.0;
+                for m in 0..SS - 1 {
+                    v += ac[(i, m)] * ac[(m, j)];
+                }
+                f[(i, j)] += 0.5 * v;
+            }
+        }
         let n = substeps.max(1);
         let h = dt / n as f64;
         let mut y = *x;
