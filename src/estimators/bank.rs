@@ -212,7 +212,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             };
             let f = &mut self.filters[k];
             let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
-            f.predict_diagonal(xn, &fm, &self.q[k]);
+            f.predict_augmented(xn, &fm, &self.q[k]);
             if let Some(z) = z {
                 let inn = f.update_leading(z, &r_diag)?;
                 self.log_likelihood[k] = inn.log_likelihood;

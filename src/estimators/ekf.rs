@@ -87,6 +87,49 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         }
     }
 
+    /// [`Self::predict_diagonal`] for an augmented state whose last
+    /// component is constant: `F`'s last row is `e_last` (checked in debug
+    /// builds), so `F P`'s last row is `P`'s and `(F P) Fᵀ`'s last column
+    /// is `F P`'s.
+    pub fn predict_augmented(
+        &mut self,
+        x_next: SVector<f64, SS>,
+        f: &SMatrix<f64, SS, SS>,
+        q: &SVector<f64, SS>,
+    ) {
+        debug_assert!((0..SS).all(|j| f[(SS - 1, j)] == if j == SS - 1 { 1.0 } else { 0.0 }));
+        self.x = x_next;
+        let mut fp = SMatrix::<f64, SS, SS>::zeros();
+        for j in 0..SS {
+            for i in 0..SS - 1 {
+                let mut v = 0.0;
+                for k in 0..SS {
+                    v += f[(i, k)] * self.p[(k, j)];
+                }
+                fp[(i, j)] = v;
+            }
+            fp[(SS - 1, j)] = self.p[(SS - 1, j)];
+        }
+        for i in 0..SS {
+            for j in i..SS {
+                let mut v = if j == SS - 1 {
+                    fp[(i, SS - 1)]
+                } else {
+                    let mut v = 0.0;
+                    for k in 0..SS {
+                        v += fp[(i, k)] * f[(j, k)];
+                    }
+                    v
+                };
+                if i == j {
+                    v += q[i];
+                }
+                self.p[(i, j)] = v;
+                self.p[(j, i)] = v;
+            }
+        }
+    }
+
     /// Measurement update when the observation is the first `OS` states,
     /// `h(x) = [I 0] x`, with independent noise `R = diag(r)`: the `OS`
     /// measurements are processed one after the other (sequential
@@ -276,6 +319,12 @@ mod tests {
         a.predict(f * a.x, &f, &Matrix3::from_diagonal(&q));
         b.predict_diagonal(f * b.x, &f, &q);
         assert!((a.p - b.p).abs().max() < 1e-14);
+        // the augmented form, for an F whose last row is e_last
+        let f = Matrix3::new(1.0, 0.1, 0.3, -0.2, 1.0, 0.1, 0.0, 0.0, 1.0);
+        let mut c = b.clone();
+        b.predict_diagonal(f * b.x, &f, &q);
+        c.predict_augmented(f * c.x, &f, &q);
+        assert!((b.p - c.p).abs().max() < 1e-14 && b.x == c.x);
     }
 
     #[test]
