@@ -254,7 +254,8 @@ impl Report {
         self.event_count = 0;
         self.ekf_steps = 0;
         self.mode = 0;
-        for w in &mut self.wheels {
+        // only the wheels in use (the others stay as `new` left them)
+        for w in &mut self.wheels[..self.wheel_count] {
             *w = WheelReport::HEALTHY;
         }
     }
