@@ -173,6 +173,29 @@ fn bench(c: &mut Criterion) {
             black_box(rls.update(&Vector2::new(u, 1.0), u * 0.9).unwrap())
         })
     });
+    let sc4 = support::spacecraft::<4>();
+    c.bench_function("reconfiguration update, no change (N=4)", |b| {
+        let mut m = memmae::estimators::Memmae4::new(sc4.clone(), Default::default()).unwrap();
+        let s = support::samples::<4>(&[], 2);
+        let mut r = memmae::sim::Reconfiguration::new(&sc4);
+        let rep = *support::step(&mut m, &s[0]);
+        let tau = nalgebra::Vector3::new(1e-3, -2e-3, 5e-4);
+        b.iter(|| {
+            r.update(&sc4, black_box(&rep));
+            black_box(r.command(&sc4, &tau, &s[0].measurement.wheel_speed))
+        })
+    });
+    c.bench_function("reconfiguration, wheel set changes (N=4)", |b| {
+        use memmae::sim::WheelAction;
+        let mut r = memmae::sim::Reconfiguration::new(&sc4);
+        let mut k = 0usize;
+        b.iter(|| {
+            k += 1;
+            let mut want = [WheelAction::Nominal; 4];
+            want[k % 4] = WheelAction::Excluded;
+            black_box(r.apply(&sc4, want))
+        })
+    });
     bench_wheels!(c, 3, 7, 6, 4, 13);
     bench_wheels!(c, 4, 8, 7, 5, 17);
     bench_wheels!(c, 6, 10, 9, 7, 25);

@@ -72,6 +72,32 @@ fn estimator_steps_do_not_allocate() {
     }
     let after = allocations();
     assert!(banks > 0, "the run must exercise the cause banks");
+    // the recovery step, with the set changing and not
+    let sc = Spacecraft::reference();
+    let mut r = memmae::sim::Reconfiguration::new(&sc);
+    let mut m = Memmae3::new(Spacecraft::reference(), MemmaeConfig::default()).unwrap();
+    let before_r = allocations();
+    for s in &samples {
+        let o = m
+            .step(
+                s.measurement.t,
+                &s.measurement.gyro,
+                &s.measurement.wheel_speed,
+                &s.cmd,
+            )
+            .unwrap();
+        r.update(&sc, o);
+        let tau = nalgebra::Vector3::new(1e-3, -2e-3, 5e-4);
+        std::hint::black_box(r.command(&sc, &tau, &s.measurement.wheel_speed));
+    }
+    let mut want = [memmae::sim::WheelAction::Nominal; 3];
+    want[0] = memmae::sim::WheelAction::Excluded;
+    r.apply(&sc, want);
+    assert_eq!(
+        allocations() - before_r,
+        0,
+        "heap allocations in the recovery step"
+    );
     assert_eq!(after - before, 0, "heap allocations during step()");
     // the counter itself works
     let v = std::hint::black_box(vec![1u8; 16]);

@@ -7,10 +7,12 @@
 
 pub mod controller;
 pub mod maneuvers;
+pub mod reconfiguration;
 #[cfg(feature = "std")]
 pub mod simulator;
 
 pub use controller::{AttitudeController, ControllerGains};
 pub use maneuvers::Maneuver;
+pub use reconfiguration::{Reconfiguration, WheelAction};
 #[cfg(feature = "std")]
 pub use simulator::{ClosedLoop, Fault, Measurement, Sample, SensorConfig, SimConfig, Simulator};
