@@ -17,7 +17,7 @@ use crate::sim::{
 };
 
 /// A closed loop of any supported wheel count.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub enum AnyLoop {
     /// 3 wheels.
     N3(ClosedLoop<3>),

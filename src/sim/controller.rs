@@ -75,6 +75,21 @@ impl<const N: usize> AttitudeController<N> {
         q_ref: &Quat,
         w_ref: &Vector3<f64>,
     ) -> SVector<f64, N> {
+        self.update_allocated(sc.distribution(), dt, q, w, q_ref, w_ref)
+    }
+
+    /// [`Self::update`] with another torque allocation (`N × 3`, body
+    /// torque to wheel torques before the reaction's sign), such as the one
+    /// of a [`super::Reconfiguration`] after a wheel was taken out.
+    pub fn update_allocated(
+        &mut self,
+        allocation: &nalgebra::SMatrix<f64, N, 3>,
+        dt: f64,
+        q: &Quat,
+        w: &Vector3<f64>,
+        q_ref: &Quat,
+        w_ref: &Vector3<f64>,
+    ) -> SVector<f64, N> {
         let dq = quat_mul(q, &quat_conj(q_ref));
         let s = if dq[3] < 0.0 { -1.0 } else { 1.0 };
         let e = Vector3::new(dq[0], dq[1], dq[2]) * s;
@@ -85,7 +100,7 @@ impl<const N: usize> AttitudeController<N> {
             - g.ki.component_mul(&self.integral);
         // The wheels' reaction on the body is `−A τ_wheel` (SPEC §3), so the
         // wheel torques that give the body torque `tau` are `−Aᵀ(AAᵀ)⁻¹ tau`.
-        let mut cmd = -(sc.distribution() * tau);
+        let mut cmd = -(allocation * tau);
         let mut scale: f64 = 1.0;
         for i in 0..N {
             scale = scale.max(libm::fabs(cmd[i]) / self.limits[i]);

@@ -15,4 +15,6 @@ pub use controller::{AttitudeController, ControllerGains};
 pub use maneuvers::Maneuver;
 pub use reconfiguration::{Reconfiguration, WheelAction};
 #[cfg(feature = "std")]
-pub use simulator::{ClosedLoop, Fault, Measurement, Sample, SensorConfig, SimConfig, Simulator};
+pub use simulator::{
+    ClosedLoop, Fault, Fdir, Measurement, Sample, SensorConfig, SimConfig, Simulator,
+};

@@ -68,6 +68,8 @@ pub struct Reconfiguration<const N: usize> {
     uncontrollable: Option<Vector3<f64>>,
     refused: u64,
     changes: u64,
+    /// Wheels whose action was forced ([`Self::force`]): reports leave them.
+    pinned: [bool; N],
 }
 
 impl<const N: usize> Reconfiguration<N> {
@@ -79,6 +81,7 @@ impl<const N: usize> Reconfiguration<N> {
             uncontrollable: None,
             refused: 0,
             changes: 0,
+            pinned: [false; N],
         }
     }
 
@@ -110,6 +113,9 @@ impl<const N: usize> Reconfiguration<N> {
     pub fn update(&mut self, sc: &Spacecraft<N>, report: &Report) -> bool {
         let mut wanted = self.actions;
         for (i, w) in report.wheels().iter().enumerate().take(N) {
+            if self.pinned[i] {
+                continue;
+            }
             wanted[i] = match w.state {
                 WheelState::Healthy => WheelAction::Nominal,
                 _ => match w.diagnosis.map(|d| (d.decision, d.estimate)) {
@@ -126,8 +132,24 @@ impl<const N: usize> Reconfiguration<N> {
     }
 
     /// Forces the actions (a command from the ground, or a test of a false
-    /// isolation); the same checks as [`Self::update`]. Returns whether an
-    /// action changed.
+    /// isolation) and pins every wheel not forced to nominal, so later
+    /// reports leave it until [`Self::release`]. The same checks as
+    /// [`Self::apply`]; returns whether an action changed.
+    pub fn force(&mut self, sc: &Spacecraft<N>, actions: [WheelAction; N]) -> bool {
+        let changed = self.apply(sc, actions);
+        for i in 0..N {
+            self.pinned[i] = self.actions[i] != WheelAction::Nominal;
+        }
+        changed
+    }
+
+    /// Unpins every wheel: the next report decides their actions again.
+    pub fn release(&mut self) {
+        self.pinned = [false; N];
+    }
+
+    /// Sets the actions (checked: an exclusion that loses an axis on a
+    /// redundant set is refused). Returns whether an action changed.
     pub fn apply(&mut self, sc: &Spacecraft<N>, wanted: [WheelAction; N]) -> bool {
         let mut wanted = wanted;
         let mut allocation = Self::allocate(sc, &wanted);
@@ -174,6 +196,19 @@ impl<const N: usize> Reconfiguration<N> {
         if scale > 1.0 {
             cmd /= scale;
         }
+        self.compensate(sc, &mut cmd, wheel_speed);
+        cmd
+    }
+
+    /// Adds the feed-forward of friction and bias actions to allocated
+    /// commands, zeroes excluded wheels, and keeps every command within its
+    /// wheel's torque limit.
+    pub fn compensate(
+        &self,
+        sc: &Spacecraft<N>,
+        cmd: &mut SVector<f64, N>,
+        wheel_speed: &SVector<f64, N>,
+    ) {
         for (i, a) in self.actions.iter().enumerate() {
             let p = &sc.wheels()[i];
             let w = wheel_speed[i];
@@ -188,11 +223,11 @@ impl<const N: usize> Reconfiguration<N> {
                         - friction_torque(p, p.viscous, p.coulomb, w, eps)
                 }
                 WheelAction::Bias(b) => -b,
+                WheelAction::Excluded => -cmd[i],
                 _ => 0.0,
             };
             cmd[i] = (cmd[i] + ff).clamp(-p.max_torque(), p.max_torque());
         }
-        cmd
     }
 
     fn action_for(&self, sc: &Spacecraft<N>, i: usize, set: u8, estimate: f64) -> WheelAction {

@@ -14,7 +14,9 @@ use rand_distr::StandardNormal;
 
 use super::controller::{AttitudeController, ControllerGains};
 use super::maneuvers::Maneuver;
+use super::reconfiguration::{Reconfiguration, WheelAction};
 use crate::error::{ensure, ensure_range, Result};
+use crate::estimators::Diagnoser;
 use crate::math::{quat_canonical, quat_from_rotation_vector, quat_mul, Quat};
 use crate::models::dynamics::{derivative, PlantState};
 use crate::models::{Disturbances, FaultKind, Spacecraft, WheelHealth};
@@ -332,6 +334,11 @@ impl<const N: usize> Simulator<N> {
 pub struct Sample<const N: usize> {
     /// Sensor readings at `t`.
     pub measurement: Measurement<N>,
+    /// With FDIR in the loop, the recovery action per wheel after this
+    /// sample's report (they shape the next command); all nominal without.
+    pub actions: [WheelAction; N],
+    /// Whether this sample's report changed an action.
+    pub reconfigured: bool,
     /// Commanded wheel torques issued at `t`, held over `[t, t + dt)`, N m.
     pub cmd: SVector<f64, N>,
     /// True state at `t`.
@@ -341,11 +348,46 @@ pub struct Sample<const N: usize> {
 }
 
 /// Simulator, controller and maneuver in one loop.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ClosedLoop<const N: usize> {
     sim: Simulator<N>,
     controller: AttitudeController<N>,
     maneuver: Maneuver,
+    fdir: Option<Fdir<N>>,
+}
+
+/// Fault detection, isolation and recovery in the loop: a diagnoser fed
+/// every sample and the recovery step that turns its reports into the
+/// controller's allocation. The reconfiguration acts from the next sample
+/// (the diagnoser needs the command of this one).
+pub struct Fdir<const N: usize> {
+    diagnoser: Box<dyn Diagnoser + Send + Sync>,
+    recovery: Reconfiguration<N>,
+    errors: u64,
+}
+
+impl<const N: usize> Fdir<N> {
+    /// The recovery state.
+    pub fn recovery(&self) -> &Reconfiguration<N> {
+        &self.recovery
+    }
+    /// The diagnoser in the loop.
+    pub fn diagnoser(&self) -> &dyn Diagnoser {
+        self.diagnoser.as_ref()
+    }
+    /// Samples the diagnoser could not process (the recovery kept its state).
+    pub fn errors(&self) -> u64 {
+        self.errors
+    }
+}
+
+impl<const N: usize> core::fmt::Debug for Fdir<N> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Fdir")
+            .field("recovery", &self.recovery)
+            .field("errors", &self.errors)
+            .finish_non_exhaustive()
+    }
 }
 
 impl<const N: usize> ClosedLoop<N> {
@@ -356,7 +398,34 @@ impl<const N: usize> ClosedLoop<N> {
             sim,
             controller,
             maneuver,
+            fdir: None,
         }
+    }
+
+    /// The same loop with FDIR: `diagnoser` (for this spacecraft model)
+    /// watches every sample and a [`Reconfiguration`] acts on its reports.
+    pub fn with_fdir(mut self, diagnoser: Box<dyn Diagnoser + Send + Sync>) -> Self {
+        self.fdir = Some(Fdir {
+            diagnoser,
+            recovery: Reconfiguration::new(self.sim.spacecraft()),
+            errors: 0,
+        });
+        self
+    }
+
+    /// FDIR in the loop, if any.
+    pub fn fdir(&self) -> Option<&Fdir<N>> {
+        self.fdir.as_ref()
+    }
+
+    /// Forces recovery actions that the reports then leave alone (a ground
+    /// command, or a test of a false isolation); `false` without FDIR or
+    /// when nothing changed.
+    pub fn force_actions(&mut self, actions: [WheelAction; N]) -> bool {
+        let sc = self.sim.spacecraft();
+        self.fdir
+            .as_mut()
+            .is_some_and(|f| f.recovery.force(sc, actions))
     }
 
     /// The closed loop with the default gains ([`DEFAULT_BANDWIDTH`], [`DEFAULT_DAMPING`]).
@@ -380,20 +449,46 @@ impl<const N: usize> ClosedLoop<N> {
     pub fn step(&mut self, cmd_override: Option<&SVector<f64, N>>) -> Sample<N> {
         let m = self.sim.measure();
         let (q_ref, w_ref) = self.maneuver.reference(m.t);
-        let own = self.controller.update(
-            self.sim.spacecraft(),
+        let sc = self.sim.spacecraft();
+        let allocation = self
+            .fdir
+            .as_ref()
+            .map_or(sc.distribution(), |f| f.recovery.allocation());
+        let mut own = self.controller.update_allocated(
+            allocation,
             self.sim.config().sensors.dt,
             &m.attitude,
             &m.gyro,
             &q_ref,
             &w_ref,
         );
+        if let Some(f) = &self.fdir {
+            f.recovery.compensate(sc, &mut own, &m.wheel_speed);
+        }
         let cmd = cmd_override.copied().unwrap_or(own);
+        let mut reconfigured = false;
+        let mut actions = [WheelAction::Nominal; N];
+        if let Some(f) = &mut self.fdir {
+            let g = m.gyro;
+            let r = f.diagnoser.step_slices(
+                m.t,
+                &[g[0], g[1], g[2]],
+                m.wheel_speed.as_slice(),
+                cmd.as_slice(),
+            );
+            match r {
+                Ok(report) => reconfigured = f.recovery.update(sc, report),
+                Err(_) => f.errors += 1,
+            }
+            actions = *f.recovery.actions();
+        }
         let sample = Sample {
             measurement: m,
             cmd,
             truth: *self.sim.state(),
             faulty: self.sim.faulty_at(m.t),
+            actions,
+            reconfigured,
         };
         self.sim.advance(&cmd);
         sample
