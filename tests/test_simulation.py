@@ -87,3 +87,52 @@ def test_bad_inputs_name_the_argument() -> None:
         Simulator(seed=-1)
     with pytest.raises(memmae.ConfigError, match="magnitude"):
         Simulator(faults=[FaultSpec(1, "gain", 1.0, magnitude=2.0)])
+
+
+def test_fdir_in_the_loop_takes_a_dead_wheel_out_and_says_when(tmp_path) -> None:
+    import numpy as np
+    from memmae.cli import main
+    from memmae.scenarios import FaultSpec, Maneuver, Scenario
+
+    sc = memmae.SpacecraftConfig.pyramid4()
+    dead = Scenario(
+        "pyramid_dead",
+        Maneuver.target(60.0, 40.0, 80.0),
+        (FaultSpec(1, "dead", 8.0, None, 0.0),),
+        60.0,
+    )
+    off = memmae.simulate(dead, sc, seed=0)
+    on = memmae.simulate(dead, sc, seed=0, fdir=True)
+    assert off.reconfigurations() == [] and not off.arrays["action"].any()
+    ((t, wheel, action),) = on.reconfigurations()
+    assert wheel == 1 and action == "excluded" and 8.0 < t < 9.0
+    # from the next sample on RW1 gets no command
+    k = int(np.flatnonzero(on.arrays["reconfigured"])[0])
+    assert (on.cmd[k + 1 :, 0] == 0.0).all() and (off.cmd[k + 1 :, 0] != 0.0).any()
+    assert "rw1_action" in on.truth_frame().columns
+    # a healthy run never reconfigures
+    healthy = memmae.simulate(memmae.get_scenario("slew"), sc, seed=0, fdir=True)
+    assert healthy.reconfigurations() == []
+    # the CLI says when the allocation changed and why
+    spec = tmp_path / "sc.toml"
+    sc.save(spec)
+    assert (
+        main(
+            [
+                "simulate",
+                "--scenario",
+                "detection",
+                "--spacecraft",
+                str(spec),
+                "--fdir",
+                "on",
+                "--duration",
+                "30",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 0
+    )
+    truth = __import__("pandas").read_csv(tmp_path / "o" / "truth.csv")
+    assert "excluded" in set(truth["rw1_action"])

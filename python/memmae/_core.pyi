@@ -72,6 +72,7 @@ class Simulator:
         disturbances: list[bool],
         bandwidth: float,
         damping: float,
+        fdir: bool = False,
     ) -> Simulator: ...
     @property
     def t(self) -> float: ...

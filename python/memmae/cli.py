@@ -65,9 +65,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     scenario = get_scenario(args.scenario)
     sc = _spacecraft(args.spacecraft)
-    run = simulate(scenario, sc, seed=args.seed, duration=args.duration)
+    run = simulate(scenario, sc, seed=args.seed, duration=args.duration, fdir=args.fdir == "on")
     source = Path(args.spacecraft) if Path(args.spacecraft).exists() else None
     paths = run.write(args.out, inputs=(source,))
+    for t, wheel, action in run.reconfigurations():
+        print(f"FDIR at {t:.1f} s: RW{wheel} {action}")
     print(
         f"simulated {scenario.name} ({len(run.t)} samples, {run.t[-1]:.1f} s, "
         f"{sc.wheel_count} wheels, seed {args.seed}) -> {', '.join(str(p) for p in paths)}"
@@ -187,6 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=_positive_float, default=None, help="seconds (default: the scenario's)"
     )
     s.add_argument("--spacecraft", default="reference", help="reference, pyramid4 or FILE.toml")
+    s.add_argument(
+        "--fdir",
+        choices=["on", "off"],
+        default="off",
+        help="close the loop: MEMMAE in the loop reconfigures the wheels (default off)",
+    )
     s.add_argument("--out", required=True, type=Path, help="output folder")
     s.set_defaults(func=_cmd_simulate)
 

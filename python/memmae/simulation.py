@@ -36,6 +36,15 @@ class Simulator:
     Each :meth:`step` measures at the current time, computes the controller's
     wheel torque command (or uses ``cmd``), and integrates the plant over one
     sample with the command held.
+
+    ``fdir=True`` closes the FDIR loop: MEMMAE (on the plant's own model and
+    sensors) watches every sample and the core's recovery step shapes the
+    controller's torque allocation from the next sample on (a wheel decided
+    dead is taken out, a weak one is weighted, friction and bias are fed
+    forward; see the design notes, "Recovery after isolation"). The run's
+    ``action`` array (n, N) holds each wheel's action code (0 nominal, 1
+    excluded, 2 weighted, 3 friction fed forward, 4 bias fed forward) and
+    ``reconfigured`` (n,) the samples where it changed.
     """
 
     def __init__(
@@ -49,6 +58,7 @@ class Simulator:
         disturbances: bool = True,
         bandwidth: float = DEFAULT_BANDWIDTH,
         damping: float = DEFAULT_DAMPING,
+        fdir: bool = False,
     ) -> None:
         self.spacecraft = spacecraft or SpacecraftConfig.reference()
         self.maneuver = maneuver or Maneuver()
@@ -77,6 +87,7 @@ class Simulator:
             disturbances=[on, on, on, on],
             bandwidth=bandwidth,
             damping=damping,
+            fdir=bool(fdir),
         )
 
     @property
@@ -104,6 +115,10 @@ def sample_count(duration: float, dt: float) -> int:
     return int(math.floor(duration / dt + 1e-9)) + 1
 
 
+#: Names of the FDIR loop's action codes (``truth.csv`` ``rwI_action``).
+ACTIONS = ("nominal", "excluded", "weighted", "friction", "bias")
+
+
 def simulate(
     scenario: Scenario,
     spacecraft: SpacecraftConfig | None = None,
@@ -111,10 +126,17 @@ def simulate(
     seed: int = 0,
     duration: float | None = None,
     disturbances: bool = True,
+    fdir: bool = False,
 ) -> SimRun:
-    """Simulates a whole scenario; ``duration`` overrides the scenario's."""
+    """Simulates a whole scenario; ``duration`` overrides the scenario's;
+    ``fdir`` closes the FDIR loop (see :class:`Simulator`)."""
     sim = Simulator(
-        spacecraft, scenario.maneuver, scenario.faults, seed=seed, disturbances=disturbances
+        spacecraft,
+        scenario.maneuver,
+        scenario.faults,
+        seed=seed,
+        disturbances=disturbances,
+        fdir=fdir,
     )
     d = scenario.duration if duration is None else duration
     return sim.run(sample_count(d, sim.spacecraft.sensors.dt))
@@ -173,7 +195,23 @@ class SimRun:
             cols[f"rw{i + 1}_speed"] = a["wheel_speed_true"][:, i]
         for i in range(n):
             cols[f"rw{i + 1}_faulty"] = a["faulty"][:, i].astype(np.int8)
+        if a["reconfigured"].any():
+            for i in range(n):
+                cols[f"rw{i + 1}_action"] = np.array(ACTIONS)[a["action"][:, i]]
         return pd.DataFrame(cols)
+
+    def reconfigurations(self) -> list[tuple[float, int, str]]:
+        """When the FDIR loop changed a wheel's action: ``(t, wheel, action)``
+        (wheels 1-based; the action acts from the next sample)."""
+        a = self.arrays
+        out = []
+        prev = np.zeros(self.wheel_count, dtype=np.int8)
+        for k in np.flatnonzero(a["reconfigured"]):
+            now = a["action"][k]
+            for i in np.flatnonzero(now != prev):
+                out.append((float(a["t"][k]), int(i) + 1, ACTIONS[int(now[i])]))
+            prev = now
+        return out
 
     def write(self, out: str | Path, inputs: tuple[Path | None, ...] = ()) -> list[Path]:
         """Writes ``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml``,

@@ -26,6 +26,15 @@ enum Method {
 }
 
 /// The one factory: method and runtime wheel count to the const-generic core type.
+/// A MEMMAE of the spacecraft's wheel count (the diagnoser of a closed
+/// loop with FDIR).
+pub(crate) fn build_memmae(
+    sc: &AnySpacecraft,
+    m: MemmaeConfig,
+) -> crate::Result<Box<dyn Diagnoser + Send + Sync>> {
+    build(Method::Memmae, sc, m, EmmaeConfig::default())
+}
+
 fn build(
     method: Method,
     sc: &AnySpacecraft,

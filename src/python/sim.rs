@@ -11,9 +11,11 @@ use pyo3::types::PyDict;
 use super::errors::input_error;
 use super::spacecraft::{AnySpacecraft, PySpacecraft};
 use super::{dispatch, map_variant};
+use crate::estimators::MemmaeConfig;
 use crate::models::{Disturbances, FaultKind};
 use crate::sim::{
     ClosedLoop, ControllerGains, Fault, Maneuver, Sample, SensorConfig, SimConfig, Simulator,
+    WheelAction,
 };
 
 /// A closed loop of any supported wheel count.
@@ -155,6 +157,21 @@ struct Columns {
     w_true: Vec<f64>,
     wheel_speed_true: Vec<f64>,
     faulty: Vec<bool>,
+    action: Vec<i8>,
+    reconfigured: Vec<bool>,
+}
+
+/// The recovery action's code in `run()["action"]`: 0 nominal, 1
+/// excluded, 2 weighted (weak motor), 3 friction fed forward, 4 bias fed
+/// forward.
+fn action_code(a: &WheelAction) -> i8 {
+    match a {
+        WheelAction::Nominal => 0,
+        WheelAction::Excluded => 1,
+        WheelAction::Weak(_) => 2,
+        WheelAction::Friction { .. } => 3,
+        WheelAction::Bias(_) => 4,
+    }
 }
 
 impl Columns {
@@ -169,6 +186,8 @@ impl Columns {
         self.w_true.extend(s.truth.w.iter());
         self.wheel_speed_true.extend(s.truth.wheel_speed.iter());
         self.faulty.extend(s.faulty.iter());
+        self.action.extend(s.actions.iter().map(action_code));
+        self.reconfigured.push(s.reconfigured);
     }
 }
 
@@ -192,7 +211,7 @@ pub struct PySimulator {
 #[pymethods]
 impl PySimulator {
     #[new]
-    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping))]
+    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping, fdir = false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         spacecraft: &PySpacecraft,
@@ -208,6 +227,7 @@ impl PySimulator {
         disturbances: [bool; 4],
         bandwidth: f64,
         damping: f64,
+        fdir: bool,
     ) -> PyResult<Self> {
         let maneuver = parse_maneuver(&maneuver.0, maneuver.1, maneuver.2)?;
         let cfg = SimConfig {
@@ -228,8 +248,30 @@ impl PySimulator {
             },
             seed,
         };
-        let inner = map_variant!(AnySpacecraft => AnyLoop, &spacecraft.inner, s =>
+        let mut inner = map_variant!(AnySpacecraft => AnyLoop, &spacecraft.inner, s =>
             build_loop(s, cfg.clone(), &faults, maneuver, bandwidth, damping)?);
+        if fdir {
+            // MEMMAE on the plant's own model and sensors, in the loop
+            let m = MemmaeConfig {
+                gyro_noise,
+                wheel_speed_noise,
+                dt,
+                ..MemmaeConfig::default()
+            };
+            let d = super::estimators::build_memmae(&spacecraft.inner, m).map_err(|e| {
+                input_error(format!(
+                    "fdir: the diagnoser in the loop cannot be built: {e}"
+                ))
+            })?;
+            inner = match inner {
+                AnyLoop::N3(l) => AnyLoop::N3(l.with_fdir(d)),
+                AnyLoop::N4(l) => AnyLoop::N4(l.with_fdir(d)),
+                AnyLoop::N5(l) => AnyLoop::N5(l.with_fdir(d)),
+                AnyLoop::N6(l) => AnyLoop::N6(l.with_fdir(d)),
+                AnyLoop::N7(l) => AnyLoop::N7(l.with_fdir(d)),
+                AnyLoop::N8(l) => AnyLoop::N8(l.with_fdir(d)),
+            };
+        }
         let n = spacecraft.inner_wheel_count();
         Ok(Self { inner, n })
     }
@@ -293,6 +335,8 @@ impl PySimulator {
         d.set_item("w_true", matrix(py, cols.w_true, 3)?)?;
         d.set_item("wheel_speed_true", matrix(py, cols.wheel_speed_true, n)?)?;
         d.set_item("faulty", matrix(py, cols.faulty, n)?)?;
+        d.set_item("action", matrix(py, cols.action, n)?)?;
+        d.set_item("reconfigured", PyArray1::from_vec(py, cols.reconfigured))?;
         Ok(d)
     }
 }
