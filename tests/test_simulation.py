@@ -20,6 +20,8 @@ def _stream(sim: Simulator, n: int) -> dict[str, np.ndarray]:
         "w_true": np.array([r.w_true for r in rows]),
         "wheel_speed_true": np.array([r.wheel_speed_true for r in rows]),
         "faulty": np.array([r.faulty for r in rows]),
+        "action": np.array([r.action for r in rows], dtype=np.int8),
+        "reconfigured": np.array([r.reconfigured for r in rows]),
     }
 
 

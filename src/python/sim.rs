@@ -121,6 +121,11 @@ pub struct PySimSample {
     wheel_speed_true: Vec<f64>,
     /// Which wheels are faulty at t.
     faulty: Vec<bool>,
+    /// FDIR action code per wheel after this sample (0 nominal, 1 excluded,
+    /// 2 weighted, 3 friction fed forward, 4 bias fed forward).
+    action: Vec<i8>,
+    /// Whether this sample's report changed an action.
+    reconfigured: bool,
 }
 
 fn to_sample<const N: usize>(s: &Sample<N>) -> PySimSample {
@@ -135,6 +140,8 @@ fn to_sample<const N: usize>(s: &Sample<N>) -> PySimSample {
         w_true: s.truth.w.iter().copied().collect(),
         wheel_speed_true: s.truth.wheel_speed.iter().copied().collect(),
         faulty: s.faulty.to_vec(),
+        action: s.actions.iter().map(action_code).collect(),
+        reconfigured: s.reconfigured,
     }
 }
 
