@@ -85,3 +85,36 @@ def test_reproduce_all_writes_metrics_figures_and_report(tmp_path: Path) -> None
 def test_reproduce_rejects_unknown_scenario(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "landing", "--out", "x"]) == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_reproduce_fdir_writes_the_cases_and_meets_the_claims(tmp_path: Path) -> None:
+    import json
+
+    from memmae.cli import main
+
+    assert main(["reproduce", "fdir", "--out", str(tmp_path)]) == 0
+    m = json.loads((tmp_path / "fdir" / "metrics.json").read_text())
+    for case in ("pyramid_dead", "gain", "viscous"):
+        for run in ("healthy", "with_fdir", "without_fdir"):
+            assert set(m[case][run]) == {
+                "settle_time",
+                "peak_error_deg",
+                "rms_error_deg",
+                "peak_wheel_rpm",
+            }
+        assert (tmp_path / "fdir" / f"{case}.png").stat().st_size > 10_000
+    dead, gain, visc = m["pyramid_dead"], m["gain"], m["viscous"]
+    # a wheel dead mid-slew: taken out once, settles within 1.3 x the healthy slew
+    assert [(r["wheel"], r["action"]) for r in dead["reconfigurations"]] == [(1, "excluded")]
+    assert dead["with_fdir"]["settle_time"] <= 1.3 * dead["healthy"]["settle_time"]
+    assert dead["without_fdir"]["settle_time"] is None or (
+        dead["without_fdir"]["settle_time"] > 2 * dead["with_fdir"]["settle_time"]
+    )
+    # a weak motor: weighted, pointing as good as healthy (within 1.5 x RMS)
+    assert [(r["wheel"], r["action"]) for r in gain["reconfigurations"]] == [(2, "weighted")]
+    assert gain["with_fdir"]["rms_error_deg"] <= 1.5 * gain["healthy"]["rms_error_deg"]
+    assert gain["without_fdir"]["rms_error_deg"] > 2 * gain["with_fdir"]["rms_error_deg"]
+    # viscous friction: fed forward
+    assert [(r["wheel"], r["action"]) for r in visc["reconfigurations"]] == [(1, "friction")]
+    report = (tmp_path / "report.md").read_text() if (tmp_path / "report.md").exists() else ""
+    assert "Recovery after isolation" in report

@@ -199,9 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_simulate)
 
     r = sub.add_parser(
-        "reproduce", help="reproduce the paper's scenarios: metrics, figures, report"
+        "reproduce",
+        help="reproduce the paper's scenarios (and fdir, recovery after isolation): "
+        "metrics, figures, report",
     )
-    r.add_argument("scenario", choices=["slew", "detection", "diagnosis", "comparison", "all"])
+    r.add_argument(
+        "scenario", choices=["slew", "detection", "diagnosis", "comparison", "fdir", "all"]
+    )
     r.add_argument("--seed", type=_non_negative_int, default=0)
     r.add_argument("--out", required=True, type=Path, help="output folder")
     r.set_defaults(func=_cmd_reproduce)

@@ -221,3 +221,47 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def plot_fdir(
+    name: str, runs: dict[str, Any], errors: dict[str, np.ndarray], case: dict[str, Any], path: Path
+) -> Path:
+    """``reproduce fdir``: pointing error healthy / with / without recovery,
+    and the wheel torque commands with and without, reconfigurations marked."""
+    fig, (a, b, c) = _figure(3)
+    styles = {
+        "healthy": ("0.5", "-"),
+        "with_fdir": ("tab:green", "-"),
+        "without_fdir": ("tab:red", "--"),
+    }
+    labels = {
+        "healthy": "healthy",
+        "with_fdir": "fault, with FDIR",
+        "without_fdir": "fault, no FDIR",
+    }
+    for k, err in errors.items():
+        color, ls = styles[k]
+        a.semilogy(runs[k].t, np.maximum(err, 1e-4), color=color, ls=ls, label=labels[k])
+    a.axhline(0.5, color="k", lw=0.6, ls=":")
+    a.set_ylabel("pointing error (deg)")
+    f = case["fault"]
+    for ax in (a, b, c):
+        ax.axvline(f["onset"], color="tab:red", lw=0.8, alpha=0.6)
+        for r in case["reconfigurations"]:
+            ax.axvline(r["t"], color="tab:green", lw=0.8, alpha=0.8)
+    n = runs["with_fdir"].wheel_count
+    for ax, k in ((b, "with_fdir"), (c, "without_fdir")):
+        for i in range(n):
+            ax.plot(runs[k].t, runs[k].cmd[:, i], label=f"RW{i + 1}")
+        ax.set_ylabel(f"command (N m)\n{labels[k]}")
+    c.set_xlabel("time (s)")
+    moves = ", ".join(
+        f"RW{r['wheel']} {r['action']} at {r['t']:.1f} s" for r in case["reconfigurations"]
+    )
+    a.set_title(
+        f"{name}: RW{f['wheel']} {f['kind']} from {f['onset']:g} s; {moves or 'no reconfiguration'}"
+    )
+    for ax in (a, b, c):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    return _save(fig, path)

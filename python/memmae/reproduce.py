@@ -24,7 +24,7 @@ from .simulation import SimRun, simulate
 
 __all__ = ["SCENARIO_NAMES", "reproduce", "write_report"]
 
-SCENARIO_NAMES = ("slew", "detection", "diagnosis", "comparison")
+SCENARIO_NAMES = ("slew", "detection", "diagnosis", "comparison", "fdir")
 
 
 # -- attitude (the core's quaternion and Euler conventions, SPEC 2) ----------
@@ -74,6 +74,10 @@ def reproduce(
     """Runs one scenario; writes ``out/<name>/`` if ``out`` is given."""
     from . import plots
 
+    if name == "fdir":  # not one of the paper's: recovery after isolation
+        from .fdir import reproduce_fdir
+
+        return reproduce_fdir(seed, out, figures)
     scenario = get_scenario(name)
     sc = SpacecraftConfig.reference()
     run = simulate(scenario, sc, seed=seed)
@@ -323,6 +327,49 @@ def write_report(results: dict[str, dict[str, Any]], out: Path) -> Path:
             f"EKF steps over the run: MEMMAE {m['memmae']['ekf_steps']}, EMMAE {m['emmae']['ekf_steps']}.",
             "",
             "![modes](comparison/fault_modes.png) ![wheels](comparison/wheel_speeds.png)",
+            "",
+        ]
+    if "fdir" in results:
+        f = results["fdir"]
+        lines += [
+            "## Recovery after isolation (not in the paper)",
+            "",
+            "Each case flown healthy, with the fault and FDIR in the loop (MEMMAE and the "
+            "core's recovery step), and with the fault and no recovery. Settle: time until "
+            "the pointing error stays within 0.5 deg; peak and RMS error from the fault's "
+            "onset to the end.",
+            "",
+            "| case | run | settle | peak error | RMS error | peak wheel speed | reconfiguration |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name in ("pyramid_dead", "gain", "viscous"):
+            c = f[name]
+            moves = ", ".join(
+                f"RW{r['wheel']} {r['action']} at {r['t']:.1f} s" for r in c["reconfigurations"]
+            )
+            for k, label in (
+                ("healthy", "healthy"),
+                ("with_fdir", "fault, FDIR"),
+                ("without_fdir", "fault, no FDIR"),
+            ):
+                m = c[k]
+                lines.append(
+                    f"| {name} | {label} | "
+                    f"{'never' if m['settle_time'] is None else _fmt(m['settle_time'], ' s')} | "
+                    f"{m['peak_error_deg']:.2f} deg | {m['rms_error_deg']:.2f} deg | "
+                    f"{m['peak_wheel_rpm']:.0f} rpm | {moves if k == 'with_fdir' else ''} |"
+                )
+        dead, gain = f["pyramid_dead"], f["gain"]
+        h, w = dead["healthy"]["settle_time"], dead["with_fdir"]["settle_time"]
+        ok_dead = h is not None and w is not None and w <= 1.3 * h
+        ok_gain = gain["with_fdir"]["rms_error_deg"] <= 1.5 * gain["healthy"]["rms_error_deg"]
+        lines += [
+            "",
+            f"Pyramid, wheel dead mid-slew: settles within 1.3 x the healthy slew: "
+            f"{'yes' if ok_dead else '**no**'}. Gain 0.3 on the pyramid: RMS error within "
+            f"1.5 x healthy: {'yes' if ok_gain else '**no**'}.",
+            "",
+            "![dead](fdir/pyramid_dead.png) ![gain](fdir/gain.png) ![viscous](fdir/viscous.png)",
             "",
         ]
     path = Path(out) / "report.md"
