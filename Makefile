@@ -56,6 +56,7 @@ bench: install
 # defective telemetry, 10,000 fuzzed inputs, a 200 MB telemetry file
 soak: install
 	$(PY) -m memmae.soak --wheel-hours 1000 --out out/soak
+	$(PY) -m memmae.soak --wheel-hours 1000 --fdir on --out out/soak-fdir
 
 fuzz: install
 	$(PY) tests/test_fuzz.py 10000

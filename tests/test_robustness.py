@@ -454,3 +454,15 @@ def test_a_file_in_chunks_gives_the_whole_files_results(sim: Path, tmp_path: Pat
     written = pd.read_csv(tmp_path / "status.csv")
     expected = pd.read_csv(io.StringIO(whole.status.to_csv(index=False)))
     pd.testing.assert_frame_equal(written, expected)
+
+
+def test_a_soak_run_accounts_for_every_defect_and_fdir_stays_still() -> None:
+    from memmae.soak import soak_run
+
+    r = soak_run(seed=5, index=0, fdir=True)
+    inj, cnt = r["injected"], r["counted"]
+    assert r["false_alarms"] == 0 and r["reconfigurations"] == 0
+    assert r["nonfinite_statistic"] == 0
+    assert inj["spikes"] == cnt["out_of_range"] + cnt["jumps"] > 0
+    assert inj["stuck_rejections"] == cnt["stuck"] > 0
+    assert inj["gap_restarts"] + inj["dropout_restarts"] + inj["stuck_restarts"] == cnt["restarts"]

@@ -18,7 +18,10 @@ Expected counts: every spike is rejected once (out of range or jump); a
 stuck window of ``L`` repeats is rejected ``L - stuck_samples + 1`` times;
 every interruption longer than ``gap_samples`` samples (gaps, dropouts, the
 rejected part of a stuck window) is one restart. ``DIR/soak.json`` holds the
-injected and counted figures, the false alarms and the wheel-hours.
+injected and counted figures, the false alarms and the wheel-hours. With
+``--fdir on`` the flights have FDIR in the loop (MEMMAE and the recovery
+step) and their reconfigurations are counted: on healthy flights there must
+be none.
 """
 
 from __future__ import annotations
@@ -143,7 +146,7 @@ def soak_run(seed: int, index: int, fdir: bool = False) -> dict[str, Any]:
     spec = generate(seed, index)
     scenario = dataclasses.replace(spec.scenario, faults=(), duration=DURATION)
     plant = spec.plant()
-    run = simulate(scenario, plant, seed=spec.sim_seed)
+    run = simulate(scenario, plant, seed=spec.sim_seed, fdir=fdir)
     model = spec.model()
     rng = np.random.default_rng([seed, index, 7])
     (t, gyro, speed, cmd), injected = inject(
@@ -166,13 +169,18 @@ def soak_run(seed: int, index: int, fdir: bool = False) -> dict[str, Any]:
         "false_alarms": flags,
         "largest_ratio": float(np.nanmax(statistic / r["threshold"])),
         "nonfinite_statistic": int((~np.isfinite(statistic)).sum()),
+        "reconfigurations": len(run.reconfigurations()),
         "injected": dataclasses.asdict(injected),
         "counted": dict(est.screen_counts),
     }
 
 
 def soak(
-    wheel_hours: float, seed: int = 0, workers: int | None = None, progress: bool = True
+    wheel_hours: float,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    fdir: bool = False,
 ) -> dict[str, Any]:
     """Runs enough soak runs for ``wheel_hours`` of healthy wheels; the summary."""
     runs: list[dict[str, Any]] = []
@@ -186,7 +194,7 @@ def soak(
         bar = tqdm(total=wheel_hours, unit="wheel-h", disable=None)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         while done < wheel_hours:
-            batch = [pool.submit(soak_run, seed, index + k) for k in range(2 * workers)]
+            batch = [pool.submit(soak_run, seed, index + k, fdir) for k in range(2 * workers)]
             index += len(batch)
             for fut in batch:
                 row = fut.result()
@@ -206,6 +214,8 @@ def soak(
         "runs": len(runs),
         "wheel_hours": done,
         "false_alarms": sum(r["false_alarms"] for r in runs),
+        "fdir": fdir,
+        "reconfigurations": sum(r["reconfigurations"] for r in runs),
         "largest_statistic_over_threshold": max(r["largest_ratio"] for r in runs),
         "nonfinite_statistic_samples": sum(r["nonfinite_statistic"] for r in runs),
         "injected": inj,
@@ -227,23 +237,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument(
+        "--fdir",
+        choices=["on", "off"],
+        default="off",
+        help="fly with FDIR in the loop and count its reconfigurations (must be 0)",
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
-    s = soak(args.wheel_hours, args.seed, args.workers)
+    s = soak(args.wheel_hours, args.seed, args.workers, fdir=args.fdir == "on")
     s["wall_s"] = time.perf_counter() - t0
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "soak.json").write_text(json.dumps(s, indent=2) + "\n")
     a = s["accounted"]
     print(
         f"{s['runs']} runs, {s['wheel_hours']:.0f} healthy wheel-hours: "
-        f"{s['false_alarms']} false alarms (largest statistic/threshold "
+        f"{s['false_alarms']} false alarms, {s['reconfigurations']} FDIR reconfigurations "
+        f"(fdir {'on' if s['fdir'] else 'off'}; largest statistic/threshold "
         f"{s['largest_statistic_over_threshold']:.2f}); spikes {a['spikes']['injected']} "
         f"injected / {a['spikes']['rejected']} rejected; stuck rejections "
         f"{a['stuck']['expected_rejections']} expected / {a['stuck']['rejected']}; restarts "
         f"{a['restarts']['expected']} expected / {a['restarts']['counted']}; "
         f"{s['wall_s']:.0f} s -> {args.out / 'soak.json'}"
     )
-    ok = s["false_alarms"] == 0 and all(len(set(v.values())) == 1 for v in a.values())
+    ok = (
+        s["false_alarms"] == 0
+        and s["reconfigurations"] == 0
+        and all(len(set(v.values())) == 1 for v in a.values())
+    )
     return 0 if ok else 1
 
 
