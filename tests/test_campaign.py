@@ -262,3 +262,23 @@ def test_diagnosis_metrics_by_hand() -> None:
         None,
         None,
     )
+
+
+def test_fdir_campaign_reports_pointing_with_and_without_recovery(tmp_path) -> None:
+    import json
+
+    from memmae import campaign
+
+    frame = campaign.run(
+        6, seed=7, methods=("memmae", "emmae"), workers=1, out=tmp_path, chunk=3, fdir=True
+    )
+    summary = campaign.write_outputs(frame, tmp_path)
+    f = summary["fdir"]
+    faults = [x for s in frame[frame.method == "memmae"]["faults"] for x in json.loads(s)]
+    assert f["faults"] == len(faults) > 0
+    for x in faults:
+        assert x["pointing_rms_deg_with_fdir"] >= 0 and x["pointing_rms_deg_without_fdir"] >= 0
+    emmae = [x for s in frame[frame.method == "emmae"]["faults"] for x in json.loads(s)]
+    assert all("pointing_rms_deg_with_fdir" not in x for x in emmae)
+    assert 0.0 <= f["better_with_share"] <= 1.0
+    assert json.loads((tmp_path / "campaign.json").read_text())["fdir"] is True

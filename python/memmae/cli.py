@@ -151,6 +151,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             out=args.out,
             resume=args.resume,
             progress=True,
+            fdir=args.fdir == "on",
         )
     except KeyboardInterrupt:
         parts = args.out / "parts"
@@ -168,6 +169,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             f"median delay {a.get('median_delay')} s, p95 {a.get('p95_delay')} s, "
             f"false alarms/h {m['false_alarms_per_hour']}"
             + (f", cause accuracy {a.get('cause_accuracy')}" if "cause_accuracy" in a else "")
+        )
+    if "fdir" in summary:
+        f = summary["fdir"]
+        print(
+            f"FDIR: pointing error after {f['faults']} faults, RMS median "
+            f"{f['rms_error_deg_with']['median']:.2f} deg with recovery, "
+            f"{f['rms_error_deg_without']['median']:.2f} deg without; better with "
+            f"{f['better_with_share']:.0%}, worse by > 10 % {f['worse_with_share']:.0%}"
         )
     print(f"{summary['runs']} runs in {wall:.1f} s -> {args.out}")
     return 0
@@ -242,6 +251,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
     c.add_argument("--resume", action="store_true", help="reuse the chunks already in --out")
+    c.add_argument(
+        "--fdir",
+        choices=["on", "off"],
+        default="off",
+        help="also fly every faulty run with FDIR in the loop and report the pointing error "
+        "after each fault with and without recovery (default off)",
+    )
     c.add_argument("--out", required=True, type=Path, help="output folder")
     c.set_defaults(func=_cmd_campaign)
     return p

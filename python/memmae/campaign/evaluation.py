@@ -58,12 +58,39 @@ def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
     }
 
 
-def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
-    """Simulates one run and scores each method on it (one row per method)."""
+def _pointing(spec: RunSpec, plant: Any, run_: Any) -> list[dict[str, Any]]:
+    """Per fault, the pointing error (RMS and peak, deg, from the onset to
+    the fault's end or the run's) without recovery (this run) and with FDIR
+    in the loop (the same run flown again with ``fdir=True``)."""
+    from ..fdir import pointing_error_deg
+
+    flown = simulate(spec.scenario, plant, seed=spec.sim_seed, fdir=True)
+    maneuver = spec.scenario.maneuver
+    errs = {
+        "without": pointing_error_deg(run_, maneuver),
+        "with": pointing_error_deg(flown, maneuver),
+    }
+    out = []
+    for f in spec.scenario.faults:
+        end = np.inf if f.end is None else f.end
+        w = (run_.t >= f.onset - 1e-9) & (run_.t < end)
+        entry: dict[str, Any] = {"reconfigurations": len(flown.reconfigurations())}
+        for k, e in errs.items():
+            entry[f"pointing_rms_deg_{k}_fdir"] = float(np.sqrt(np.mean(e[w] ** 2)))
+            entry[f"pointing_peak_deg_{k}_fdir"] = float(e[w].max())
+        out.append(entry)
+    return out
+
+
+def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[dict[str, Any]]:
+    """Simulates one run and scores each method on it (one row per method);
+    ``fdir`` also flies it with FDIR in the loop and adds each fault's
+    pointing error with and without recovery (to MEMMAE's row)."""
     t0 = time.process_time()
     plant = spec.plant()
     run_ = simulate(spec.scenario, plant, seed=spec.sim_seed)
     sim_cpu = time.process_time() - t0
+    pointing = _pointing(spec, plant, run_) if fdir and spec.scenario.faults else None
     model = spec.model()
     n = run_.wheel_count
     args = (run_.t, run_.gyro, run_.wheel_speed, run_.cmd)
@@ -77,7 +104,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for f, truth in zip(faults, truths):
+        for j, (f, truth) in enumerate(zip(faults, truths)):
             sep = truth["separable"]
             end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(
@@ -117,6 +144,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
                     "reflags": reflags,
                     "flagged_at_end": at_end,
                     "clear_delay": cleared_after,
+                    **(pointing[j] if pointing is not None and method == "memmae" else {}),
                 }
             )
         roc = []
@@ -167,9 +195,11 @@ def evaluate(spec: RunSpec, methods: Sequence[str]) -> list[dict[str, Any]]:
     return rows
 
 
-def run_chunk(seed: int, start: int, stop: int, methods: tuple[str, ...]) -> list[dict[str, Any]]:
+def run_chunk(
+    seed: int, start: int, stop: int, methods: tuple[str, ...], fdir: bool = False
+) -> list[dict[str, Any]]:
     """Runs ``start .. stop - 1`` (a worker's task)."""
     rows: list[dict[str, Any]] = []
     for i in range(start, stop):
-        rows.extend(evaluate(generate(seed, i), methods))
+        rows.extend(evaluate(generate(seed, i), methods, fdir))
     return rows

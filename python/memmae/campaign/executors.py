@@ -37,7 +37,7 @@ def _write_part(out: Path, start: int, rows: list[dict[str, Any]]) -> None:
 
 
 def _local(
-    todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], workers: int
+    todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], workers: int, fdir: bool
 ) -> Iterator[tuple[int, list]]:
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending: dict[Any, int] = {}
@@ -46,7 +46,7 @@ def _local(
             while queue or pending:
                 while queue and len(pending) < 2 * workers:
                     start, stop = queue.pop(0)
-                    pending[pool.submit(run_chunk, seed, start, stop, methods)] = start
+                    pending[pool.submit(run_chunk, seed, start, stop, methods, fdir)] = start
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     start = pending.pop(fut)
@@ -86,7 +86,9 @@ def _import_distributed() -> None:
 PARAMETERS = "campaign.json"
 
 
-def _parameters(runs: int, seed: int, methods: tuple[str, ...], chunk: int) -> dict[str, Any]:
+def _parameters(
+    runs: int, seed: int, methods: tuple[str, ...], chunk: int, fdir: bool
+) -> dict[str, Any]:
     from .. import __version__
 
     return {
@@ -94,6 +96,7 @@ def _parameters(runs: int, seed: int, methods: tuple[str, ...], chunk: int) -> d
         "seed": seed,
         "methods": list(methods),
         "chunk": chunk,
+        "fdir": fdir,
         "memmae_version": __version__,
     }
 
@@ -126,7 +129,11 @@ def _check_resume(out: Path, params: dict[str, Any]) -> None:
 
 
 def _dask(
-    todo: list[tuple[int, int]], seed: int, methods: tuple[str, ...], scheduler: Any
+    todo: list[tuple[int, int]],
+    seed: int,
+    methods: tuple[str, ...],
+    scheduler: Any,
+    fdir: bool,
 ) -> Iterator[tuple[int, list]]:
     from distributed import Client, as_completed
 
@@ -142,6 +149,7 @@ def _dask(
                 start,
                 stop,
                 methods,
+                fdir,
                 key=f"memmae-campaign-{seed}-{start}-{stop}",
                 retries=5,
                 pure=False,
@@ -173,6 +181,7 @@ def run(
     progress: bool = False,
     on_chunk: Callable[[int], None] | None = None,
     chunk: int = CHUNK,
+    fdir: bool = False,
 ) -> Any:
     """Runs a campaign; returns the ``runs`` table as a pandas DataFrame.
 
@@ -204,7 +213,7 @@ def run(
     if out_dir is not None:
         import json
 
-        params = _parameters(runs, seed, methods, chunk)
+        params = _parameters(runs, seed, methods, chunk, fdir)
         (out_dir / "parts").mkdir(parents=True, exist_ok=True)
         if resume:
             _check_resume(out_dir, params)
@@ -228,9 +237,9 @@ def run(
             disable=None,
         )
     source = (
-        _dask(todo, seed, methods, scheduler)
+        _dask(todo, seed, methods, scheduler, fdir)
         if scheduler is not None
-        else _local(todo, seed, methods, workers)
+        else _local(todo, seed, methods, workers, fdir)
     )
     sizes = dict(chunks)
     for start, rows in source:

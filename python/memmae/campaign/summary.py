@@ -98,6 +98,14 @@ def _diagnosis(detected: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _quantiles(v: Any) -> dict[str, float]:
+    return {
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(np.max(v)),
+    }
+
+
 def summarize(frame: Any) -> dict[str, Any]:
     """Per method: detection by fault kind and observability class, delays,
     false alarms per healthy wheel-hour, persistence (clears while active,
@@ -117,6 +125,26 @@ def summarize(frame: Any) -> dict[str, Any]:
         persistent = [f for f in faults if f.get("persistent")]
         iso = g["isolation_accuracy"].dropna()
         false_alarms = int(g["false_alarms"].sum())
+        flown = [f for f in faults if "pointing_rms_deg_with_fdir" in f]
+        if flown:
+            with_ = np.array([f["pointing_rms_deg_with_fdir"] for f in flown])
+            without = np.array([f["pointing_rms_deg_without_fdir"] for f in flown])
+            summary.setdefault(
+                "fdir",
+                {
+                    "faults": len(flown),
+                    "rms_error_deg_with": _quantiles(with_),
+                    "rms_error_deg_without": _quantiles(without),
+                    "peak_error_deg_with": _quantiles(
+                        np.array([f["pointing_peak_deg_with_fdir"] for f in flown])
+                    ),
+                    "peak_error_deg_without": _quantiles(
+                        np.array([f["pointing_peak_deg_without_fdir"] for f in flown])
+                    ),
+                    "better_with_share": float(np.mean(with_ < without)),
+                    "worse_with_share": float(np.mean(with_ > 1.1 * without)),
+                },
+            )
         summary["methods"][method] = {
             "false_alarms": false_alarms,
             "healthy_hours": hours,
