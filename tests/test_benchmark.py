@@ -61,7 +61,7 @@ def test_the_fair_numba_peer_is_the_same_mathematics(full: bool) -> None:
     import numpy as np
     from memmae import SpacecraftConfig, get_scenario, simulate
     from memmae._core import Emmae
-    from memmae.fair_kernel import fair_bank_inputs, fair_bank_run
+    from memmae.fair_kernel import fair_bank_inputs, fair_bank_run, kernel_arguments
 
     cfg = SpacecraftConfig.reference()
     run = simulate(get_scenario("comparison"), cfg, seed=0)
@@ -69,9 +69,7 @@ def test_the_fair_numba_peer_is_the_same_mathematics(full: bool) -> None:
     t, g, w, c = run.t[sl], run.gyro[sl], run.wheel_speed[sl], run.cmd[sl]
     p = fair_bank_inputs(cfg, full)
     out = np.zeros((len(t), len(p["kind"])))
-    names = ("kind", "wheel", "theta0", "lo", "hi", "q", "prior", "r", "floor", "J", "Jbi")
-    names += ("A", "Js", "K", "imax", "wmax", "b", "c", "d", "ws", "eps")
-    fair_bank_run(t, np.hstack([g, w]), c, *[p[k] for k in names], out)
+    fair_bank_run(t, np.hstack([g, w]), c, *kernel_arguments(p), out)
     ref = Emmae(cfg, full=full).run(t, g, w, c)["hypothesis_probabilities"]
     assert np.abs(ref - out).max() < 1e-12
     assert (ref.argmax(1) == out.argmax(1)).all()

@@ -382,7 +382,7 @@ def _fair_peer(res: dict[str, Any], cfg: SpacecraftConfig, run: Any, reps: int) 
         "numba_fair_bank_best_equal",
         "numba_fair_full_bank_best_equal",
     )
-    from .fair_kernel import fair_bank_inputs, jitted
+    from .fair_kernel import fair_bank_inputs, jitted, kernel_arguments
 
     try:
         kernel = jitted(cfg.wheel_count)
@@ -392,11 +392,9 @@ def _fair_peer(res: dict[str, Any], cfg: SpacecraftConfig, run: Any, reps: int) 
     z = np.hstack([run.gyro, run.wheel_speed])
     args = (run.t, run.gyro, run.wheel_speed, run.cmd)
     n = len(run.t)
-    names = ("kind", "wheel", "theta0", "lo", "hi", "q", "prior", "r", "floor", "J", "Jbi")
-    names += ("A", "Js", "K", "imax", "wmax", "b", "c", "d", "ws", "eps")
     for full, tag in ((False, "bank"), (True, "full_bank")):
         p = fair_bank_inputs(cfg, full)
-        kargs = [p[k] for k in names]
+        kargs = kernel_arguments(p)
         out = np.zeros((n, len(p["kind"])))
         kernel(run.t, z, run.cmd, *kargs, out)  # compiles on the first call
         ref = Emmae(cfg, full=full).run(*args)["hypothesis_probabilities"]

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["fair_bank_inputs", "fair_bank_run", "jitted"]
+__all__ = ["KERNEL_ARGUMENTS", "fair_bank_inputs", "fair_bank_run", "jitted", "kernel_arguments"]
 
 LN_2PI = math.log(2.0 * math.pi)
 STRIBECK_CUTOFF = 40.0
@@ -84,10 +84,7 @@ def fair_bank_run(
     F = np.zeros((ss, ss))  # noqa: N806
     FP = np.zeros((ss, ss))  # noqa: N806
     y = np.zeros(ss)
-    k1 = np.zeros(ss)
-    k2 = np.zeros(ss)
-    k3 = np.zeros(ss)
-    k4 = np.zeros(ss)
+    stages = np.zeros((4, ss))  # RK4's k1..k4
     tmp = np.zeros(ss)
     col = np.zeros(ss)
     h3 = np.zeros(3)
@@ -127,72 +124,34 @@ def fair_bank_run(
             for j in range(ss):
                 F[ss - 1, j] = 1.0 if j == ss - 1 else 0.0
             # -- RK4 (one substep), the first stage shares the torques -------
-            _deriv(x, n, J, Jbi, A, Js, tau, h3, dw, k1)
+            _deriv(x, n, J, Jbi, A, Js, tau, h3, dw, stages[0])
+            for st in range(1, 4):
+                h = dt if st == 3 else dt / 2.0
+                for i in range(ss):
+                    tmp[i] = x[i] + stages[st - 1, i] * h
+                _torques(
+                    tmp,
+                    u[step - 1],
+                    kind[k],
+                    wheel[k],
+                    n,
+                    K,
+                    imax,
+                    wmax,
+                    b,
+                    c,
+                    d,
+                    ws,
+                    eps,
+                    tau,
+                    dsp,
+                    dth,
+                )
+                _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, stages[st])
             for i in range(ss):
-                tmp[i] = x[i] + k1[i] * (dt / 2.0)
-            _torques(
-                tmp,
-                u[step - 1],
-                kind[k],
-                wheel[k],
-                n,
-                K,
-                imax,
-                wmax,
-                b,
-                c,
-                d,
-                ws,
-                eps,
-                tau,
-                dsp,
-                dth,
-            )
-            _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, k2)
-            for i in range(ss):
-                tmp[i] = x[i] + k2[i] * (dt / 2.0)
-            _torques(
-                tmp,
-                u[step - 1],
-                kind[k],
-                wheel[k],
-                n,
-                K,
-                imax,
-                wmax,
-                b,
-                c,
-                d,
-                ws,
-                eps,
-                tau,
-                dsp,
-                dth,
-            )
-            _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, k3)
-            for i in range(ss):
-                tmp[i] = x[i] + k3[i] * dt
-            _torques(
-                tmp,
-                u[step - 1],
-                kind[k],
-                wheel[k],
-                n,
-                K,
-                imax,
-                wmax,
-                b,
-                c,
-                d,
-                ws,
-                eps,
-                tau,
-                dsp,
-                dth,
-            )
-            _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, k4)
-            for i in range(ss):
-                y[i] = x[i] + (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * (dt / 6.0)
+                y[i] = x[i] + (
+                    stages[0, i] + (stages[1, i] + stages[2, i]) * 2.0 + stages[3, i]
+                ) * (dt / 6.0)
             # -- predict: P = F P F^T + diag(q), upper triangle ---------------
             p = P[k]
             for i in range(ss):
@@ -397,6 +356,19 @@ def jitted(wheels: int = 3) -> Any:
         # numba compiles at the first call and reads these globals then
         g[name] = numba.njit(inline="always", **opts)(python[name])
     return numba.njit(**opts)(getattr(fair_bank_run, "py_func", fair_bank_run))
+
+
+#: The keys of :func:`fair_bank_inputs`, in the order :func:`fair_bank_run`
+#: takes them after ``t, z, u``.
+KERNEL_ARGUMENTS = (
+    "kind", "wheel", "theta0", "lo", "hi", "q", "prior", "r", "floor", "J", "Jbi",
+    "A", "Js", "K", "imax", "wmax", "b", "c", "d", "ws", "eps",
+)  # fmt: skip
+
+
+def kernel_arguments(inputs: dict[str, Any]) -> list[Any]:
+    """:func:`fair_bank_inputs`' arrays in the kernel's argument order."""
+    return [inputs[k] for k in KERNEL_ARGUMENTS]
 
 
 def fair_bank_inputs(cfg: Any, full: bool = False) -> dict[str, Any]:
