@@ -69,22 +69,8 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         q: &SVector<f64, SS>,
     ) {
         self.x = x_next;
-        // F P Fᵀ: F P in full, then only the upper triangle of (F P) Fᵀ
-        // (symmetric by construction), mirrored
         let fp = f * self.p;
-        for i in 0..SS {
-            for j in i..SS {
-                let mut v = 0.0;
-                for k in 0..SS {
-                    v += fp[(i, k)] * f[(j, k)];
-                }
-                if i == j {
-                    v += q[i];
-                }
-                self.p[(i, j)] = v;
-                self.p[(j, i)] = v;
-            }
-        }
+        self.set_fpft(&fp, f, q, false);
     }
 
     /// [`Self::predict_diagonal`] for an augmented state whose last
@@ -110,9 +96,22 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
             }
             fp[(SS - 1, j)] = self.p[(SS - 1, j)];
         }
+        self.set_fpft(&fp, f, q, true);
+    }
+
+    /// `P ← (F P) Fᵀ + diag(q)` from `fp = F P`: only the upper triangle
+    /// (symmetric by construction), mirrored. `last_row_unit`: `F`'s last
+    /// row is `e_last`, so the last column is `fp`'s.
+    fn set_fpft(
+        &mut self,
+        fp: &SMatrix<f64, SS, SS>,
+        f: &SMatrix<f64, SS, SS>,
+        q: &SVector<f64, SS>,
+        last_row_unit: bool,
+    ) {
         for i in 0..SS {
             for j in i..SS {
-                let mut v = if j == SS - 1 {
+                let mut v = if last_row_unit && j == SS - 1 {
                     fp[(i, SS - 1)]
                 } else {
                     let mut v = 0.0;
