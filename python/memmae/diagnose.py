@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from .config import SpacecraftConfig
-from .errors import MemmaeError, TelemetryError
+from .errors import MemmaeError
 from .estimators import CAUSE_UNITS, make_estimator
 from .outputs import OutputSet
-from .telemetry import CHUNK_ROWS, JITTER, Telemetry, iter_telemetry
+from .telemetry import CHUNK_ROWS, Telemetry, check_sample_time, iter_telemetry
 
 __all__ = ["Diagnosis", "StreamingDiagnoser", "describe_size", "diagnose", "diagnose_file"]
 
@@ -202,12 +202,9 @@ def diagnose(
 
 
 def _check_dt(tel: Telemetry, config: SpacecraftConfig) -> None:
-    cfg = config.sensors.dt
-    if len(tel) > 1 and abs(tel.dt - cfg) > JITTER * cfg:
-        raise TelemetryError(
-            f"{tel.source or 'telemetry'}: the telemetry's sample time is {tel.dt:g} s (median "
-            f"time step of column t, which must be in seconds) but the configuration's "
-            f"sensors.dt is {cfg:g} s"
+    if len(tel) > 1:
+        check_sample_time(
+            tel.dt, config.sensors.dt, tel.source or "telemetry", tel.epoch is not None
         )
 
 

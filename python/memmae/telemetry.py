@@ -130,6 +130,17 @@ def _numeric(frame: Any, column: str, source: str, row0: int) -> np.ndarray:
     return values.to_numpy(dtype=float)
 
 
+def check_sample_time(dt: float, config_dt: float, source: str, iso: bool = False) -> None:
+    """Refuses telemetry whose sample time ``dt`` (the median time step, s)
+    is not the configuration's ``sensors.dt`` within :data:`JITTER`."""
+    if abs(dt - config_dt) > JITTER * config_dt:
+        unit = "ISO-8601 timestamps" if iso else "t, which must be in seconds"
+        raise TelemetryError(
+            f"{source}: the telemetry's sample time is {dt:g} s (median time step "
+            f"of {unit}) but the configuration's sensors.dt is {config_dt:g} s"
+        )
+
+
 class _Reader:
     """State carried from one chunk to the next."""
 
@@ -210,13 +221,8 @@ class _Reader:
         if self.dt is None:
             if len(steps):
                 self.dt = float(np.median(steps))
-                cfg = self.config_dt
-                if cfg is not None and abs(self.dt - cfg) > JITTER * cfg:
-                    unit = "ISO-8601 timestamps" if self.iso else "t, which must be in seconds"
-                    raise TelemetryError(
-                        f"{src}: the telemetry's sample time is {self.dt:g} s (median time step "
-                        f"of {unit}) but the configuration's sensors.dt is {cfg:g} s"
-                    )
+                if self.config_dt is not None:
+                    check_sample_time(self.dt, self.config_dt, src, bool(self.iso))
             else:
                 self.dt = self.config_dt or 0.1
         dt = self.dt
