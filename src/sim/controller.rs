@@ -12,6 +12,17 @@ use nalgebra::{SVector, Vector3};
 use crate::math::{quat_conj, quat_mul, quat_to_dcm, Quat};
 use crate::models::Spacecraft;
 
+/// The factor by which wheel commands exceed their limits (at least 1): a
+/// command over the limit is divided by it as a whole, keeping the torque's
+/// direction.
+pub fn saturation_scale<const N: usize>(cmd: &SVector<f64, N>, limits: &SVector<f64, N>) -> f64 {
+    let mut scale: f64 = 1.0;
+    for i in 0..N {
+        scale = scale.max(libm::fabs(cmd[i]) / limits[i]);
+    }
+    scale
+}
+
 /// Controller gains (diagonal, body axes).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerGains {
@@ -101,10 +112,7 @@ impl<const N: usize> AttitudeController<N> {
         // The wheels' reaction on the body is `−A τ_wheel` (SPEC §3), so the
         // wheel torques that give the body torque `tau` are `−Aᵀ(AAᵀ)⁻¹ tau`.
         let mut cmd = -(allocation * tau);
-        let mut scale: f64 = 1.0;
-        for i in 0..N {
-            scale = scale.max(libm::fabs(cmd[i]) / self.limits[i]);
-        }
+        let scale = saturation_scale(&cmd, &self.limits);
         if scale > 1.0 {
             cmd /= scale;
         } else {

@@ -29,6 +29,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+use super::controller::saturation_scale;
 use crate::estimators::{Decision, Report, WheelState};
 use crate::models::wheel::friction_torque;
 use crate::models::{Cause, Spacecraft};
@@ -188,11 +189,8 @@ impl<const N: usize> Reconfiguration<N> {
         wheel_speed: &SVector<f64, N>,
     ) -> SVector<f64, N> {
         let mut cmd = -(self.allocation * tau);
-        let mut scale: f64 = 1.0;
-        for i in 0..N {
-            let limit = sc.wheels()[i].max_torque();
-            scale = scale.max(libm::fabs(cmd[i]) / limit);
-        }
+        let limits = SVector::<f64, N>::from_fn(|i, _| sc.wheels()[i].max_torque());
+        let scale = saturation_scale(&cmd, &limits);
         if scale > 1.0 {
             cmd /= scale;
         }
