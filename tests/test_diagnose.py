@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from memmae import SpacecraftConfig, TelemetryError, get_scenario
 from memmae.cli import main
-from memmae.diagnose import StreamingDiagnoser, diagnose
+from memmae.diagnosis import StreamingDiagnoser, diagnose
 from memmae.metrics import detection_metrics
 from memmae.telemetry import read_telemetry
 

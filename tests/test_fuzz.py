@@ -26,7 +26,7 @@ from pathlib import Path
 import memmae
 import numpy as np
 from memmae.cli import main
-from memmae.diagnose import diagnose
+from memmae.diagnosis import diagnose
 from memmae.errors import MemmaeError
 from memmae.telemetry import read_telemetry
 

@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 from memmae import SpacecraftConfig
 from memmae.cli import main
-from memmae.diagnose import diagnose
+from memmae.diagnosis import diagnose
 from memmae.errors import ConfigError, InputError, TelemetryError
 from memmae.telemetry import iter_telemetry, read_telemetry
 

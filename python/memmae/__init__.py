@@ -9,7 +9,7 @@ from __future__ import annotations
 from . import _core
 from ._core import Diagnoser, Emmae, Memmae, Rls, Step
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
-from .diagnose import StreamingDiagnoser, diagnose, diagnose_file
+from .diagnosis import StreamingDiagnoser, diagnose, diagnose_file
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
 from .estimators import make_estimator
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario

@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import MemmaeError
 
@@ -21,6 +22,10 @@ __all__ = ["main"]
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # type: ignore[override]
         raise _UsageError(message)
 
@@ -29,14 +34,33 @@ class _UsageError(Exception):
     pass
 
 
-def _spacecraft(arg: str):
-    from .config import SpacecraftConfig
+class _Formatter(argparse.HelpFormatter):
+    """Shows each option's default (``(default: 0)``) where it has one."""
 
-    if arg in ("reference", "pyramid4"):
-        return SpacecraftConfig.preset(arg)
-    if arg.endswith(".toml") or Path(arg).exists():
-        return SpacecraftConfig.load(arg)
-    raise MemmaeError(f"--spacecraft: expected reference, pyramid4 or a .toml file, got {arg!r}")
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            "default" not in text
+            and action.default not in (None, False, argparse.SUPPRESS)
+            and not action.required
+            and action.option_strings
+        ):
+            text += " (default: %(default)s)"
+        return text
+
+
+def _spacecraft(arg: str, option: str = "--spacecraft"):
+    from .config import PRESETS, SpacecraftConfig
+
+    if arg in PRESETS or arg.endswith(".toml") or Path(arg).exists():
+        return SpacecraftConfig.resolve(arg)
+    raise MemmaeError(f"{option}: expected {', '.join(PRESETS)} or a .toml file, got {arg!r}")
+
+
+def _input_path(arg: str) -> Path | None:
+    """``arg`` as a path when it names a file (a preset name does not)."""
+    p = Path(arg)
+    return p if p.exists() else None
 
 
 def _non_negative_int(s: str) -> int:
@@ -103,21 +127,43 @@ def _rate(s: str) -> float:
 
 
 def _cmd_diagnose(args: argparse.Namespace) -> int:
-    from .config import SpacecraftConfig
-    from .diagnose import diagnose_file
+    from .diagnosis import diagnose_file
     from .estimators import has_option
 
-    cfg = SpacecraftConfig.load(args.config)
+    cfg = _spacecraft(args.config, "--config")
     options = {}
     if args.false_alarm_rate is not None:
         if not has_option(args.method, "false_alarm_rate"):
             raise MemmaeError(f"--false-alarm-rate: not an option of --method {args.method}")
         options["false_alarm_rate"] = args.false_alarm_rate
     result = diagnose_file(
-        args.telemetry, cfg, args.out, args.method, inputs=(args.config,), **options
+        args.telemetry,
+        cfg,
+        args.out,
+        args.method,
+        columns=args.columns,
+        inputs=(_input_path(args.config), args.columns),
+        **options,
     )
     for line in result.summary():
         print(line)
+    return 0
+
+
+def _cmd_config_template(args: argparse.Namespace) -> int:
+    from .config import template
+
+    text = template(args.spacecraft)
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    from .outputs import OutputSet
+
+    out: Path = args.out
+    with OutputSet(out.parent, (out.name,), ()) as files:
+        files.path(out.name).write_text(text, encoding="utf-8")
+        files.commit()
+    print(f"wrote {out}", file=sys.stderr)
     return 0
 
 
@@ -220,8 +266,25 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_reproduce)
 
     d = sub.add_parser("diagnose", help="diagnose recorded telemetry (CSV or Parquet)")
-    d.add_argument("telemetry", type=Path, help="telemetry .csv or .parquet (SPEC 7 columns)")
-    d.add_argument("--config", required=True, type=Path, help="spacecraft .toml")
+    d.add_argument(
+        "telemetry",
+        type=Path,
+        help="telemetry .csv or .parquet (columns t, wx..wz, rwI_speed, rwI_cmd; SI units)",
+    )
+    d.add_argument(
+        "--config",
+        "--spacecraft",
+        dest="config",
+        required=True,
+        help="the spacecraft that flew it: reference, pyramid4 or FILE.toml",
+    )
+    d.add_argument(
+        "--columns",
+        type=Path,
+        default=None,
+        help="column and unit mapping TOML for telemetry in other names or units "
+        "(rpm, deg/s, mN m, ms, ISO timestamps)",
+    )
     d.add_argument("--method", choices=["memmae", "emmae", "emmae-full"], default="memmae")
     d.add_argument(
         "--false-alarm-rate",
@@ -238,6 +301,20 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="fewer repetitions")
     b.add_argument("--json", type=Path, default=None, help="write the results to this JSON file")
     b.set_defaults(func=_cmd_bench)
+
+    g = sub.add_parser("config", help="spacecraft configuration files")
+    gsub = g.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    t = gsub.add_parser(
+        "template",
+        help="write a commented spacecraft TOML to edit",
+        description="Write a commented spacecraft TOML (every key, its unit and default) "
+        "to edit for your own spacecraft.",
+    )
+    t.add_argument(
+        "--spacecraft", default="reference", help="preset to start from: reference, pyramid4"
+    )
+    t.add_argument("--out", type=Path, default=None, help="file to write (default: stdout)")
+    t.set_defaults(func=_cmd_config_template)
 
     c = sub.add_parser("campaign", help="Monte Carlo campaign over random fault scenarios")
     c.add_argument("--runs", type=_non_negative_int, required=True)

@@ -54,9 +54,11 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python < 3.11 only
     import tomli as tomllib
 
-__all__ = ["SensorConfig", "SpacecraftConfig", "WheelConfig"]
+__all__ = ["KEYS", "PRESETS", "SensorConfig", "SpacecraftConfig", "WheelConfig", "template"]
 
 RPM = math.pi / 30.0
+#: The built-in spacecraft, by name.
+PRESETS = ("reference", "pyramid4")
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,22 @@ class SpacecraftConfig:
                 f"unknown spacecraft preset {name!r} (expected reference or pyramid4)"
             )
         return presets[name]()
+
+    @classmethod
+    def resolve(cls, spec: SpacecraftConfig | str | Path) -> SpacecraftConfig:
+        """A configuration from itself, a preset name (``reference``,
+        ``pyramid4``) or the path of a TOML file."""
+        if isinstance(spec, SpacecraftConfig):
+            return spec
+        if isinstance(spec, str) and spec in PRESETS:
+            return cls.preset(spec)
+        p = Path(spec)
+        if p.suffix == ".toml" or p.exists():
+            return cls.load(p)
+        raise ConfigError(
+            f"expected a spacecraft preset ({', '.join(PRESETS)}) or a .toml file, "
+            f"got {str(spec)!r}"
+        )
 
     @property
     def wheel_count(self) -> int:
@@ -284,6 +302,135 @@ class SpacecraftConfig:
             col("stribeck_speed"),
             sign_eps=self.sign_eps,
         )
+
+
+# -- documentation of every key ------------------------------------------------
+
+#: Every physical key of the spacecraft TOML: ``(table, key, unit, meaning,
+#: accepted range)``; the ranges are the core's checks. The screening keys
+#: of ``[sensors]`` and the ``[detector]`` / ``[diagnoser]`` tuning come
+#: from the core's option table (``memmae.estimators.OPTIONS``).
+KEYS: tuple[tuple[str, str, str, str, str], ...] = (
+    (
+        "spacecraft",
+        "inertia",
+        "kg m^2",
+        "inertia of the whole spacecraft, wheels included, in body axes",
+        "symmetric, positive definite, principal moments in [1e-5, 1e9]",
+    ),
+    (
+        "spacecraft",
+        "sign_eps",
+        "rad/s",
+        "width of the smooth sign tanh(w / sign_eps) in the friction model",
+        "[1e-6, 100]",
+    ),
+    ("wheels", "axis", "-", "spin axis in body axes", "unit vector"),
+    ("wheels", "inertia", "kg m^2", "rotor inertia about the spin axis", "[1e-7, 10]"),
+    ("wheels", "motor_constant", "N m/A", "motor torque constant K", "[1e-5, 10]"),
+    (
+        "wheels",
+        "max_current",
+        "A",
+        "largest motor current; the torque limit is motor_constant * max_current",
+        "[1e-3, 1000]",
+    ),
+    ("wheels", "max_speed", "rad/s", "largest wheel speed", "[1, 10000]"),
+    ("wheels", "viscous", "N m s/rad", "viscous friction coefficient b", "[0, 0.1]"),
+    ("wheels", "coulomb", "N m", "Coulomb friction torque c", "[0, 10]"),
+    ("wheels", "stribeck", "N m", "extra static friction at rest (Stribeck)", "[0, 10]"),
+    (
+        "wheels",
+        "stribeck_speed",
+        "rad/s",
+        "speed over which the Stribeck term decays",
+        "[1e-3, 10000]",
+    ),
+    ("sensors", "dt", "s", "sample time of the telemetry and of the estimators", "[1e-4, 100]"),
+    ("sensors", "gyro_noise", "rad/s", "gyro white-noise standard deviation per sample", "(0, 1]"),
+    ("sensors", "gyro_bias", "rad/s", "constant gyro bias per axis", "[-1, 1]"),
+    (
+        "sensors",
+        "wheel_speed_noise",
+        "rad/s",
+        "tachometer noise standard deviation per sample",
+        "(0, 100]",
+    ),
+    ("sensors", "attitude_noise", "rad", "attitude sensor noise (simulator only)", "[0, 1]"),
+)
+
+
+def _inline(v: Any) -> str:
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_inline(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)  # shortest text that reads back to the same float
+    import tomli_w
+
+    return tomli_w.dumps({"v": v}).strip()[4:]
+
+
+def _toml_value(key: str, value: Any) -> str:
+    return f"{key} = {_inline(value)}"
+
+
+def _comment(unit: str, meaning: str, accepted: str) -> str:
+    import textwrap
+
+    unit = "" if unit in ("-", "") else f" [{unit}]"
+    text = (
+        f"{meaning}{unit}; {accepted}"
+        if accepted.startswith("used by")
+        else (f"{meaning}{unit}; accepted: {accepted}")
+    )
+    return "\n".join(textwrap.wrap(text, 78, initial_indent="# ", subsequent_indent="#   "))
+
+
+def template(spacecraft: SpacecraftConfig | str = "reference") -> str:
+    """A commented spacecraft TOML (``memmae config template``): every key
+    with its unit, meaning, accepted range and the preset's value, and the
+    estimator tuning commented out at its defaults. Reading it back gives
+    the preset exactly."""
+    from .estimators import OPTIONS
+
+    name = spacecraft if isinstance(spacecraft, str) else "custom"
+    sc = SpacecraftConfig.resolve(spacecraft)
+    doc = sc.to_dict()
+    keys = {(t, k): (u, m, r) for t, k, u, m, r in KEYS}
+    out = [
+        f"# memmae spacecraft configuration, from the {name} preset.",
+        "# SI units; wheels in order (the first [[wheels]] table is RW1). Every key",
+        "# is optional and defaults to the reference spacecraft's value; a file",
+        "# without [[wheels]] gets the reference triad along x, y, z.",
+        "",
+        "[spacecraft]",
+    ]
+
+    def table(name: str, values: dict[str, Any]) -> None:
+        for k, v in values.items():
+            if (name, k) in keys:
+                out.append(_comment(*keys[(name, k)]))
+            else:
+                o = next(o for o in OPTIONS if o["key"] == k and o["table"] == name)
+                out.append(_comment(o["unit"], o["doc"], "used by the estimators' screen"))
+            out.append(_toml_value(k, v))
+
+    table("spacecraft", doc["spacecraft"])
+    for i, w in enumerate(doc["wheels"], start=1):
+        out += ["", f"[[wheels]]  # RW{i}"]
+        table("wheels", w)
+    out += ["", "[sensors]"]
+    table("sensors", doc["sensors"])
+    for name in ("detector", "diagnoser"):
+        out += ["", f"[{name}]  # estimator tuning; uncomment a key to change it"]
+        for o in OPTIONS:
+            if o["table"] != name:
+                continue
+            out.append(_comment(o["unit"], o["doc"], "used by " + ", ".join(o["methods"])))
+            value = doc.get(name, {}).get(o["key"], o["default"])
+            line = _toml_value(o["key"], value)
+            out.append(line if o["key"] in doc.get(name, {}) else f"# {line}")
+    return "\n".join(out) + "\n"
 
 
 # -- validation helpers ------------------------------------------------------

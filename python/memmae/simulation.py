@@ -19,6 +19,7 @@ from . import _core
 from .config import SpacecraftConfig
 from .errors import InputError
 from .scenarios import FaultSpec, Maneuver, Scenario
+from .telemetry import csv_times
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -170,7 +171,7 @@ class SimRun:
         import pandas as pd
 
         a, n = self.arrays, self.wheel_count
-        cols: dict[str, np.ndarray] = {"t": a["t"]}
+        cols: dict[str, np.ndarray] = {"t": csv_times(a["t"])}
         for i, c in enumerate(("wx", "wy", "wz")):
             cols[c] = a["gyro"][:, i]
         for i in range(4):
@@ -186,7 +187,7 @@ class SimRun:
         import pandas as pd
 
         a, n = self.arrays, self.wheel_count
-        cols: dict[str, np.ndarray] = {"t": a["t"]}
+        cols: dict[str, np.ndarray] = {"t": csv_times(a["t"])}
         for i in range(4):
             cols[f"q{i + 1}"] = a["q_true"][:, i]
         for i, c in enumerate(("wx", "wy", "wz")):

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from .columns import ColumnMap
 from .errors import TelemetryError
 
 __all__ = ["Telemetry", "iter_telemetry", "read_telemetry"]
@@ -47,6 +48,14 @@ JITTER = 0.01
 #: Rows per chunk of :func:`iter_telemetry`.
 CHUNK_ROWS = 50_000
 _NA = ["", "nan", "NaN", "NA"]
+#: Decimals of the times written to CSV (ns): ``k * dt`` is written as
+#: ``14.1``, not ``14.100000000000001``. Parquet and JSON keep every bit.
+TIME_DECIMALS = 9
+
+
+def csv_times(t: Any) -> np.ndarray:
+    """Times for a CSV file people read: on the sample grid, to the ns."""
+    return np.round(np.asarray(t, dtype=float), TIME_DECIMALS)
 
 
 @dataclass
@@ -112,10 +121,13 @@ def _check_columns(columns: list[str], source: str, wheels: int | None) -> tuple
     return n, quats
 
 
-def _numeric(frame: Any, column: str, source: str, row0: int) -> np.ndarray:
+def _numeric(frame: Any, column: str, source: str, row0: int, label: str = "") -> np.ndarray:
+    """Column ``column`` of ``frame`` as floats; errors name ``label``
+    (the file's own name of the column) or ``column``."""
     import pandas as pd
 
     col = frame[column]
+    column = label or column
     if pd.api.types.is_bool_dtype(col.dtype):
         raise TelemetryError(f"{source}: column {column}: boolean values, expected numbers")
     if pd.api.types.is_numeric_dtype(col.dtype):
@@ -144,8 +156,16 @@ def check_sample_time(dt: float, config_dt: float, source: str, iso: bool = Fals
 class _Reader:
     """State carried from one chunk to the next."""
 
-    def __init__(self, source: str, wheels: int | None, dt: float | None) -> None:
+    def __init__(
+        self,
+        source: str,
+        wheels: int | None,
+        dt: float | None,
+        columns: ColumnMap | None = None,
+    ) -> None:
         self.source = source
+        self.map = columns or ColumnMap()
+        self.positions: list[int] = []
         self.wheels = wheels
         self.config_dt = dt
         self.row = 1
@@ -160,16 +180,43 @@ class _Reader:
         self.n = 0
         self.quats: list[str] = []
 
-    def header(self, columns: list[str]) -> None:
-        self.columns = [str(c).strip() for c in columns]
-        self.n, self.quats = _check_columns(self.columns, self.source, self.wheels)
+    def header(self, columns: list[Any]) -> None:
+        names = [str(c).strip() for c in columns]
+        m = self.map
+        for src in m.rename:
+            if src not in names:
+                shown = ", ".join(names[:8]) + (", ..." if len(names) > 8 else "")
+                raise TelemetryError(
+                    f"{self.source}: column {src!r} named in {m.source} is not in the file "
+                    f"(its columns: {shown})"
+                )
+        # a mapped column replaces an unmapped one of memmae's name
+        targets = set(m.rename.values())
+        self.positions = [i for i, c in enumerate(names) if c in m.rename or c not in targets]
+        self.columns = [m.rename.get(names[i], names[i]) for i in self.positions]
+        try:
+            self.n, self.quats = _check_columns(self.columns, self.source, self.wheels)
+        except TelemetryError as e:
+            if "missing column" not in str(e):
+                raise
+            raise TelemetryError(
+                f"{e}; columns of other names or units can be mapped (--columns FILE, "
+                "memmae.columns.ColumnMap)"
+            ) from None
         names = ["wx", "wy", "wz"] + [f"rw{i}_speed" for i in range(1, self.n + 1)]
         self.seen_value = dict.fromkeys(names, False)
+
+    def _values(self, frame: Any, column: str) -> np.ndarray:
+        """Column ``column`` (memmae's name) in SI units."""
+        v = _numeric(frame, column, self.source, self.row, self.map.file_column(column))
+        f = self.map.factor(column)
+        return v if f == 1.0 else v * f
 
     def _time(self, frame: Any) -> np.ndarray:
         import pandas as pd
 
         src, row0 = self.source, self.row
+        tname = self.map.file_column("t")
         col = frame["t"]
         if self.iso is None:
             first = col.dropna()
@@ -179,16 +226,21 @@ class _Reader:
                 and pd.isna(pd.to_numeric(pd.Series([first]), errors="coerce")).all()
                 and re.match(r"\s*\d{4}-\d{2}-\d{2}", first) is not None
             ) or pd.api.types.is_datetime64_any_dtype(col.dtype)
+        if not self.iso and self.map.iso:
+            raise TelemetryError(
+                f"{src}: row {row0}, column {tname}: {col.iloc[0]!r} is not an ISO-8601 "
+                f'timestamp (time.unit = "iso" in {self.map.source})'
+            )
         if not self.iso:
-            t = _numeric(frame, "t", src, row0)
+            t = self._values(frame, "t")
         else:
             ts = pd.to_datetime(col, utc=True, format="ISO8601", errors="coerce")
             bad = ts.isna()
             if bad.any():
                 k = int(np.flatnonzero(bad.to_numpy())[0])
                 raise TelemetryError(
-                    f"{src}: row {row0 + k}, column t: {col.iloc[k]!r} is neither a number "
-                    "of seconds nor an ISO-8601 timestamp"
+                    f"{src}: row {row0 + k}, column {tname}: {col.iloc[k]!r} is neither a "
+                    "number of seconds nor an ISO-8601 timestamp"
                 )
             ns = ts.to_numpy(dtype="datetime64[ns]").astype(np.int64)
             if self.epoch_ns is None:
@@ -198,15 +250,18 @@ class _Reader:
         bad_t = np.flatnonzero(~np.isfinite(t))
         if len(bad_t):
             raise TelemetryError(
-                f"{src}: row {row0 + bad_t[0]}, column t: missing or non-finite time "
+                f"{src}: row {row0 + bad_t[0]}, column {tname}: missing or non-finite time "
                 "(t must be in seconds, or ISO-8601 timestamps)"
             )
         return t
 
     def chunk(self, frame: Any) -> Telemetry:
         src, row0 = self.source, self.row
-        frame.columns = self.columns
+        if len(self.positions) != len(frame.columns):
+            frame = frame.iloc[:, self.positions]
+        frame = frame.set_axis(self.columns, axis=1)
         t = self._time(frame)
+        tname = self.map.file_column("t")
         full = t if self.prev_t is None else np.concatenate([[self.prev_t], t])
         steps = np.diff(full)
         offset = 0 if self.prev_t is None else 1  # steps[j] ends at row row0 + j + 1 - offset
@@ -216,7 +271,8 @@ class _Reader:
             k = j + 1 - offset
             what = "duplicated" if steps[j] == 0 else "decreasing"
             raise TelemetryError(
-                f"{src}: row {row0 + k}, column t: {what} time {full[j + 1]!r} after {full[j]!r}"
+                f"{src}: row {row0 + k}, column {tname}: {what} time {full[j + 1]!r} "
+                f"after {full[j]!r}"
             )
         if self.dt is None:
             if len(steps):
@@ -233,7 +289,7 @@ class _Reader:
         if len(irregular):
             j = int(irregular[0])
             raise TelemetryError(
-                f"{src}: row {row0 + j + 1 - offset}, column t: time step {steps[j]!r} s is "
+                f"{src}: row {row0 + j + 1 - offset}, column {tname}: time step {steps[j]!r} s is "
                 f"neither the sample time {dt!r} s (within 1 %) nor a whole number of samples"
             )
         big = ratio[ratio > 1.5]
@@ -241,15 +297,11 @@ class _Reader:
         missing = int(np.round(big).sum()) - gaps
 
         n = self.n
-        gyro = np.column_stack([_numeric(frame, c, src, row0) for c in ("wx", "wy", "wz")])
-        speed = np.column_stack(
-            [_numeric(frame, f"rw{i}_speed", src, row0) for i in range(1, n + 1)]
-        )
-        cmd = np.column_stack([_numeric(frame, f"rw{i}_cmd", src, row0) for i in range(1, n + 1)])
+        gyro = np.column_stack([self._values(frame, c) for c in ("wx", "wy", "wz")])
+        speed = np.column_stack([self._values(frame, f"rw{i}_speed") for i in range(1, n + 1)])
+        cmd = np.column_stack([self._values(frame, f"rw{i}_cmd") for i in range(1, n + 1)])
         attitude = (
-            np.column_stack([_numeric(frame, c, src, row0) for c in self.quats])
-            if self.quats
-            else None
+            np.column_stack([self._values(frame, c) for c in self.quats]) if self.quats else None
         )
         for j, c in enumerate(("wx", "wy", "wz")):
             self.seen_value[c] = self.seen_value[c] or bool((~np.isnan(gyro[:, j])).any())
@@ -288,7 +340,9 @@ class _Reader:
             raise TelemetryError(f"{self.source}: no data rows")
         for c, seen in self.seen_value.items():
             if not seen:
-                raise TelemetryError(f"{self.source}: column {c}: no value in any row")
+                raise TelemetryError(
+                    f"{self.source}: column {self.map.file_column(c)}: no value in any row"
+                )
 
 
 def _csv_header(p: Path, source: str) -> list[str]:
@@ -302,22 +356,118 @@ def _csv_header(p: Path, source: str) -> list[str]:
     return header
 
 
+#: What :func:`read_telemetry` and :func:`iter_telemetry` read: a file
+#: path, a pandas DataFrame, a mapping of column names (``"t"``, ``"wx"``,
+#: ``"rw1_speed"``, ...) or of arrays (``t`` (n,), ``gyro`` (n, 3),
+#: ``wheel_speed`` (n, N), ``cmd`` (n, N)) to values, or the tuple
+#: ``(t, gyro, wheel_speed, cmd)``.
+TelemetrySource = Any
+
+_ARRAY_KEYS = ("t", "gyro", "wheel_speed", "cmd")
+
+
+def _frame_from_arrays(data: Any) -> Any:
+    """A DataFrame with memmae's columns from arrays (see :data:`TelemetrySource`)."""
+    import pandas as pd
+
+    if isinstance(data, tuple):
+        if len(data) != 4:
+            raise TelemetryError(
+                f"telemetry: expected the tuple (t, gyro, wheel_speed, cmd), got {len(data)} items"
+            )
+        data = dict(zip(_ARRAY_KEYS, data))
+    if not any(k in data for k in ("gyro", "wheel_speed", "cmd")):
+        return pd.DataFrame({str(k): np.asarray(v) for k, v in data.items()})
+    for k in data:
+        if k not in (*_ARRAY_KEYS, "attitude"):
+            raise TelemetryError(
+                f"telemetry: unknown array {k!r} (expected t, gyro, wheel_speed, cmd, attitude)"
+            )
+    cols: dict[str, Any] = {}
+    t = np.asarray(data.get("t"))
+    if "t" not in data or t.ndim != 1:
+        raise TelemetryError("telemetry: t: expected a 1-D array of times (s)")
+    cols["t"] = t
+    width = {"gyro": 3, "attitude": 4}
+    names = {
+        "gyro": lambda j: ("wx", "wy", "wz")[j],
+        "wheel_speed": lambda j: f"rw{j + 1}_speed",
+        "cmd": lambda j: f"rw{j + 1}_cmd",
+        "attitude": lambda j: f"q{j + 1}",
+    }
+    wheels = []
+    for key, name in names.items():
+        if key not in data:
+            if key == "attitude":
+                continue
+            raise TelemetryError(f"telemetry: missing array {key}")
+        a = np.asarray(data[key], dtype=float)
+        if a.ndim != 2 or a.shape[0] != len(t) or (key in width and a.shape[1] != width[key]):
+            want = f"({len(t)}, {width[key]})" if key in width else f"({len(t)}, N)"
+            raise TelemetryError(f"telemetry: {key}: expected shape {want}, got {a.shape}")
+        if key not in width:
+            wheels.append(a.shape[1])
+        for j in range(a.shape[1]):
+            cols[name(j)] = a[:, j]
+    if wheels[0] != wheels[1]:
+        raise TelemetryError(
+            f"telemetry: wheel_speed has {wheels[0]} wheels but cmd has {wheels[1]}"
+        )
+    return pd.DataFrame(cols)
+
+
 def iter_telemetry(
-    path: str | Path,
+    source: TelemetrySource,
     wheels: int | None = None,
     dt: float | None = None,
     chunk_rows: int = CHUNK_ROWS,
+    *,
+    columns: ColumnMap | str | Path | None = None,
 ) -> Iterator[Telemetry]:
-    """The file as consecutive :class:`Telemetry` chunks of at most
-    ``chunk_rows`` rows. ``wheels`` checks N; ``dt`` (the configuration's
-    ``sensors.dt``, s) checks the telemetry's sample time. A check that
-    needs the whole file (a column without any value) fails after the last
-    chunk."""
+    """The telemetry as consecutive :class:`Telemetry` chunks of at most
+    ``chunk_rows`` rows.
+
+    Args:
+        source: a ``.csv`` or ``.parquet`` path, a pandas DataFrame, or
+            arrays (see :data:`TelemetrySource`).
+        wheels: the configuration's wheel count N, checked against the columns.
+        dt: the configuration's ``sensors.dt`` (s), checked against the
+            telemetry's median time step.
+        chunk_rows: rows per chunk (bounded memory for files of any size).
+        columns: a :class:`~memmae.columns.ColumnMap` or the path of its
+            TOML file, for columns of other names or units.
+
+    A check that needs the whole telemetry (a column without any value)
+    fails after the last chunk."""
     import pandas as pd
 
-    p = Path(path)
+    cmap = ColumnMap.load(columns) if isinstance(columns, (str, Path)) else columns
+    if isinstance(source, (str, Path)):
+        yield from _iter_file(Path(source), wheels, dt, chunk_rows, cmap)
+        return
+    if isinstance(source, pd.DataFrame):
+        frame, name = source, "DataFrame"
+    elif isinstance(source, (dict, tuple)) or hasattr(source, "keys"):
+        frame, name = _frame_from_arrays(source), "arrays"
+    else:
+        raise TelemetryError(
+            "telemetry: expected a file path, a pandas DataFrame or arrays "
+            f"(t, gyro, wheel_speed, cmd), got {type(source).__name__}"
+        )
+    reader = _Reader(name, wheels, dt, cmap)
+    reader.header(list(frame.columns))
+    for a in range(0, len(frame), chunk_rows):
+        yield reader.chunk(frame.iloc[a : a + chunk_rows])
+    reader.finish()
+
+
+def _iter_file(
+    p: Path, wheels: int | None, dt: float | None, chunk_rows: int, cmap: ColumnMap | None
+) -> Iterator[Telemetry]:
+    import pandas as pd
+
     source = str(p)
-    reader = _Reader(source, wheels, dt)
+    reader = _Reader(source, wheels, dt, cmap)
     try:
         if p.suffix.lower() in (".parquet", ".pq"):
             import pyarrow.parquet as pq
@@ -330,7 +480,8 @@ def iter_telemetry(
                 if batch.num_rows:
                     yield reader.chunk(batch.to_pandas())
         else:
-            reader.header(_csv_header(p, source))
+            header = _csv_header(p, source)
+            reader.header(header)
             chunks = pd.read_csv(
                 p,
                 dtype=str,
@@ -343,7 +494,7 @@ def iter_telemetry(
                 for frame in chunks:
                     if len(frame) == 0:
                         continue
-                    if len(frame.columns) != len(reader.columns):
+                    if len(frame.columns) != len(header):
                         raise TelemetryError(f"{source}: the rows do not match the header")
                     yield reader.chunk(frame)
     except FileNotFoundError:
@@ -361,11 +512,17 @@ def iter_telemetry(
 
 
 def read_telemetry(
-    path: str | Path, wheels: int | None = None, dt: float | None = None
+    source: TelemetrySource,
+    wheels: int | None = None,
+    dt: float | None = None,
+    *,
+    columns: ColumnMap | str | Path | None = None,
 ) -> Telemetry:
-    """Reads a whole ``.csv`` or ``.parquet`` telemetry file; ``wheels``
-    checks N and ``dt`` (s) the sample time (see :func:`iter_telemetry`)."""
-    parts = list(iter_telemetry(path, wheels, dt))
+    """The whole telemetry from a file, a DataFrame or arrays, converted to
+    SI (arguments as :func:`iter_telemetry`)."""
+    if isinstance(source, Telemetry):
+        return source
+    parts = list(iter_telemetry(source, wheels, dt, columns=columns))
     if len(parts) == 1:
         return parts[0]
     first = parts[0]

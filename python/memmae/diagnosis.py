@@ -1,8 +1,9 @@
-"""Diagnosing recorded telemetry: events, per-sample status, a figure and a
-human summary (``memmae diagnose``).
+"""Diagnosing recorded telemetry: events, per-sample status, a JSON record,
+a figure and a human summary (``memmae diagnose``).
 
-Works on any telemetry in the SPEC 7 format with the spacecraft
-configuration beside it; nothing about the truth is used.
+Works on any telemetry in memmae's format (or mapped to it with a
+:class:`~memmae.columns.ColumnMap`) with the spacecraft configuration that
+flew it; nothing about the truth is used.
 """
 
 from __future__ import annotations
@@ -13,16 +14,25 @@ from typing import Any
 
 import numpy as np
 
+from .columns import ColumnMap
 from .config import SpacecraftConfig
 from .errors import MemmaeError
 from .estimators import CAUSE_UNITS, make_estimator
 from .outputs import OutputSet
-from .telemetry import CHUNK_ROWS, Telemetry, check_sample_time, iter_telemetry
+from .telemetry import (
+    CHUNK_ROWS,
+    Telemetry,
+    TelemetrySource,
+    check_sample_time,
+    csv_times,
+    iter_telemetry,
+    read_telemetry,
+)
 
 __all__ = ["Diagnosis", "StreamingDiagnoser", "describe_size", "diagnose", "diagnose_file"]
 
 #: The files of ``memmae diagnose``.
-OUTPUT_NAMES = ("events.csv", "status.csv", "report.png")
+OUTPUT_NAMES = ("events.csv", "status.csv", "diagnosis.json", "report.png")
 #: Rows of a long file kept for the figure (between this and twice it).
 PLOT_POINTS = 20_000
 
@@ -89,7 +99,56 @@ class Diagnosis:
         """``events.csv`` as a DataFrame."""
         import pandas as pd
 
-        return pd.DataFrame(self.events, columns=EVENT_COLUMNS)
+        frame = pd.DataFrame(self.events, columns=EVENT_COLUMNS)
+        frame["t"] = csv_times(frame["t"])
+        return frame
+
+    def to_dict(self) -> dict[str, Any]:
+        """``diagnosis.json``: what was read, what the screen rejected, every
+        event at full precision and the summary lines (JSON ``null`` where a
+        value does not apply)."""
+        from . import __version__
+
+        def num(v: Any) -> Any:
+            return None if v is None or not np.isfinite(v) else float(v)
+
+        tel = self.telemetry
+        return {
+            "memmae_version": __version__,
+            "method": self.method,
+            "telemetry": {
+                "source": tel.source,
+                "rows": self.rows,
+                "wheels": tel.wheel_count,
+                "dt": tel.dt,
+                "epoch": tel.epoch,
+                "gaps": self.gaps,
+                "missing_samples": self.missing_samples,
+                "nan_rows": self.nan_rows,
+            },
+            "skipped_samples": self.skipped,
+            "screen": dict(self.screen),
+            "events": [
+                {
+                    "t": float(t),
+                    "wheel": int(w),
+                    "event": ev,
+                    "cause": cause,
+                    "probability": num(p),
+                    "estimate": num(est),
+                    "estimate_std": num(std),
+                }
+                for t, w, ev, cause, p, est, std in self.events
+            ],
+            "summary": self.summary(),
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        """Writes :meth:`to_dict` as JSON."""
+        import json
+
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        Path(path).write_text(text + "\n", encoding="utf-8")
 
     def summary(self) -> list[str]:
         """One line per wheel event, for people."""
@@ -137,13 +196,15 @@ class Diagnosis:
         return lines
 
     def write(self, out: str | Path, inputs: tuple[Path | None, ...] = ()) -> list[Path]:
-        """``events.csv``, ``status.csv`` and ``report.png`` into ``out``,
-        all or none (see :mod:`memmae.outputs`)."""
+        """``events.csv``, ``status.csv``, ``diagnosis.json`` and
+        ``report.png`` into ``out``, all or none (see :mod:`memmae.outputs`);
+        ``inputs`` are paths the outputs must not overwrite."""
         from .plots import plot_diagnosis
 
         with OutputSet(out, OUTPUT_NAMES, inputs) as files:
             self.events_frame().to_csv(files.path("events.csv"), index=False)
             self.status.to_csv(files.path("status.csv"), index=False)
+            self.write_json(files.path("diagnosis.json"))
             plot_diagnosis(self, files.path("report.png"))
             return files.commit()
 
@@ -153,7 +214,7 @@ def _status(tel: Telemetry, r: dict[str, Any]) -> Any:
     import pandas as pd
 
     n = tel.wheel_count
-    cols: dict[str, Any] = {"t": tel.t, "mode": r["mode"]}
+    cols: dict[str, Any] = {"t": csv_times(tel.t), "mode": r["mode"]}
     for i in range(n):
         cols[f"rw{i + 1}_flagged"] = r["flagged"][:, i].astype(np.int8)
     states = np.array(WHEEL_STATES)
@@ -175,15 +236,36 @@ def _run(est: Any, tel: Telemetry) -> dict[str, Any]:
 
 
 def diagnose(
-    telemetry: Telemetry,
-    config: SpacecraftConfig,
+    telemetry: Telemetry | TelemetrySource,
+    config: SpacecraftConfig | str | Path,
     method: str = "memmae",
+    *,
+    columns: ColumnMap | str | Path | None = None,
     **options: Any,
 ) -> Diagnosis:
-    """Runs the estimator over the whole telemetry in Rust (in memory; for
-    a file of any size use :func:`diagnose_file`). The telemetry's sample
-    time must be the configuration's ``sensors.dt``."""
-    tel = telemetry
+    """Diagnoses telemetry in memory (for a file of any size, in bounded
+    memory, use :func:`diagnose_file`).
+
+    Args:
+        telemetry: a :class:`~memmae.telemetry.Telemetry`, a ``.csv`` or
+            ``.parquet`` path, a pandas DataFrame, or arrays ``(t, gyro,
+            wheel_speed, cmd)`` in s, rad/s, rad/s and N m (see
+            :func:`~memmae.telemetry.read_telemetry`). Its sample time must be
+            the configuration's ``sensors.dt``.
+        config: the spacecraft: a :class:`~memmae.config.SpacecraftConfig`,
+            a preset name (``reference``, ``pyramid4``) or a TOML path.
+        method: ``memmae``, ``emmae`` (one EKF per single-wheel dead
+            hypothesis) or ``emmae-full`` (EMMAE with every cause).
+        columns: a column and unit mapping (or its TOML path) for
+            telemetry that is not in memmae's names and SI units.
+        **options: estimator tuning by name (``false_alarm_rate`` in false
+            alarms per wheel-hour, ...; see ``memmae.estimators.OPTIONS``).
+
+    Returns:
+        The :class:`Diagnosis`: events, per-sample status and arrays.
+    """
+    config = SpacecraftConfig.resolve(config)
+    tel = read_telemetry(telemetry, config.wheel_count, columns=columns)
     _check_dt(tel, config)
     est = make_estimator(config, method, **options)
     r = _run(est, tel)
@@ -246,26 +328,32 @@ def _take(tel: Telemetry, rows: np.ndarray) -> Telemetry:
 
 def diagnose_file(
     path: str | Path,
-    config: SpacecraftConfig,
+    config: SpacecraftConfig | str | Path,
     out: str | Path,
     method: str = "memmae",
     *,
+    columns: ColumnMap | str | Path | None = None,
     inputs: tuple[Path | None, ...] = (),
     chunk_rows: int = CHUNK_ROWS,
     plot_points: int = PLOT_POINTS,
     **options: Any,
 ) -> Diagnosis:
     """Diagnoses a telemetry file of any size in bounded memory and writes
-    ``events.csv``, ``status.csv`` (every row) and ``report.png`` (at most
-    about ``2 * plot_points`` rows) into ``out``, all or none. The file is
-    read in chunks of ``chunk_rows`` rows; the results equal
-    :func:`diagnose` on the whole file. ``inputs`` are paths the outputs
-    must not overwrite (the telemetry is always one). Returns the
+    ``events.csv``, ``status.csv`` (every row), ``diagnosis.json`` and
+    ``report.png`` (at most about ``2 * plot_points`` rows) into ``out``,
+    all or none.
+
+    The file is read in chunks of ``chunk_rows`` rows; the results equal
+    :func:`diagnose` on the whole file. ``config``, ``method``, ``columns``
+    and ``options`` are as in :func:`diagnose`; ``inputs`` are paths the
+    outputs must not overwrite (the telemetry is always one). Returns the
     diagnosis with the figure's rows in ``status`` and ``telemetry``."""
     import pandas as pd
 
     from .plots import plot_diagnosis
 
+    config = SpacecraftConfig.resolve(config)
+    cmap = ColumnMap.load(columns) if isinstance(columns, (str, Path)) else columns
     est = make_estimator(config, method, **options)
     src = Path(path)
     keep = _Decimated(plot_points)
@@ -274,7 +362,10 @@ def diagnose_file(
     first: Telemetry | None = None
     with OutputSet(out, OUTPUT_NAMES, (src, *inputs)) as files:
         status_path = files.path("status.csv")
-        for tel in iter_telemetry(src, config.wheel_count, config.sensors.dt, chunk_rows):
+        chunks = iter_telemetry(
+            src, config.wheel_count, config.sensors.dt, chunk_rows, columns=cmap
+        )
+        for tel in chunks:
             first = first or tel
             r = _run(est, tel)
             status = _status(tel, r)
@@ -311,6 +402,7 @@ def diagnose_file(
             stride=keep.stride,
         )
         diag.events_frame().to_csv(files.path("events.csv"), index=False)
+        diag.write_json(files.path("diagnosis.json"))
         plot_diagnosis(diag, files.path("report.png"))
         files.commit()
     return diag
@@ -324,9 +416,11 @@ class StreamingDiagnoser:
     :attr:`events` exactly as :func:`diagnose` writes them.
     """
 
-    def __init__(self, config: SpacecraftConfig, method: str = "memmae", **options: Any) -> None:
+    def __init__(
+        self, config: SpacecraftConfig | str | Path, method: str = "memmae", **options: Any
+    ) -> None:
         self.method = method
-        self.estimator = make_estimator(config, method, **options)
+        self.estimator = make_estimator(SpacecraftConfig.resolve(config), method, **options)
         self.events: list[tuple] = []
 
     def feed(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Any:
