@@ -261,3 +261,36 @@ fn pyramid_of_four_slews_and_conserves_momentum() {
     assert!(last_err < 0.5, "pyramid final error {last_err} deg");
     assert!(drift < 1e-9, "pyramid momentum drift {drift}");
 }
+
+#[test]
+fn a_later_maneuver_takes_over_at_its_start_and_bad_starts_are_refused() {
+    let first = Maneuver::Target {
+        euler_deg: [30.0, 0.0, 0.0],
+    };
+    let second = Maneuver::Target {
+        euler_deg: [0.0, 0.0, 50.0],
+    };
+    let build = || Simulator::new(Spacecraft::reference(), SimConfig::default(), vec![]).unwrap();
+    let mut one = ClosedLoop::with_default_gains(build(), first);
+    let mut two = ClosedLoop::with_default_gains(build(), first)
+        .with_schedule(vec![(40.0, second)])
+        .unwrap();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    one.run(801, |s| a.push(s.truth.q));
+    two.run(801, |s| b.push(s.truth.q));
+    // identical until the second maneuver starts (sample 400 is t = 40 s)
+    assert_eq!(a[..=400], b[..=400]);
+    let deg = |q, m: &Maneuver| quat_angle_between(q, &m.attitude(0.0)).to_degrees();
+    assert!(deg(&a[800], &first) < 0.5 && deg(&b[800], &second) < 0.5);
+    assert!(deg(&b[800], &first) > 40.0);
+    for bad in [
+        vec![(0.0, second)],
+        vec![(10.0, second), (5.0, first)],
+        vec![(f64::NAN, second)],
+    ] {
+        let e = ClosedLoop::with_default_gains(build(), first)
+            .with_schedule(bad)
+            .unwrap_err();
+        assert!(e.to_string().contains("maneuvers.start"), "{e}");
+    }
+}

@@ -77,6 +77,7 @@ class Simulator:
         bandwidth: float,
         damping: float,
         fdir: bool = False,
+        schedule: list[tuple[float, str, list[float], list[float]]] = ...,
     ) -> Simulator: ...
     @property
     def t(self) -> float: ...

@@ -41,7 +41,9 @@ class _Formatter(argparse.HelpFormatter):
         text = action.help or ""
         if (
             "default" not in text
-            and action.default not in (None, False, argparse.SUPPRESS)
+            and action.default is not None
+            and action.default is not False
+            and action.default != argparse.SUPPRESS
             and not action.required
             and action.option_strings
         ):
@@ -84,14 +86,21 @@ def _positive_float(s: str) -> float:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .scenarios import get_scenario
+    from .scenarios import SCENARIOS, Scenario, get_scenario
     from .simulation import simulate
 
-    scenario = get_scenario(args.scenario)
-    sc = _spacecraft(args.spacecraft)
+    given = args.scenario
+    if given not in SCENARIOS and (given.endswith(".toml") or Path(given).exists()):
+        scenario = Scenario.load(given)
+        inputs = [Path(given)]
+    else:
+        scenario = get_scenario(given)
+        inputs = []
+    choice = args.spacecraft or scenario.spacecraft or "reference"
+    sc = _spacecraft(choice)
+    inputs.append(_input_path(choice))
     run = simulate(scenario, sc, seed=args.seed, duration=args.duration, fdir=args.fdir == "on")
-    source = Path(args.spacecraft) if Path(args.spacecraft).exists() else None
-    paths = run.write(args.out, inputs=(source,))
+    paths = run.write(args.out, inputs=tuple(inputs))
     for t, wheel, action in run.reconfigurations():
         print(f"FDIR at {t:.1f} s: RW{wheel} {action}")
     print(
@@ -172,12 +181,26 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     res = run_benchmarks(quick=args.quick)
     width = max(len(k) for k in res)
+    missing = False
     for k, v in res.items():
-        text = "null" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+        missing = missing or v is None
+        text = "not measured" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
         print(f"{k:<{width}}  {text}")
+    if missing:
+        print(
+            "not measured: the comparison packages are optional; "
+            "pip install -r requirements-bench.lock (or pip install 'memmae[bench]')"
+        )
     if args.json is not None:
         write_json(res, args.json)
     return 0
+
+
+def _fmt(v: object, spec: str) -> str:
+    """A figure for people: rounded, ``n/a`` where there is none."""
+    if isinstance(v, (int, float)) and math.isfinite(v):
+        return format(v, spec)
+    return "n/a"
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
@@ -210,12 +233,15 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     for method, m in summary["methods"].items():
         a = m["by_kind"].get("all", {})
-        print(
-            f"{method}: detection rate {a.get('detection_rate')}, "
-            f"median delay {a.get('median_delay')} s, p95 {a.get('p95_delay')} s, "
-            f"false alarms/h {m['false_alarms_per_hour']}"
-            + (f", cause accuracy {a.get('cause_accuracy')}" if "cause_accuracy" in a else "")
+        text = (
+            f"{method}: detection rate {_fmt(a.get('detection_rate'), '.3f')}, "
+            f"median delay {_fmt(a.get('median_delay'), '.1f')} s, "
+            f"p95 {_fmt(a.get('p95_delay'), '.1f')} s, "
+            f"false alarms/h {_fmt(m['false_alarms_per_hour'], '.3g')}"
         )
+        if "cause_accuracy" in a:
+            text += f", cause accuracy {_fmt(a.get('cause_accuracy'), '.3f')}"
+        print(text)
     if "fdir" in summary:
         f = summary["fdir"]
         print(
@@ -238,17 +264,27 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("simulate", help="simulate a scenario and write telemetry, truth and config")
-    s.add_argument("--scenario", required=True, help=f"one of {', '.join(SCENARIOS)}")
-    s.add_argument("--seed", type=_non_negative_int, default=0)
+    s.add_argument(
+        "--scenario",
+        required=True,
+        help=f"one of {', '.join(SCENARIOS)}, or your own FILE.toml (maneuvers and faults)",
+    )
+    s.add_argument(
+        "--seed", type=_non_negative_int, default=0, help="seed of the noise and disturbances"
+    )
     s.add_argument(
         "--duration", type=_positive_float, default=None, help="seconds (default: the scenario's)"
     )
-    s.add_argument("--spacecraft", default="reference", help="reference, pyramid4 or FILE.toml")
+    s.add_argument(
+        "--spacecraft",
+        default=None,
+        help="reference, pyramid4 or FILE.toml (default: the scenario file's, else reference)",
+    )
     s.add_argument(
         "--fdir",
         choices=["on", "off"],
         default="off",
-        help="close the loop: MEMMAE in the loop reconfigures the wheels (default off)",
+        help="close the loop: MEMMAE in the loop reconfigures the wheels",
     )
     s.add_argument("--out", required=True, type=Path, help="output folder")
     s.set_defaults(func=_cmd_simulate)
@@ -261,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "scenario", choices=["slew", "detection", "diagnosis", "comparison", "fdir", "all"]
     )
-    r.add_argument("--seed", type=_non_negative_int, default=0)
+    r.add_argument("--seed", type=_non_negative_int, default=0, help="simulation seed")
     r.add_argument("--out", required=True, type=Path, help="output folder")
     r.set_defaults(func=_cmd_reproduce)
 
@@ -285,7 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="column and unit mapping TOML for telemetry in other names or units "
         "(rpm, deg/s, mN m, ms, ISO timestamps)",
     )
-    d.add_argument("--method", choices=["memmae", "emmae", "emmae-full"], default="memmae")
+    d.add_argument(
+        "--method",
+        choices=["memmae", "emmae", "emmae-full"],
+        default="memmae",
+        help="estimator: MEMMAE, EMMAE (dead-wheel bank) or EMMAE with every cause",
+    )
     d.add_argument(
         "--false-alarm-rate",
         type=_rate,
@@ -317,8 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_config_template)
 
     c = sub.add_parser("campaign", help="Monte Carlo campaign over random fault scenarios")
-    c.add_argument("--runs", type=_non_negative_int, required=True)
-    c.add_argument("--seed", type=_non_negative_int, default=0)
+    c.add_argument("--runs", type=_non_negative_int, required=True, help="random scenarios to fly")
+    c.add_argument(
+        "--seed", type=_non_negative_int, default=0, help="campaign seed (scenarios and noise)"
+    )
     c.add_argument("--methods", default="memmae,emmae", help="comma-separated: memmae, emmae")
     c.add_argument(
         "--workers",
@@ -333,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["on", "off"],
         default="off",
         help="also fly every faulty run with FDIR in the loop and report the pointing error "
-        "after each fault with and without recovery (default off)",
+        "after each fault with and without recovery",
     )
     c.add_argument("--out", required=True, type=Path, help="output folder")
     c.set_defaults(func=_cmd_campaign)

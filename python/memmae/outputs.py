@@ -3,8 +3,8 @@
 Every command that writes files (``simulate``, ``diagnose``, ``campaign``,
 ``reproduce``) writes each file under a temporary name in the output folder
 and renames them all at the end, so an error leaves the folder as it was
-(no half-written set), and refuses an output path that is one of its
-inputs.
+(no half-written set; a folder made for the outputs is removed again),
+and refuses an output path that is one of its inputs.
 """
 
 from __future__ import annotations
@@ -50,6 +50,12 @@ class OutputSet:
         self.names = list(names)
         self.final = {n: self.folder / n for n in self.names}
         check_not_input(self.final.values(), inputs)
+        # the folders made here, deepest first, are removed again on discard
+        self.made: list[Path] = []
+        p = self.folder.absolute()
+        while not p.exists():
+            self.made.append(p)
+            p = p.parent
         self.folder.mkdir(parents=True, exist_ok=True)
         # hidden, unique to this process, with the final suffix (writers
         # such as matplotlib choose the format by it)
@@ -70,10 +76,14 @@ class OutputSet:
         return [self.final[n] for n in self.names]
 
     def discard(self) -> None:
-        """Removes whatever was written."""
+        """Removes whatever was written, and the folders made for it when
+        they are empty."""
         for p in self.temp.values():
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
+        for d in self.made:
+            with contextlib.suppress(OSError):
+                d.rmdir()
 
     def __enter__(self) -> OutputSet:
         return self

@@ -51,7 +51,7 @@ class Simulator:
     def __init__(
         self,
         spacecraft: SpacecraftConfig | None = None,
-        maneuver: Maneuver | None = None,
+        maneuver: Maneuver | tuple[Maneuver, ...] | list[Maneuver] | None = None,
         faults: tuple[FaultSpec, ...] | list[FaultSpec] = (),
         *,
         seed: int = 0,
@@ -62,7 +62,12 @@ class Simulator:
         fdir: bool = False,
     ) -> None:
         self.spacecraft = spacecraft or SpacecraftConfig.reference()
-        self.maneuver = maneuver or Maneuver()
+        maneuvers = (
+            tuple(maneuver) if isinstance(maneuver, (tuple, list)) else (maneuver or Maneuver(),)
+        )
+        if not maneuvers:
+            raise InputError("maneuver: expected at least one maneuver")
+        self.maneuver, self.later = maneuvers[0], maneuvers[1:]
         self.faults = tuple(faults)
         n = self.spacecraft.wheel_count
         for f in self.faults:
@@ -89,6 +94,7 @@ class Simulator:
             bandwidth=bandwidth,
             damping=damping,
             fdir=bool(fdir),
+            schedule=[(m.start, *m.to_core()) for m in self.later],
         )
 
     @property
@@ -129,11 +135,24 @@ def simulate(
     disturbances: bool = True,
     fdir: bool = False,
 ) -> SimRun:
-    """Simulates a whole scenario; ``duration`` overrides the scenario's;
-    ``fdir`` closes the FDIR loop (see :class:`Simulator`)."""
+    """Simulates a whole scenario.
+
+    Args:
+        scenario: a built-in (:func:`~memmae.scenarios.get_scenario`) or
+            your own (:meth:`~memmae.scenarios.Scenario.load`).
+        spacecraft: the spacecraft flown (default: the scenario's, else the
+            reference microsatellite).
+        seed: seed of the sensor noise and disturbances; the same seed
+            gives the same bytes.
+        duration: simulated time, s (default: the scenario's).
+        disturbances: gravity gradient, aerodynamic, solar and magnetic torques.
+        fdir: closes the FDIR loop (see :class:`Simulator`).
+    """
+    if spacecraft is None and scenario.spacecraft is not None:
+        spacecraft = SpacecraftConfig.resolve(scenario.spacecraft)
     sim = Simulator(
         spacecraft,
-        scenario.maneuver,
+        scenario.maneuvers,
         scenario.faults,
         seed=seed,
         disturbances=disturbances,

@@ -218,7 +218,7 @@ pub struct PySimulator {
 #[pymethods]
 impl PySimulator {
     #[new]
-    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping, fdir = false))]
+    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping, fdir = false, schedule = Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         spacecraft: &PySpacecraft,
@@ -235,8 +235,13 @@ impl PySimulator {
         bandwidth: f64,
         damping: f64,
         fdir: bool,
+        schedule: Vec<(f64, String, [f64; 3], [f64; 3])>,
     ) -> PyResult<Self> {
         let maneuver = parse_maneuver(&maneuver.0, maneuver.1, maneuver.2)?;
+        let later = schedule
+            .iter()
+            .map(|(start, kind, a, b)| Ok((*start, parse_maneuver(kind, *a, *b)?)))
+            .collect::<PyResult<Vec<_>>>()?;
         let cfg = SimConfig {
             plant_dt,
             sensors: SensorConfig {
@@ -256,7 +261,8 @@ impl PySimulator {
             seed,
         };
         let mut inner = map_variant!(AnySpacecraft => AnyLoop, &spacecraft.inner, s =>
-            build_loop(s, cfg.clone(), &faults, maneuver, bandwidth, damping)?);
+            build_loop(s, cfg.clone(), &faults, maneuver, bandwidth, damping)?
+                .with_schedule(later.clone())?);
         if fdir {
             // MEMMAE on the plant's own model and sensors, in the loop
             let m = MemmaeConfig {

@@ -353,6 +353,8 @@ pub struct ClosedLoop<const N: usize> {
     sim: Simulator<N>,
     controller: AttitudeController<N>,
     maneuver: Maneuver,
+    /// Later maneuvers and their start times (s), in time order.
+    later: Vec<(f64, Maneuver)>,
     fdir: Option<Fdir<N>>,
 }
 
@@ -398,7 +400,36 @@ impl<const N: usize> ClosedLoop<N> {
             sim,
             controller,
             maneuver,
+            later: Vec::new(),
             fdir: None,
+        }
+    }
+
+    /// The same loop flying `later` maneuvers after the first: each
+    /// `(start, maneuver)` takes over at `start` seconds (a sinusoid then
+    /// runs on the time since its start). Starts must increase and be
+    /// positive and finite.
+    pub fn with_schedule(mut self, later: Vec<(f64, Maneuver)>) -> Result<Self> {
+        let mut previous = 0.0;
+        for (start, _) in &later {
+            if !(start.is_finite() && *start > previous) {
+                return Err(crate::Error::InvalidParameter {
+                    name: "maneuvers.start",
+                    wheel: 0,
+                    reason: "must be finite and increase from one maneuver to the next (the first starts at 0)",
+                });
+            }
+            previous = *start;
+        }
+        self.later = later;
+        Ok(self)
+    }
+
+    /// The maneuver flown at `t` and the time it has flown.
+    fn maneuver_at(&self, t: f64) -> (&Maneuver, f64) {
+        match self.later.iter().rev().find(|(start, _)| t >= *start) {
+            Some((start, m)) => (m, t - start),
+            None => (&self.maneuver, t),
         }
     }
 
@@ -448,7 +479,8 @@ impl<const N: usize> ClosedLoop<N> {
     /// for open-loop use), then advances the plant over one sample.
     pub fn step(&mut self, cmd_override: Option<&SVector<f64, N>>) -> Sample<N> {
         let m = self.sim.measure();
-        let (q_ref, w_ref) = self.maneuver.reference(m.t);
+        let (maneuver, since) = self.maneuver_at(m.t);
+        let (q_ref, w_ref) = maneuver.reference(since);
         let sc = self.sim.spacecraft();
         let allocation = self
             .fdir
