@@ -80,10 +80,8 @@ fn main() {
         }
         if let Some(Decision::Causes(set)) = decision {
             if k % 50 == 0 {
-                println!(
-                    "t = {t:5.1} s: cause {:?}",
-                    set.iter().map(|c| c.letter()).collect::<Vec<_>>()
-                );
+                let letters: Vec<&str> = set.iter().map(|c| c.letter()).collect();
+                println!("t = {t:5.1} s: cause {}", letters.join("|"));
             }
         }
         // the "real" spacecraft: RW2's motor dies at 20 s

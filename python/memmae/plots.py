@@ -11,10 +11,13 @@ import numpy as np
 from .estimators import CAUSE_LETTERS, names_causes
 
 __all__ = [
+    "CAUSE_STYLES",
+    "fault_mode_labels",
     "plot_attitude",
     "plot_cause_probabilities",
     "plot_fault_modes",
     "plot_wheel_speeds",
+    "wheel_colour",
 ]
 
 RPM_PER_RAD_S = 30.0 / np.pi
@@ -34,7 +37,7 @@ def _save(fig: Any, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
 
@@ -53,7 +56,7 @@ def plot_attitude(
     a.set_title(title)
     for ax in (a, b):
         ax.grid(alpha=0.3)
-        ax.legend(loc="best")
+        _outside_legend(ax)
     return _save(fig, path)
 
 
@@ -61,27 +64,61 @@ def plot_wheel_speeds(t: np.ndarray, speeds: np.ndarray, path: Path, title: str)
     """Wheel speeds (rpm) over time (paper Figs. 6-7, 10, 12)."""
     fig, (a,) = _figure(1)
     for i in range(speeds.shape[1]):
-        a.plot(t, speeds[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
+        a.plot(t, speeds[:, i] * RPM_PER_RAD_S, color=wheel_colour(i), label=f"RW{i + 1}")
     a.set_xlabel("time (s)")
     a.set_ylabel("wheel speed (rpm)")
     a.set_title(title)
     a.grid(alpha=0.3)
-    a.legend(loc="best")
+    _outside_legend(a)
     return _save(fig, path)
 
 
-def plot_fault_modes(t: np.ndarray, modes: dict[str, np.ndarray], path: Path, title: str) -> Path:
-    """Fault mode over time, true and detected (paper Figs. 8, 13)."""
-    fig, axes = _figure(len(modes) - 1 if len(modes) > 2 else 1)
-    names = list(modes)
-    true_name = names[0]
-    for ax, name in zip(axes, names[1:]):
-        ax.step(t, modes[true_name], where="post", color="tab:blue", lw=2.5, label=true_name)
-        ax.step(t, modes[name], where="post", color="tab:red", lw=1.2, label=name)
-        ax.set_ylabel("fault mode (Table 2)")
-        ax.set_yticks(range(7))
+def wheel_colour(i: int) -> str:
+    """Colour of wheel ``i`` (0-based) in every figure: matplotlib's ``Ci``."""
+    return f"C{i % 10}"
+
+
+#: Line style of each cause's probability curve.
+CAUSE_STYLES = {"K": "-", "b": "--", "c": ":", "bias": "-."}
+
+
+def _outside_legend(ax: Any, **kw: Any) -> None:
+    """A legend right of the axes, never over the data."""
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small", **kw)
+
+
+def fault_mode_labels(flags: dict[str, np.ndarray]) -> tuple[list[str], dict[str, np.ndarray]]:
+    """The fault modes in ``flags`` (name -> (n, N) booleans), named by
+    their faulty wheels (``none``, ``RW1``, ``RW1+RW2``), fewest wheels
+    first, and each array as indices into those names."""
+    rows = {
+        k: [tuple(np.flatnonzero(r) + 1) for r in np.asarray(v, dtype=bool)]
+        for k, v in flags.items()
+    }
+    modes = sorted({m for r in rows.values() for m in r}, key=lambda m: (len(m), m))
+    names = ["none" if not m else "+".join(f"RW{w}" for w in m) for m in modes]
+    index = {m: i for i, m in enumerate(modes)}
+    return names, {k: np.array([index[m] for m in r]) for k, r in rows.items()}
+
+
+def plot_fault_modes(t: np.ndarray, flags: dict[str, np.ndarray], path: Path, title: str) -> Path:
+    """Fault mode over time, true and detected (paper Figs. 8, 13): which
+    wheels are faulty (the first entry of ``flags``, the truth) and which
+    each method flags, one panel per method."""
+    names, index = fault_mode_labels(flags)
+    keys = list(flags)
+    fig, axes = _figure(max(len(keys) - 1, 1))
+    fig.set_size_inches(9, 2.2 + 0.35 * len(names) * len(axes))
+    for j, (ax, name) in enumerate(zip(axes, keys[1:])):
+        ax.step(t, index[keys[0]], where="post", color="0.6", lw=4, label=f"{keys[0]} faults")
+        ax.step(t, index[name], where="post", color=f"C{3 + j}", lw=1.4, label=f"{name} flags")
+        ax.set_yticks(range(len(names)), names)
+        ax.set_ylim(-0.5, len(names) - 0.5)
+        ax.set_ylabel("faulty wheels")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right")
+        _outside_legend(ax)
     axes[0].set_title(title)
     axes[-1].set_xlabel("time (s)")
     return _save(fig, path)
@@ -92,49 +129,68 @@ def plot_cause_probabilities(
 ) -> Path:
     """Cause probabilities of one wheel's bank over time (paper Fig. 11)."""
     fig, (a,) = _figure(1)
-    for j, name in enumerate(("no fault", *CAUSE_LETTERS)):
-        a.plot(t, probabilities[:, j], label=name)
+    a.plot(t, probabilities[:, 0], color="0.5", lw=2, label="no fault")
+    for j, name in enumerate(CAUSE_LETTERS, start=1):
+        a.plot(t, probabilities[:, j], color=f"C{j}", ls=CAUSE_STYLES[name], label=name)
     a.set_xlabel("time (s)")
     a.set_ylabel("probability")
     a.set_ylim(-0.02, 1.02)
     a.set_title(title)
     a.grid(alpha=0.3)
-    a.legend(loc="best")
+    _outside_legend(a)
     return _save(fig, path)
 
 
 def plot_diagnosis(diag: Any, path: Path) -> Path:
-    """``memmae diagnose`` report: speeds and commands, flags, cause probabilities."""
+    """``memmae diagnose`` report: wheel speeds and commands, each wheel's
+    state (flagged, held), and step 2's cause probabilities. Each wheel has
+    one colour in every panel (:func:`wheel_colour`), each cause one line
+    style (:data:`CAUSE_STYLES`); legends sit right of the data."""
     tel = diag.telemetry
+    n = tel.wheel_count
     fig, (a, b, c, d) = _figure(4)
+    fig.set_size_inches(10, 11)
     # samples the estimator's screen rejected are not data: not drawn
     rejected = diag.status["rejected"].to_numpy(dtype=bool)
     speeds = np.where(rejected[:, None], np.nan, tel.wheel_speed)
-    for i in range(tel.wheel_count):
-        a.plot(tel.t, speeds[:, i] * RPM_PER_RAD_S, label=f"RW{i + 1}")
-        b.plot(tel.t, tel.cmd[:, i], label=f"RW{i + 1}")
-        c.step(tel.t, diag.status[f"rw{i + 1}_flagged"] * (i + 1), where="post", label=f"RW{i + 1}")
+    for i in range(n):
+        colour = wheel_colour(i)
+        a.plot(tel.t, speeds[:, i] * RPM_PER_RAD_S, color=colour, label=f"RW{i + 1}")
+        b.plot(tel.t, tel.cmd[:, i], color=colour, label=f"RW{i + 1}")
+        state = diag.status[f"rw{i + 1}_state"].to_numpy()
+        for value, lw, alpha, what in (("flagged", 9, 1.0, "flagged"), ("held", 9, 0.35, "held")):
+            band = np.where(state == value, float(i + 1), np.nan)
+            label = f"RW{i + 1} {what}" if (state == value).any() else None
+            c.plot(
+                tel.t, band, color=colour, lw=lw, alpha=alpha, solid_capstyle="butt", label=label
+            )
     a.set_ylabel("wheel speed (rpm)")
     b.set_ylabel("command (N m)")
-    c.set_ylabel("flagged wheel")
-    c.set_yticks(range(tel.wheel_count + 1))
+    c.set_ylabel("wheel state")
+    c.set_yticks(range(1, n + 1), [f"RW{i + 1}" for i in range(n)])
+    c.set_ylim(0.4, n + 0.6)
     probs = diag.result["probabilities"]
-    names = ("no fault", *CAUSE_LETTERS)
-    for i in range(tel.wheel_count):
+    for i in range(n):
+        colour = wheel_colour(i)
         if np.isfinite(probs[:, i, 1:]).any():
-            for j in range(1, len(names)):
-                d.plot(tel.t, probs[:, i, j], label=f"RW{i + 1} {names[j]}")
+            for j, cause in enumerate(CAUSE_LETTERS, start=1):
+                d.plot(
+                    tel.t,
+                    probs[:, i, j],
+                    color=colour,
+                    ls=CAUSE_STYLES[cause],
+                    label=f"RW{i + 1} {cause}",
+                )
         elif np.isfinite(probs[:, i, 0]).any():
-            d.plot(tel.t, 1.0 - probs[:, i, 0], label=f"RW{i + 1} faulty")
+            d.plot(tel.t, 1.0 - probs[:, i, 0], color=colour, label=f"RW{i + 1} faulty")
     d.set_ylabel("probability (step 2)")
     d.set_ylim(-0.02, 1.02)
     d.set_xlabel("time (s)")
-    a.set_title(f"memmae diagnose ({diag.method}): {Path(tel.source).name}")
+    name = Path(tel.source).name if tel.source else "telemetry"
+    a.set_title(f"memmae diagnose ({diag.method}): {name}")
     for ax in (a, b, c, d):
         ax.grid(alpha=0.3)
-        handles, _ = ax.get_legend_handles_labels()
-        if handles:
-            ax.legend(loc="upper right", fontsize="small", ncol=4)
+        _outside_legend(ax, ncol=1 if ax is not d else max(1, n // 4))
     return _save(fig, path)
 
 
@@ -207,10 +263,20 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     roc = summary["methods"][with_roc[0]]["roc"] if with_roc else []
     if roc:
         c.plot([p["false_alarms_per_hour"] for p in roc], [p["detection_rate"] for p in roc], "o-")
+        # one label per distinct point (settings that give the same point
+        # share it), staggered below and right so that neighbours do not overlap
+        points: dict[tuple[float, float], list[str]] = {}
         for p in roc:
+            xy = (p["false_alarms_per_hour"], p["detection_rate"])
+            points.setdefault(xy, []).append(f"{p['false_alarm_rate_setting']:g}")
+        for j, (xy, settings) in enumerate(points.items()):
             c.annotate(
-                f"{p['false_alarm_rate_setting']:g}/h",
-                (p["false_alarms_per_hour"], p["detection_rate"]),
+                ", ".join(settings) + "/h",
+                xy,
+                xytext=(6, -12 - 11 * (j % 3)),
+                textcoords="offset points",
+                fontsize="small",
+                arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5},
             )
         c.set_xscale("symlog", linthresh=1e-3)
     c.set_xlabel("realized false alarms per healthy wheel-hour (labels: setting)")
@@ -252,7 +318,7 @@ def plot_fdir(
     n = runs["with_fdir"].wheel_count
     for ax, k in ((b, "with_fdir"), (c, "without_fdir")):
         for i in range(n):
-            ax.plot(runs[k].t, runs[k].cmd[:, i], label=f"RW{i + 1}")
+            ax.plot(runs[k].t, runs[k].cmd[:, i], color=wheel_colour(i), label=f"RW{i + 1}")
         ax.set_ylabel(f"command (N m)\n{labels[k]}")
     c.set_xlabel("time (s)")
     moves = ", ".join(

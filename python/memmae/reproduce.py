@@ -134,7 +134,6 @@ def reproduce(
             m["ekf_steps"] = int(np.asarray(r["ekf_steps"]).sum())
             metrics["methods"][method] = m
         if d is not None and figures:
-            true_mode = _table2(run.faulty)
             if name in ("detection", "comparison"):
                 title = "Reaction wheel speeds" + (
                     " (detection test)" if name == "detection" else " (evaluation test)"
@@ -144,9 +143,9 @@ def reproduce(
                         run.t, run.wheel_speed_true, d / "wheel_speeds.png", title
                     )
                 )
-                modes = {"true": true_mode, "MEMMAE": _table2(results["memmae"]["flagged"])}
+                modes = {"true": run.faulty, "MEMMAE": results["memmae"]["flagged"]}
                 if name == "comparison":
-                    modes["EMMAE"] = _table2(results["emmae"]["flagged"])
+                    modes["EMMAE"] = results["emmae"]["flagged"]
                 fig_paths.append(
                     plots.plot_fault_modes(
                         run.t, modes, d / "fault_modes.png", f"Fault mode, {name}"
