@@ -1,27 +1,36 @@
 # memmae: `make demo` and `make test` do all set-up on a fresh machine.
 VENV   := .venv
 PY     := $(VENV)/bin/python
+RUNTIME := $(VENV)/.runtime-installed
 DEPS   := $(VENV)/.deps-installed
 BUILT  := $(VENV)/.memmae-built
 SOURCES := $(shell find src python -name '*.rs' -o -name '*.py' -o -name '*.pyi') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: demo test install rust-test python-test lint nostd bench soak fuzz bigfile clean
+.PHONY: demo test install dev rust-test python-test lint nostd docs notebook bench soak fuzz bigfile clean
 
 $(PY):
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
-$(DEPS): requirements-dev.lock | $(PY)
+# what the package needs to build and run (all `make demo` installs)
+$(RUNTIME): requirements.lock | $(PY)
+	$(PY) -m pip install --quiet -r requirements.lock
+	touch $@
+
+# the developer toolchain on top: pytest, linters, Dask, the docs and notebook tools
+$(DEPS): requirements-dev.lock $(RUNTIME)
 	$(PY) -m pip install --quiet -r requirements-dev.lock
 	touch $@
 
 # Builds the extension in release mode and installs the package into .venv
 # (editable: python/memmae is imported, with _core built beside it).
-$(BUILT): $(DEPS) $(SOURCES)
+$(BUILT): $(RUNTIME) $(SOURCES)
 	$(VENV)/bin/maturin develop --release --quiet
 	touch $@
 
 install: $(BUILT)
+
+dev: $(BUILT) $(DEPS)
 
 demo: install
 	$(VENV)/bin/memmae reproduce all --out out
@@ -32,37 +41,48 @@ rust-test:
 nostd:
 	cargo build --no-default-features --lib --locked
 
-python-test: install
+python-test: dev
 	$(PY) -m pytest -q
 
-lint: install
+lint: dev
 	cargo fmt --all --check
 	cargo clippy --locked --all-targets -- -D warnings
 	cargo clippy --locked --lib --features python -- -D warnings
-	$(VENV)/bin/ruff check python tests
-	$(VENV)/bin/ruff format --check python tests
+	$(VENV)/bin/ruff check python tests docs
+	$(VENV)/bin/ruff format --check python tests docs
 	$(PY) -m mypy.stubtest memmae._core --allowlist stubtest-allowlist.txt
 
-test: rust-test nostd python-test lint
+# the documentation site in site/ (MkDocs, warnings are errors), with the
+# Rust API reference from rustdoc (warnings are errors too) under rust/
+docs: dev
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --locked
+	rm -rf docs/rust && cp -r target/doc docs/rust
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
+# the example notebook, executed from top to bottom (outside pytest)
+notebook: dev
+	$(PY) docs/run_notebook.py docs/examples/quickstart.ipynb
+
+test: rust-test nostd python-test lint docs notebook
 
 # benchmarks (not part of `make test`): criterion, then the Python side with
 # the optional comparison packages (FilterPy, numba) from requirements-bench.lock
-bench: install
+bench: dev
 	$(PY) -m pip install --quiet -r requirements-bench.lock
 	cargo bench --bench estimators
 	$(VENV)/bin/memmae bench --json out/bench.json
 
 # robustness runs (not part of `make test`): 1000 healthy wheel-hours with
 # defective telemetry, 10,000 fuzzed inputs, a 200 MB telemetry file
-soak: install
+soak: dev
 	$(PY) -m memmae.soak --wheel-hours 1000 --out out/soak
 	$(PY) -m memmae.soak --wheel-hours 1000 --fdir on --out out/soak-fdir
 
-fuzz: install
+fuzz: dev
 	$(PY) tests/test_fuzz.py 10000
 
 bigfile: install
 	$(PY) benches/big_telemetry.py --megabytes 200 --out out/bigfile
 
 clean:
-	rm -rf $(VENV) target out
+	rm -rf $(VENV) target out site

@@ -1,7 +1,7 @@
 //! Attitude and small numeric helpers shared by the plant, the controller and
 //! the estimators.
 //!
-//! Quaternions follow SPEC §2: `q = [q1, q2, q3, q4]`, vector part first,
+//! Quaternions follow the method docs, Conventions: `q = [q1, q2, q3, q4]`, vector part first,
 //! scalar last, rotating inertial into body coordinates. The product is the
 //! one for which `A(q ⊗ p) = A(q) A(p)` (Markley & Crassidis, *Fundamentals of
 //! Spacecraft Attitude Determination and Control*, eq. 2.82), so that the
@@ -17,7 +17,7 @@ pub fn quat_identity() -> Quat {
     Vector4::new(0.0, 0.0, 0.0, 1.0)
 }
 
-/// `Ω(ω)` of paper eq. 3 with its typo fixed (SPEC §2).
+/// `Ω(ω)` of paper eq. 3 with its typo fixed (the method docs: Conventions).
 pub fn omega_matrix(w: &Vector3<f64>) -> Matrix4<f64> {
     let (wx, wy, wz) = (w.x, w.y, w.z);
     Matrix4::new(
@@ -41,7 +41,7 @@ pub fn quat_conj(q: &Quat) -> Quat {
     Vector4::new(-q[0], -q[1], -q[2], q[3])
 }
 
-/// Unit quaternion with the sign chosen so that `q4 >= 0` (SPEC §2).
+/// Unit quaternion with the sign chosen so that `q4 >= 0` (the method docs: Conventions).
 pub fn quat_canonical(q: &Quat) -> Quat {
     let n = q.norm();
     let q = q / n;
@@ -82,7 +82,7 @@ pub fn quat_from_rotation_vector(theta: &Vector3<f64>) -> Quat {
 }
 
 /// Quaternion from Euler angles `[roll, pitch, yaw]` in radians, sequence
-/// 3-2-1 (yaw about z, then pitch about y, then roll about x; SPEC §2), so
+/// 3-2-1 (yaw about z, then pitch about y, then roll about x; the method docs: Conventions), so
 /// that `A(q) = R1(roll) R2(pitch) R3(yaw)`.
 pub fn quat_from_euler321(roll: f64, pitch: f64, yaw: f64) -> Quat {
     let (sr, cr) = (libm::sin(roll / 2.0), libm::cos(roll / 2.0));
@@ -115,7 +115,7 @@ pub fn quat_angle_between(q: &Quat, p: &Quat) -> f64 {
     2.0 * libm::atan2(v, libm::fabs(e[3]))
 }
 
-/// The smooth sign of SPEC §3, `tanh(x / eps)`.
+/// The smooth sign of the method docs: Plant, `tanh(x / eps)`.
 pub fn smooth_sign(x: f64, eps: f64) -> f64 {
     libm::tanh(x / eps)
 }

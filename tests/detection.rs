@@ -100,7 +100,7 @@ fn a_small_persistent_fault_accumulates_evidence() {
 #[test]
 fn viscous_friction_on_a_resting_wheel_is_not_flagged() {
     // a pointing hold at the initial attitude: the wheels stay near 0 rad/s,
-    // so b W is near zero and the fault is unobservable (SPEC 8)
+    // so b W is near zero and the fault is unobservable (the metrics docs)
     let f = fault(0, FaultKind::Viscous(4e-4), 10.0, None);
     let hold = Maneuver::Target {
         euler_deg: [0.0, 0.0, 0.0],

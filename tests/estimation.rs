@@ -32,7 +32,7 @@ fn delay(out: &[Report], wheel: usize, onset: f64, end: f64) -> Option<f64> {
         .map(|o| o.t - onset)
 }
 
-/// Samples flagged on a healthy wheel outside 2 s after one of its faults ended (SPEC §8).
+/// Samples flagged on a healthy wheel outside 2 s after one of its faults ended (the metrics docs).
 fn false_alarms(out: &[Report], samples: &[Sample<3>], faults: &[Fault]) -> usize {
     let mut n = 0;
     for (o, s) in out.iter().zip(samples) {
@@ -63,7 +63,7 @@ fn single_dead_wheels_are_flagged_quickly_and_nothing_else() {
             let out = run_memmae(&s);
             let d = delay(&out, wheel, onset, onset + 10.0).expect("flagged");
             // the missing torque is the commanded one: the fault is observable
-            // once the command is not ~0 (SPEC §8 delay counts from onset)
+            // once the command is not ~0 (the metrics docs: the delay counts from onset)
             let k = (onset * 10.0) as usize;
             let cmd_at_onset = s[k].cmd[wheel].abs();
             println!(

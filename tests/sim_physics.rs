@@ -85,7 +85,7 @@ fn slew_settles_within_half_a_degree_before_30_s_with_wheels_below_2500_rpm() {
 }
 
 /// Net torque on each wheel over one sample, from the state change:
-/// `Js (ΔW + aᵀΔω) / Δt` (the wheel equation of SPEC §3, integrated).
+/// `Js (ΔW + aᵀΔω) / Δt` (the wheel equation of the method docs: Plant, integrated).
 fn measured_wheel_torque(kind: FaultKind) -> ([f64; 3], [f64; 3]) {
     let sc = Spacecraft::reference();
     let cfg = SimConfig {

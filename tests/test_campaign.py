@@ -68,7 +68,7 @@ def test_generator_is_deterministic_and_covers_the_ranges() -> None:
 
 def test_local_table_has_one_row_per_run_and_method(reference: pd.DataFrame) -> None:
     assert len(reference) == 24
-    assert sorted(set(zip(reference.run, reference.method))) == [
+    assert sorted(set(zip(reference.run, reference.method, strict=False))) == [
         (i, m) for i in range(12) for m in ("emmae", "memmae")
     ]
 

@@ -64,7 +64,7 @@ def test_cli_events_match_the_truth_and_the_in_process_run(
         k = int(np.searchsorted(truth["t"].to_numpy(), row.t - 1e-9))
         assert truth[f"rw{row.wheel}_faulty"].iloc[k] == 1, row
     # every fault event of Table 3 flagged on exactly its wheels
-    onsets = {(w, o) for w, o in zip(flagged.wheel, flagged.t)}
+    onsets = {(w, o) for w, o in zip(flagged.wheel, flagged.t, strict=False)}
     for spec in get_scenario("detection").faults:
         assert any(w == spec.wheel and spec.onset <= t < spec.end for w, t in onsets), spec
     decided = events[events.event == "diagnosed"]
@@ -173,7 +173,7 @@ def _mismatched(cfg: SpacecraftConfig, j: tuple, f: tuple) -> SpacecraftConfig:
         dataclasses.replace(
             w, viscous=w.viscous * s, coulomb=w.coulomb * s, stribeck=w.stribeck * s
         )
-        for w, s in zip(cfg.wheels, f)
+        for w, s in zip(cfg.wheels, f, strict=False)
     )
     return cfg.with_changes(
         inertia=tuple(map(tuple, np.array(cfg.inertia) * np.diag(j))),

@@ -51,7 +51,7 @@ def _users_file(sim: Path, path: Path) -> None:
     ms = np.round(si["t"].to_numpy() * 1000).astype("int64")
     stamps = pd.Timestamp("2026-03-01T12:00:00Z") + pd.to_timedelta(ms, unit="ms")
     own = pd.DataFrame({"utc": stamps.strftime("%Y-%m-%dT%H:%M:%S.%fZ")})
-    for axis, c in zip("xyz", ("wx", "wy", "wz")):
+    for axis, c in zip("xyz", ("wx", "wy", "wz"), strict=False):
         own[f"rate_{axis}"] = np.degrees(si[c])
     own["status_word"] = 7  # a column memmae does not use
     for i in (1, 2, 3):

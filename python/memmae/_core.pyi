@@ -183,25 +183,68 @@ class Diagnoser:
     def screen_counts(self) -> dict[str, int]: ...
     @property
     def hypotheses(self) -> list[str]: ...
-    def step(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Step: ...
+    def step(self, t: float, gyro: Any, wheel_speeds: Any, wheel_cmds: Any) -> Step:
+        """One sample.
+
+        Args:
+            t: sample time, s (increasing; a step of more than
+                ``sensors.gap_samples`` sample times is a gap, after which the
+                estimators restart).
+            gyro: measured body rate ``[wx, wy, wz]``, rad/s (NaN: missing).
+            wheel_speeds: measured wheel speeds, rad/s, RW1 first (NaN: missing).
+            wheel_cmds: the torque commands issued at ``t`` and held over
+                ``[t, t + dt)``, N m, RW1 first.
+
+        Returns:
+            The :class:`Step`: flags, states, statistics, estimates and the
+            events of this sample.
+        """
     def run(
         self, t: Any, gyro: Any, wheel_speeds: Any, wheel_cmds: Any, *, first_row: int = 1
-    ) -> dict[str, Any]: ...
+    ) -> dict[str, Any]:
+        """Every sample at once, in Rust with the GIL released; the same
+        numbers as :meth:`step` row by row.
+
+        Args:
+            t: sample times (n,), s.
+            gyro: body rates (n, 3), rad/s.
+            wheel_speeds: wheel speeds (n, N), rad/s.
+            wheel_cmds: torque commands (n, N), N m, each held over the next sample.
+            first_row: the 1-based row number of the first sample, for
+                error messages about a chunk of a longer file.
+
+        Returns:
+            The dict of arrays described in the class docstring.
+        """
 
 @final
 class Memmae(Diagnoser):
     """MEMMAE: a sequential test per wheel (step 1), cause banks for flagged wheels (step 2).
 
-    ``spacecraft`` is a ``memmae.SpacecraftConfig`` (its sensors and
-    ``[detector]`` / ``[diagnoser]`` tables apply) or a ``_core.Spacecraft``;
-    ``options`` are the keys of :data:`OPTIONS` used by MEMMAE.
+    Args:
+        spacecraft: a ``memmae.SpacecraftConfig`` (its sample time, sensor
+            noise and ``[detector]`` / ``[diagnoser]`` tables apply) or a
+            ``_core.Spacecraft``.
+        **options: tuning by name, each with its unit and default in
+            ``memmae.estimators.OPTIONS`` (for example ``false_alarm_rate``,
+            false alarms per wheel-hour; ``friction_allowance``, a fraction
+            of the nominal friction); they take precedence over the
+            configuration's tables.
     """
 
     def __new__(cls, spacecraft: Any, **options: Any) -> Memmae: ...
 
 @final
 class Emmae(Diagnoser):
-    """EMMAE baseline: ``N + 1`` filters, or ``4 N + 1`` with ``full=True``."""
+    """EMMAE baseline: ``N + 1`` filters ("no fault" and "wheel i delivers an
+    unknown torque"), or ``4 N + 1`` (one per wheel and cause) with ``full=True``.
+
+    Args:
+        spacecraft: as for :class:`Memmae`.
+        full: the full-diagnostic bank, which also names the cause.
+        **options: the EMMAE keys of ``memmae.estimators.OPTIONS``
+            (``detection_probability``, the filters' process noise, ...).
+    """
 
     def __new__(cls, spacecraft: Any, *, full: bool = False, **options: Any) -> Emmae: ...
 

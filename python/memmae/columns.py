@@ -30,18 +30,13 @@ then applies to the converted values and names the file's own column.
 from __future__ import annotations
 
 import math
-import sys
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .errors import InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python < 3.11 only
-    import tomli as tomllib
 
 __all__ = ["RATE_UNITS", "TIME_UNITS", "TORQUE_UNITS", "ColumnMap"]
 
@@ -149,7 +144,7 @@ class ColumnMap:
                 else:
                     suffix = "speed" if name == "wheel_speed" else "cmd"
                     want = tuple(f"rw{i}_{suffix}" for i in range(1, len(names) + 1))
-                for src, dst in zip(names, want):
+                for src, dst in zip(names, want, strict=False):
                     if src in rename:
                         raise InputError(f"{key}: column {src!r} is mapped twice")
                     rename[src] = dst

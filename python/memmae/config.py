@@ -1,6 +1,7 @@
 """Spacecraft configuration: presets, TOML reading and writing, validation.
 
-The TOML format is the one of SPEC section 7::
+The TOML format (every key, its unit and range: the configuration docs, or
+``memmae config template``)::
 
     [spacecraft]
     inertia = [[10.0, 0.0, 0.0], [0.0, 12.0, 0.0], [0.0, 0.0, 8.0]]
@@ -30,8 +31,8 @@ The TOML format is the one of SPEC section 7::
     [detector]                 # optional estimator tuning, passed through
     [diagnoser]
 
-Every field defaults to the reference spacecraft of SPEC 3.3; a file without
-``[[wheels]]`` gets the reference triad. Unknown keys, wrong shapes and
+Every field defaults to the reference spacecraft (:meth:`SpacecraftConfig.reference`);
+a file without ``[[wheels]]`` gets the reference triad. Unknown keys, wrong shapes and
 non-finite or non-physical values raise :class:`~memmae.errors.ConfigError`
 naming the key (wheels 1-based: ``wheels[2].viscous``).
 """
@@ -39,7 +40,7 @@ naming the key (wheels 1-based: ``wheels[2].viscous``).
 from __future__ import annotations
 
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -48,11 +49,6 @@ import numpy as np
 
 from . import _core
 from .errors import ConfigError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python < 3.11 only
-    import tomli as tomllib
 
 __all__ = ["KEYS", "PRESETS", "SensorConfig", "SpacecraftConfig", "WheelConfig", "template"]
 
@@ -83,7 +79,7 @@ class WheelConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Sample time and sensor noise (SPEC 3.1)."""
+    """Sample time and sensor noise (the method docs: Plant, sensors)."""
 
     dt: float = 0.1
     gyro_noise: float = 1e-5
@@ -121,7 +117,7 @@ class SpacecraftConfig:
     # -- presets ---------------------------------------------------------
     @classmethod
     def reference(cls) -> SpacecraftConfig:
-        """The reference 3-wheel microsatellite of SPEC 3.3."""
+        """The reference 3-wheel microsatellite of the method docs: Reference spacecraft."""
         return cls()
 
     @classmethod

@@ -52,8 +52,15 @@ METHODS = ("memmae", "emmae", "emmae-full")
 
 
 def make_estimator(config: SpacecraftConfig, method: str = "memmae", **overrides: Any) -> Any:
-    """A ``Memmae`` or ``Emmae`` for ``config``; options it does not use
-    are dropped, so one set of overrides can serve every method."""
+    """A ``Memmae`` or ``Emmae`` for ``config``.
+
+    Args:
+        config: the spacecraft (its sensors and tuning tables apply).
+        method: ``memmae``, ``emmae`` or ``emmae-full``.
+        **overrides: tuning options by name (units and defaults in
+            :data:`OPTIONS`); those the method does not use are dropped, so
+            one set of overrides can serve every method.
+    """
     if method not in METHODS:
         raise ConfigError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     used = {o["key"] for o in OPTIONS if _family(method) in o["methods"]}

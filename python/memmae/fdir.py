@@ -63,7 +63,7 @@ def pointing_error_deg(run: SimRun, maneuver: Maneuver) -> np.ndarray:
     for k, t in enumerate(run.t):
         e = [
             a * math.sin(2 * math.pi * t / p)
-            for a, p in zip(maneuver.amplitude_deg, maneuver.period)
+            for a, p in zip(maneuver.amplitude_deg, maneuver.period, strict=False)
         ]
         out[k] = _core.angle_between_deg(run.q_true[k : k + 1], _core.quat_from_euler_deg(*e))[0]
     return out

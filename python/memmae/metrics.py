@@ -1,4 +1,4 @@
-"""FDD metrics of SPEC section 8, computed from flag arrays and the truth.
+"""FDD metrics of the metrics docs, computed from flag arrays and the truth.
 
 - Detection delay: first time at or after a fault's onset (and before its
   end) at which the wheel is flagged, minus the onset; an event's delay is the
@@ -47,14 +47,14 @@ __all__ = [
     "size_error",
 ]
 
-#: Observability scores at or above this are "observable" (SPEC 8).
+#: Observability scores at or above this are "observable" (the metrics docs).
 OBSERVABLE = 10.0
 #: Scores from this up to OBSERVABLE are "marginal", below "unobservable".
 MARGINAL = 3.0
 
-#: SPEC 8: flags within this time after a fault on the wheel ended are not false alarms.
+#: the metrics docs: flags within this time after a fault on the wheel ended are not false alarms.
 CLEAR_GRACE_S = 2.0
-#: SPEC 8: samples within this time after a transition are left out of isolation accuracy.
+#: the metrics docs: samples within this time after a transition are left out of isolation accuracy.
 TRANSITION_GUARD_S = 3.0
 
 
@@ -142,7 +142,7 @@ def observability(
     cmd: np.ndarray,
     friction_error: float,
 ) -> float:
-    """The observability score of ``fault`` (SPEC 8) from the truth: the
+    """The observability score of ``fault`` (the metrics docs) from the truth: the
     largest ``|int_a^b f dt| - int_a^b m dt`` over windows inside the fault,
     with ``m = friction_error * |tau_f(W)|``, over ``sqrt(2) Js sigma_W``.
     ``speed`` and ``cmd`` are the faulty wheel's true speed and command."""
@@ -191,7 +191,7 @@ def rest_share(
 
 
 def observability_class(score: float) -> str:
-    """``observable``, ``marginal`` or ``unobservable`` (SPEC 8)."""
+    """``observable``, ``marginal`` or ``unobservable`` (the metrics docs)."""
     if score >= OBSERVABLE:
         return "observable"
     return "marginal" if score >= MARGINAL else "unobservable"
@@ -229,14 +229,14 @@ def clear_delay(t: np.ndarray, flagged: np.ndarray, fault: FaultSpec) -> tuple[b
     return True, (float(t[k + off[0]] - fault.end) if len(off) else None)
 
 
-#: SPEC 8: the cause pairs the data may leave unseparated, keyed as decided sets.
+#: the metrics docs: the cause pairs the data may leave unseparated, keyed as decided sets.
 PAIRS = ("K|bias", "c|bias", "b|c", "b|bias")
 
 
 def separable(
     t: np.ndarray, fault: FaultSpec, wheel: Any, speed: np.ndarray, cmd: np.ndarray
 ) -> dict[str, bool]:
-    """Which cause pairs the truth over the fault separates (SPEC 8): ``K``
+    """Which cause pairs the truth over the fault separates (the metrics docs): ``K``
     from bias when the delivered command's range exceeds 10 % of the torque
     limit; ``c`` from bias when the speed changes sign; ``b`` from ``c``
     and from bias when the speed's range exceeds 20 % of its mean |W|."""
@@ -259,7 +259,7 @@ def separable(
 
 
 def cause_correct(decided: str | None, true: str, pairs: dict[str, bool]) -> bool:
-    """SPEC 8: right when the decided set is the true cause, or a pair that
+    """the metrics docs: right when the decided set is the true cause, or a pair that
     holds it while the truth could not separate the pair."""
     if decided is None:
         return False
@@ -276,7 +276,7 @@ def size_error(
     std: float | None,
     friction_error: float,
 ) -> tuple[float | None, bool | None]:
-    """SPEC 8 size error of a decided cause and whether the truth lies
+    """the metrics docs size error of a decided cause and whether the truth lies
     within two stated standard deviations: the absolute error of the K
     ratio for dead and gain; the relative error for ``b``, ``c`` and bias,
     only when the parameter's change is at least five times the

@@ -111,7 +111,7 @@ def plot_fault_modes(t: np.ndarray, flags: dict[str, np.ndarray], path: Path, ti
     keys = list(flags)
     fig, axes = _figure(max(len(keys) - 1, 1))
     fig.set_size_inches(9, 2.2 + 0.35 * len(names) * len(axes))
-    for j, (ax, name) in enumerate(zip(axes, keys[1:])):
+    for j, (ax, name) in enumerate(zip(axes, keys[1:], strict=False)):
         ax.step(t, index[keys[0]], where="post", color="0.6", lw=4, label=f"{keys[0]} faults")
         ax.step(t, index[name], where="post", color=f"C{3 + j}", lw=1.4, label=f"{name} flags")
         ax.set_yticks(range(len(names)), names)

@@ -1,4 +1,4 @@
-"""Reproduce the paper's scenarios (SPEC 6): metrics, figures and a report.
+"""Reproduce the paper's scenarios (the scenario docs): metrics, figures and a report.
 
 ``memmae reproduce {slew,detection,diagnosis,comparison,all} --out DIR``
 writes ``DIR/<scenario>/metrics.json`` and PNG figures, and ``DIR/report.md``
@@ -27,7 +27,7 @@ __all__ = ["SCENARIO_NAMES", "reproduce", "write_report"]
 SCENARIO_NAMES = ("slew", "detection", "diagnosis", "comparison", "fdir")
 
 
-# -- attitude (the core's quaternion and Euler conventions, SPEC 2) ----------
+# -- attitude (the core's quaternion and Euler conventions) -------------------
 
 euler321_deg = _core.euler321_deg
 angle_to_deg = _core.angle_between_deg
@@ -208,7 +208,7 @@ def write_report(results: dict[str, dict[str, Any]], out: Path) -> Path:
     lines = ["# memmae reproduction of the paper", ""]
     seeds = {r["seed"] for r in results.values()}
     lines.append(
-        f"Seed {', '.join(map(str, sorted(seeds)))}; reference spacecraft of SPEC 3.3. "
+        f"Seed {', '.join(map(str, sorted(seeds)))}; the reference spacecraft. "
         "Numbers are measured by `memmae reproduce`; a claim marked **not reproduced** does not hold here."
     )
     lines.append("")
@@ -236,7 +236,7 @@ def write_report(results: dict[str, dict[str, Any]], out: Path) -> Path:
             "| event | paper | MEMMAE delay | MEMMAE isolated | MEMMAE cleared at | EMMAE delay | EMMAE isolated |",
             "|---|---|---|---|---|---|---|",
         ]
-        for a, b in zip(m["memmae"]["events"], m["emmae"]["events"]):
+        for a, b in zip(m["memmae"]["events"], m["emmae"]["events"], strict=False):
             wheels = "+".join(f"RW{w}" for w in a["wheels"])
             lines.append(
                 f"| {wheels} {a['onset']:.0f}-{a['end']:.0f} s | found, max delay about 3 s | "
@@ -289,7 +289,7 @@ def write_report(results: dict[str, dict[str, Any]], out: Path) -> Path:
             "| fault | feature | EMMAE paper | EMMAE ours | MEMMAE paper | MEMMAE ours |",
             "|---|---|---|---|---|---|",
         ]
-        for k, (ea, ma) in enumerate(zip(e1, e2)):
+        for k, (ea, ma) in enumerate(zip(e1, e2, strict=False)):
             p = paper[k] if k < len(paper) else ("-", "-", "-", "-")
             first_e = min((v for v in ea["flagged_at"].values() if v is not None), default=None)
             first_m = min((v for v in ma["flagged_at"].values() if v is not None), default=None)
@@ -314,7 +314,7 @@ def write_report(results: dict[str, dict[str, Any]], out: Path) -> Path:
                 min((v for v in a["flagged_at"].values() if v is not None), default=math.inf)
                 < min((v for v in b["flagged_at"].values() if v is not None), default=math.inf)
             )
-            for a, b in zip(e2, e1)
+            for a, b in zip(e2, e1, strict=False)
         )
         lines += [
             "",

@@ -38,18 +38,13 @@ viscous coefficient (N m s/rad), ``coulomb`` the new Coulomb torque (N m);
 from __future__ import annotations
 
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from . import _core
 from .errors import InputError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python < 3.11 only
-    import tomli as tomllib
 
 __all__ = ["FAULT_KINDS", "SCENARIOS", "FaultSpec", "Maneuver", "Scenario", "get_scenario"]
 

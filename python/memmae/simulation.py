@@ -1,6 +1,6 @@
 """Closed-loop simulation from Python: a streaming :class:`Simulator` and
 :func:`simulate` for whole scenarios, with telemetry and truth tables in the
-formats of SPEC section 7.
+formats that ``memmae diagnose`` reads (the telemetry-format docs).
 
 ``Simulator.step()`` and ``Simulator.run()`` call the same Rust loop, so a
 scenario stepped sample by sample gives the same bytes as one batch run.
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 
 __all__ = ["SimRun", "Simulator", "simulate"]
 
-#: Default controller bandwidth (rad/s) and damping ratio (SPEC 4).
+#: Default controller bandwidth (rad/s) and damping ratio (the method docs: Attitude control).
 DEFAULT_BANDWIDTH = 0.4
 DEFAULT_DAMPING = 1.0
 
@@ -46,6 +46,18 @@ class Simulator:
     ``action`` array (n, N) holds each wheel's action code (0 nominal, 1
     excluded, 2 weighted, 3 friction fed forward, 4 bias fed forward) and
     ``reconfigured`` (n,) the samples where it changed.
+
+    Args:
+        spacecraft: the spacecraft flown (default: the reference microsatellite).
+        maneuver: a :class:`~memmae.scenarios.Maneuver`, or several in time
+            order (each takes over at its ``start``, s).
+        faults: the faults to inject (wheels 1-based).
+        seed: seed of the sensor noise and disturbances.
+        plant_dt: integration step of the plant, s (sub-steps of ``sensors.dt``).
+        disturbances: gravity gradient, aerodynamic, solar and magnetic torques on.
+        bandwidth: attitude controller bandwidth, rad/s.
+        damping: attitude controller damping ratio.
+        fdir: MEMMAE and the recovery step in the loop.
     """
 
     def __init__(
@@ -186,7 +198,7 @@ class SimRun:
         return self.spacecraft.wheel_count
 
     def telemetry_frame(self) -> pd.DataFrame:
-        """What the sensors measured and the controller commanded (SPEC 7)."""
+        """What the sensors measured and the controller commanded (the telemetry-format docs)."""
         import pandas as pd
 
         a, n = self.arrays, self.wheel_count

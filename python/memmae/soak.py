@@ -90,7 +90,7 @@ def inject(
         return (gyro, c) if c < 3 else (speed, c - 3)
 
     free = 0  # the first row a defect may start at
-    for kind, slot in zip(kinds, sites):
+    for kind, slot in zip(kinds, sites, strict=False):
         k = int(slot) * (SEPARATION + 100) + int(rng.integers(0, 50))
         if k < free:  # inside or just after a long gap: not injected
             continue

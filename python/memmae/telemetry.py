@@ -375,7 +375,7 @@ def _frame_from_arrays(data: Any) -> Any:
             raise TelemetryError(
                 f"telemetry: expected the tuple (t, gyro, wheel_speed, cmd), got {len(data)} items"
             )
-        data = dict(zip(_ARRAY_KEYS, data))
+        data = dict(zip(_ARRAY_KEYS, data, strict=False))
     if not any(k in data for k in ("gyro", "wheel_speed", "cmd")):
         return pd.DataFrame({str(k): np.asarray(v) for k, v in data.items()})
     for k in data:

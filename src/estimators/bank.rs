@@ -1,5 +1,5 @@
 //! A bank of augmented EKFs with Bayesian hypothesis testing (paper
-//! eqs. 18-22, SPEC §5.3).
+//! eqs. 18-22, the method docs: Step 2).
 //!
 //! Each filter `i` assumes one [`Hypothesis`]. After every measurement
 //!

@@ -1,4 +1,4 @@
-//! Step 1 of MEMMAE: one sequential test per wheel (SPEC §5.2, §8).
+//! Step 1 of MEMMAE: one sequential test per wheel (the method docs: Step 1; the metrics docs).
 //!
 //! # The residual
 //!

@@ -1,4 +1,4 @@
-//! Extended Kalman filter (paper eqs. 8-9, SPEC §5.4).
+//! Extended Kalman filter (paper eqs. 8-9, the method docs: Step 2).
 //!
 //! Dimensions follow one convention: `SS` state size, `OS` observation size.
 //! The prediction is supplied by the caller's model (state propagated over one

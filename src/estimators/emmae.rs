@@ -1,4 +1,4 @@
-//! The EMMAE baseline (the paper's reference \[32\], SPEC §5.5).
+//! The EMMAE baseline (the paper's reference \[32\], the method docs: EMMAE).
 //!
 //! One bank runs all the time over `N + 1` hypotheses: no fault, and for each
 //! wheel `i` "wheel `i` delivers an unknown torque `δ_i`", with `δ_i` an

@@ -1,9 +1,9 @@
 //! MEMMAE: step 1 (RLS detection per wheel) + step 2 (EKF cause bank for
-//! each flagged wheel only), paper §3 and SPEC §5.2-5.3, 5.6.
+//! each flagged wheel only), paper §3 and the method docs: Steps 1 and 2.
 //!
 //! One [`Memmae::step`] per sample takes the time, the measured body rate and
 //! wheel speeds, and the wheel torque commands issued at that time (held over
-//! the next sample, SPEC §7). A NaN in a measurement means "missing": that
+//! the next sample, the telemetry-format docs). A NaN in a measurement means "missing": that
 //! sample's updates are skipped and counted; the prediction still runs. A
 //! measurement the plant cannot produce (infinite, out of range, a jump, a
 //! stuck sensor) is rejected by the screen (`super::screen`) and then

@@ -1,4 +1,4 @@
-//! The filters' process model: the plant of SPEC §3 without attitude, with
+//! The filters' process model: the plant of the method docs: Plant without attitude, with
 //! the state augmented by one hypothesis parameter (paper eqs. 10-17).
 //!
 //! State `x = [ω (3), W (N), θ]` (`SS = N + 4`), observation `z = [gyro (3),
@@ -17,7 +17,7 @@
 //! | bias | `K_j sat(u_j) + θ − τ_f(W_j)` | `1` |
 //! | EMMAE `δ_j` | `θ − τ_f(W_j)`: the command of wheel j is not used (eqs. 13-14) | `1` |
 //!
-//! Continuous dynamics (SPEC §3, `M_ext` unknown and left to process noise):
+//! Continuous dynamics (the method docs: Plant, `M_ext` unknown and left to process noise):
 //! `dω/dt = J_b⁻¹ (−ω × H − A τ)`, `dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt`,
 //! `dθ/dt = 0`. The Jacobian is analytic; the discrete transition over one
 //! sample is RK4 for the state and `F = I + A_c dt + (A_c dt)² / 2` for the

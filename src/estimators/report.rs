@@ -1,4 +1,4 @@
-//! One report shape for every diagnoser (SPEC §5.6), and the trait they all
+//! One report shape for every diagnoser (the method docs), and the trait they all
 //! implement.
 //!
 //! A [`Report`] holds fixed-size arrays sized for [`MAX_WHEELS`] wheels, so

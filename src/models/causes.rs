@@ -1,4 +1,4 @@
-//! The table of diagnosis causes (paper §3, SPEC §3.2 and §5.3): which
+//! The table of diagnosis causes (paper §3, the method docs: Faults and Step 2): which
 //! physical parameter of a wheel changed.
 //!
 //! Everything that depends on the set of causes derives from [`CAUSE_TABLE`]

@@ -1,7 +1,7 @@
 //! External disturbance torques `M_ext` (paper eq. 2): gravity gradient,
 //! aerodynamic, solar radiation pressure and a residual magnetic dipole in a
 //! tilted-free dipole field, on a circular orbit. Simple models, each
-//! switchable; defaults give torques of order 1e-7 to 1e-5 N m (SPEC §3).
+//! switchable; defaults give torques of order 1e-7 to 1e-5 N m (the method docs: Plant).
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -1,4 +1,4 @@
-//! Coupled rigid-body and reaction-wheel dynamics (SPEC §3, paper eqs. 1, 3, 5).
+//! Coupled rigid-body and reaction-wheel dynamics (the method docs: Plant; paper eqs. 1, 3, 5).
 //!
 //! ```text
 //! H            = J ω + A (Js ∘ W)

@@ -1,4 +1,4 @@
-//! Fault kinds of SPEC §3.2 (paper §2.2) and the effective wheel parameters
+//! Fault kinds of the method docs: Faults (paper §2.2) and the effective wheel parameters
 //! they produce.
 
 use super::causes::Cause;

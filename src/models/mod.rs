@@ -1,5 +1,5 @@
-//! Physical models: spacecraft and wheels (SPEC §3), friction (paper eq. 5),
-//! faults (SPEC §3.2), external disturbances, and the coupled dynamics that
+//! Physical models: spacecraft and wheels (the method docs: Plant), friction (paper eq. 5),
+//! faults (the method docs: Faults), external disturbances, and the coupled dynamics that
 //! both the simulator and the estimators use.
 
 pub mod causes;

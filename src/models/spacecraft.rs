@@ -1,14 +1,14 @@
-//! Spacecraft and reaction-wheel parameters (SPEC §3.3) with validation.
+//! Spacecraft and reaction-wheel parameters (the method docs: Reference spacecraft) with validation.
 //!
 //! `J` is the spacecraft inertia including the wheels; the "body" inertia that
 //! multiplies `dω/dt` in the coupled equations is `J_b = J - Σ Js_i a_i a_iᵀ`
-//! (SPEC §3), precomputed with its inverse.
+//! (the method docs: Plant), precomputed with its inverse.
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::error::{ensure, ensure_range, Error, Result};
 
-/// Parameters of one reaction wheel (SPEC §7 `[[wheels]]` table).
+/// Parameters of one reaction wheel (the `[[wheels]]` table of the configuration docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WheelParams {
     /// Unit spin axis in body axes.
@@ -32,7 +32,7 @@ pub struct WheelParams {
 }
 
 impl WheelParams {
-    /// The reference wheel of SPEC §3.3 on the given axis.
+    /// The reference wheel of the method docs: Reference spacecraft on the given axis.
     pub fn reference(axis: Vector3<f64>) -> Self {
         Self {
             axis,
@@ -151,7 +151,7 @@ impl<const N: usize> Spacecraft<N> {
     ///
     /// `inertia` is the total inertia including the wheels (kg m²), symmetric
     /// positive definite; the wheel axes must be unit vectors that span 3-D
-    /// space; `sign_eps` is the smooth-sign width `W_eps` of SPEC §3 (rad/s).
+    /// space; `sign_eps` is the smooth-sign width `W_eps` of the method docs: Plant (rad/s).
     pub fn new(inertia: Matrix3<f64>, wheels: [WheelParams; N], sign_eps: f64) -> Result<Self> {
         ensure(N >= 3, "wheels", 0, "at least 3 wheels are needed")?;
         ensure(
@@ -246,7 +246,7 @@ impl<const N: usize> Spacecraft<N> {
     pub fn body_inertia_inv(&self) -> &Matrix3<f64> {
         &self.body_inertia_inv
     }
-    /// Minimum-norm torque distribution `Aᵀ (A Aᵀ)⁻¹` (N × 3, SPEC §4).
+    /// Minimum-norm torque distribution `Aᵀ (A Aᵀ)⁻¹` (N × 3, the method docs: Attitude control).
     pub fn distribution(&self) -> &SMatrix<f64, N, 3> {
         &self.distribution
     }
@@ -274,7 +274,7 @@ impl<const N: usize> Spacecraft<N> {
 }
 
 impl Spacecraft<3> {
-    /// The reference 3-wheel microsatellite of SPEC §3.3.
+    /// The reference 3-wheel microsatellite of the method docs: Reference spacecraft.
     pub fn reference() -> Self {
         Self::new(
             Matrix3::from_diagonal(&Vector3::new(10.0, 12.0, 8.0)),
@@ -290,7 +290,7 @@ impl Spacecraft<3> {
 }
 
 /// Unit spin axes of a pyramid of four wheels tilted `54.74°` from body z, at
-/// azimuths 45°, 135°, 225°, 315° (SPEC §3.3).
+/// azimuths 45°, 135°, 225°, 315° (the method docs: Reference spacecraft).
 pub fn pyramid_axes() -> [Vector3<f64>; 4] {
     let tilt = libm::acos(1.0 / libm::sqrt(3.0)); // 54.7356 deg
     let az = [45.0f64, 135.0, 225.0, 315.0];

@@ -1,5 +1,5 @@
 //! Reaction-wheel torques: friction of paper eq. 5 with a smooth sign, and the
-//! motor with its current and speed limits (SPEC §3).
+//! motor with its current and speed limits (the method docs: Plant).
 //!
 //! `tau_f(W) = b W + s(W) [c + d exp(-W² / ws²)]`, `s(W) = tanh(W / W_eps)`;
 //! `tau_m = K i`, `i = clamp(tau_cmd / K_nominal, -i_max, i_max)`.

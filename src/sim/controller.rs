@@ -1,5 +1,5 @@
 //! Quaternion-error PID attitude controller with anti-windup and
-//! minimum-norm torque distribution (SPEC §4).
+//! minimum-norm torque distribution (the method docs: Attitude control).
 //!
 //! `δq = q ⊗ q_ref⁻¹`, `τ = −Kp sgn(δq4) δq_vec − Kd (ω − A(δq) ω_ref) − Ki ∫ sgn(δq4) δq_vec dt`.
 //! Wheel commands are `−Aᵀ(AAᵀ)⁻¹ τ` (the body feels `−A τ_wheel`); if any wheel exceeds its torque limit,
@@ -109,7 +109,7 @@ impl<const N: usize> AttitudeController<N> {
         let tau = -g.kp.component_mul(&e)
             - g.kd.component_mul(&w_err)
             - g.ki.component_mul(&self.integral);
-        // The wheels' reaction on the body is `−A τ_wheel` (SPEC §3), so the
+        // The wheels' reaction on the body is `−A τ_wheel` (the method docs: Plant), so the
         // wheel torques that give the body torque `tau` are `−Aᵀ(AAᵀ)⁻¹ tau`.
         let mut cmd = -(allocation * tau);
         let scale = saturation_scale(&cmd, &self.limits);

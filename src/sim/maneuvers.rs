@@ -1,4 +1,4 @@
-//! Attitude references (SPEC §4): hold, slew/pointing to a target, and a
+//! Attitude references (the method docs: Attitude control): hold, slew/pointing to a target, and a
 //! sinusoidal maneuver with one sine per Euler angle.
 
 use nalgebra::{Vector3, Vector4};
@@ -24,7 +24,7 @@ pub enum Maneuver {
 }
 
 impl Maneuver {
-    /// The paper's sinusoidal maneuver with SPEC §4 defaults.
+    /// The paper's sinusoidal maneuver with the defaults of the method docs: Attitude control.
     pub fn sinusoidal_default() -> Self {
         Maneuver::Sinusoidal {
             amplitude_deg: [20.0, 15.0, 25.0],

@@ -1,6 +1,6 @@
-//! Closed-loop simulation: attitude controller and maneuvers (SPEC §4), the
+//! Closed-loop simulation: attitude controller and maneuvers (the method docs: Attitude control), the
 //! RK4 plant integrator with zero-order hold of commands, seeded sensors
-//! (SPEC §3.1) and fault schedules (SPEC §3.2).
+//! (the method docs: Plant, sensors) and fault schedules (the method docs: Faults).
 //!
 //! The controller and maneuvers are `no_std`; the simulator, which owns a
 //! random-number generator and a fault list, needs `std`.

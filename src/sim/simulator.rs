@@ -1,6 +1,6 @@
 //! The plant simulator: RK4 with sub-steps and zero-order hold of the
-//! commands (SPEC §3), seeded sensors (SPEC §3.1), fault schedules
-//! (SPEC §3.2), and the closed loop with the controller of SPEC §4.
+//! commands (the method docs: Plant), seeded sensors (the method docs: Plant, sensors), fault schedules
+//! (the method docs: Faults), and the closed loop with the controller of the method docs: Attitude control.
 //!
 //! All randomness comes from one ChaCha8 generator seeded by the user; the
 //! order of draws is fixed (gyro x, y, z, attitude x, y, z, wheels 1..N at
@@ -21,7 +21,7 @@ use crate::math::{quat_canonical, quat_from_rotation_vector, quat_mul, Quat};
 use crate::models::dynamics::{derivative, PlantState};
 use crate::models::{Disturbances, FaultKind, Spacecraft, WheelHealth};
 
-/// Sensor models and sample time (SPEC §3.1, §7 `[sensors]`).
+/// Sensor models and sample time (the method docs: Plant, sensors; the configuration docs `[sensors]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorConfig {
     /// Control / FDD sample time, s.

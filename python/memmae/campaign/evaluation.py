@@ -104,7 +104,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
         cpu = time.process_time() - t1
         per_fault = []
-        for j, (f, truth) in enumerate(zip(faults, truths)):
+        for j, (f, truth) in enumerate(zip(faults, truths, strict=False)):
             sep = truth["separable"]
             end = np.inf if f.end is None else f.end
             hit = np.flatnonzero(

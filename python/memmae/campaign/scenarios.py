@@ -60,7 +60,7 @@ class RunSpec:
                 coulomb=w.coulomb / (1 + d),
                 stribeck=w.stribeck / (1 + d),
             )
-            for w, d in zip(cfg.wheels, self.friction_error)
+            for w, d in zip(cfg.wheels, self.friction_error, strict=False)
         )
         sensors = dataclasses.replace(cfg.sensors, gyro_bias=self.gyro_bias)
         return cfg.with_changes(inertia=tuple(map(tuple, j)), wheels=wheels, sensors=sensors)

@@ -72,9 +72,9 @@ def _ended(fs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _diagnosis(detected: list[dict[str, Any]]) -> dict[str, Any]:
-    """Step 2 on detected faults: cause accuracy (SPEC 8: the true cause, or
+    """Step 2 on detected faults: cause accuracy (the metrics docs: the true cause, or
     an unseparated pair holding it), the share decided as a set, time from
-    the flag to the final decision, size error median and p95 (SPEC 8), and
+    the flag to the final decision, size error median and p95 (the metrics docs), and
     the share of sized decisions whose truth is within two stated sigmas."""
     n = len(detected)
     correct = sum(
