@@ -80,6 +80,18 @@ def test_reproduce_all_writes_metrics_figures_and_report(tmp_path: Path) -> None
             assert img.shape[0] > 200 and img.shape[1] > 400
             assert np.unique(img.reshape(-1, img.shape[-1]), axis=0).shape[0] > 50
             assert img[..., :3].std() > 0.05
+            # its series: at least two of the line colours drawn (a fault-mode
+            # panel: the truth in grey and the method's flags)
+            colours = [f"C{k}" for k in range(6)] + ["0.6"]
+            assert sum(_drawn(img, c) for c in colours) >= 2, fig
+
+
+def _drawn(img: np.ndarray, colour: str, pixels: int = 200) -> bool:
+    """Whether at least ``pixels`` pixels are drawn in ``colour``."""
+    import matplotlib.colors as mcolors
+
+    rgb = np.array(mcolors.to_rgb(colour))
+    return int((np.abs(img[..., :3] - rgb) < 0.02).all(axis=-1).sum()) >= pixels
 
 
 def test_reproduce_rejects_unknown_scenario(capsys: pytest.CaptureFixture[str]) -> None:
@@ -90,6 +102,7 @@ def test_reproduce_rejects_unknown_scenario(capsys: pytest.CaptureFixture[str]) 
 def test_reproduce_fdir_writes_the_cases_and_meets_the_claims(tmp_path: Path) -> None:
     import json
 
+    import matplotlib.image as mpimg
     from memmae.cli import main
 
     assert main(["reproduce", "fdir", "--out", str(tmp_path)]) == 0
@@ -102,7 +115,10 @@ def test_reproduce_fdir_writes_the_cases_and_meets_the_claims(tmp_path: Path) ->
                 "rms_error_deg",
                 "peak_wheel_rpm",
             }
-        assert (tmp_path / "fdir" / f"{case}.png").stat().st_size > 10_000
+        img = mpimg.imread(tmp_path / "fdir" / f"{case}.png")
+        # healthy, with and without recovery, and the wheels' commands
+        for colour in ("0.5", "tab:green", "tab:red", "C0", "C1", "C2"):
+            assert _drawn(img, colour), (case, colour)
     dead, gain, visc = m["pyramid_dead"], m["gain"], m["viscous"]
     # a wheel dead mid-slew: taken out once, settles within 1.3 x the healthy slew
     assert [(r["wheel"], r["action"]) for r in dead["reconfigurations"]] == [(1, "excluded")]

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from . import _core
 from ._core import Diagnoser, Emmae, Memmae, Rls, Step
+from .columns import ColumnMap
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
-from .diagnosis import StreamingDiagnoser, diagnose, diagnose_file
+from .diagnosis import Diagnosis, StreamingDiagnoser, diagnose, diagnose_file
 from .errors import ConfigError, InputError, MemmaeError, NumericalError, TelemetryError
 from .estimators import make_estimator
 from .scenarios import SCENARIOS, FaultSpec, Maneuver, Scenario, get_scenario
@@ -20,8 +21,10 @@ __version__: str = _core.__version__
 
 __all__ = [
     "SCENARIOS",
+    "ColumnMap",
     "ConfigError",
     "Diagnoser",
+    "Diagnosis",
     "Emmae",
     "FaultSpec",
     "InputError",

@@ -292,8 +292,9 @@ impl PyDiagnoser {
             .collect()
     }
 
-    /// One sample: time (s), gyro (3, rad/s), wheel speeds (N, rad/s), and
-    /// the wheel torque commands issued at `t` (N, N m).
+    /// One sample: `t` (s), `gyro` (3, rad/s; NaN: missing), `wheel_speeds`
+    /// (N, rad/s; NaN: missing) and `wheel_cmds`, the torque commands
+    /// issued at `t` and held over `[t, t + dt)` (N, N m). Returns a `Step`.
     fn step(
         &mut self,
         t: f64,
@@ -530,7 +531,16 @@ impl Columns {
     }
 }
 
-/// MEMMAE (paper §3): a sequential test per wheel (step 1), cause banks for flagged wheels.
+/// MEMMAE: a sequential test per wheel (step 1), cause banks for flagged wheels (step 2).
+///
+/// `Memmae(spacecraft, **options)`: `spacecraft` is a
+/// `memmae.SpacecraftConfig` (its sample time, sensor noise and
+/// `[detector]` / `[diagnoser]` tables apply) or a `_core.Spacecraft`;
+/// `options` are tuning keys by name (units and defaults:
+/// `memmae.estimators.OPTIONS`, e.g. `false_alarm_rate` in false alarms per
+/// wheel-hour). Feed it with `step(t, gyro, wheel_speeds, wheel_cmds)` or
+/// `run(...)` on whole arrays; SI units, wheels 1-based in events. The
+/// documentation's Python API and method pages have the details.
 #[pyclass(name = "Memmae", module = "memmae._core", extends = PyDiagnoser)]
 pub struct PyMemmae;
 
@@ -547,7 +557,11 @@ impl PyMemmae {
     }
 }
 
-/// EMMAE baseline: `N + 1` filters, or `4 N + 1` with `full=True`.
+/// EMMAE baseline: `N + 1` filters ("no fault" and "wheel i delivers an
+/// unknown torque"), or `4 N + 1`, one per wheel and cause, with `full=True`.
+///
+/// `Emmae(spacecraft, *, full=False, **options)`, arguments as `Memmae`;
+/// the same `step()` / `run()` and result shapes.
 #[pyclass(name = "Emmae", module = "memmae._core", extends = PyDiagnoser)]
 pub struct PyEmmae;
 
