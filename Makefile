@@ -6,7 +6,7 @@ DEPS   := $(VENV)/.deps-installed
 BUILT  := $(VENV)/.memmae-built
 SOURCES := $(shell find src python -name '*.rs' -o -name '*.py' -o -name '*.pyi') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: demo test install dev rust-test python-test lint nostd docs notebook bench soak fuzz bigfile clean
+.PHONY: demo test install dev rust-test python-test lint nostd cross embedded docs notebook bench soak fuzz bigfile clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -41,6 +41,18 @@ rust-test:
 nostd:
 	cargo build --no-default-features --lib --locked
 
+# the no_std core for a flight-class processor (Cortex-M4F, hard float)
+EMBEDDED_TARGET := thumbv7em-none-eabihf
+cross:
+	rustup target list --installed | grep -qx $(EMBEDDED_TARGET) || rustup target add $(EMBEDDED_TARGET)
+	cargo build --release --no-default-features --lib --locked --target $(EMBEDDED_TARGET)
+
+# the firmware in embedded/ on QEMU's Cortex-M4F board against the host,
+# bit for bit; per-step cost and image size (installs qemu-system-arm
+# with apt-get when it is missing and that is possible)
+embedded: cross
+	embedded/check.sh
+
 python-test: dev
 	$(PY) -m pytest -q
 
@@ -48,6 +60,7 @@ lint: dev
 	cargo fmt --all --check
 	cargo clippy --locked --all-targets -- -D warnings
 	cargo clippy --locked --lib --features python -- -D warnings
+	cd embedded && cargo fmt --check && cargo clippy --locked --release -- -D warnings
 	$(VENV)/bin/ruff check python tests docs
 	$(VENV)/bin/ruff format --check python tests docs
 	$(PY) -m mypy.stubtest memmae._core --allowlist stubtest-allowlist.txt
@@ -63,7 +76,7 @@ docs: dev
 notebook: dev
 	$(PY) docs/run_notebook.py docs/examples/quickstart.ipynb
 
-test: rust-test nostd python-test lint docs notebook
+test: rust-test nostd embedded python-test lint docs notebook
 
 # benchmarks (not part of `make test`): criterion, then the Python side with
 # the optional comparison packages (FilterPy, numba) from requirements-bench.lock

@@ -9,6 +9,7 @@ pub mod error;
 pub mod estimators;
 pub mod math;
 pub mod models;
+pub mod replay;
 pub mod sim;
 
 pub use error::{Error, Result};

@@ -1,0 +1,7 @@
+/* QEMU mps2-an386: 4 MB SSRAM1 at 0 holds the image, 4 MB SSRAM2/3 at
+   0x20000000 the data and the stack. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

@@ -1,0 +1,36 @@
+//! The host half of the embedded check (`make embedded`): replays the
+//! detection scenario's first 60 s through MEMMAE on the reference triad
+//! and on the 4-wheel pyramid, and prints every event and the checksum of
+//! every report, in the lines the firmware in `embedded/` prints on the
+//! emulated Cortex-M4F. Run with `cargo run --release --example replay`.
+
+use memmae::estimators::{Memmae, MemmaeConfig};
+use memmae::models::Spacecraft;
+use memmae::replay::{detection_snippet, row, rows, Checksum, EventLine};
+
+/// Seconds of the detection scenario replayed (RW1, then RW1 + RW2 dead).
+const SECONDS: f64 = 60.0;
+
+fn replay<const N: usize, const SS: usize, const OS: usize>(name: &str, sc: Spacecraft<N>) {
+    let snippet = detection_snippet(sc.clone(), SECONDS);
+    let mut fdd = Memmae::<N, SS, OS>::new(sc, MemmaeConfig::default())
+        .expect("the preset's configuration is valid");
+    let mut sum = Checksum::new();
+    let n = rows(&snippet, N);
+    println!("replay {name}");
+    for k in 0..n {
+        let (t, gyro, speeds, cmds) = row::<N>(&snippet, k);
+        let report = fdd.step(t, &gyro, &speeds, &cmds).expect("finite data");
+        sum.report(report);
+        for e in report.events() {
+            println!("{}", EventLine { t, event: e });
+        }
+    }
+    println!("steps {n}");
+    println!("checksum {:016x}", sum.value());
+}
+
+fn main() {
+    replay::<3, 7, 6>("reference", Spacecraft::reference());
+    replay::<4, 8, 7>("pyramid4", Spacecraft::pyramid4());
+}
