@@ -76,7 +76,11 @@ impl Checksum {
 
     fn f64(&mut self, x: f64) {
         // every NaN hashes alike: its payload is not a result
-        self.u64(if x.is_nan() { 0x7ff8_0000_0000_0000 } else { x.to_bits() });
+        self.u64(if x.is_nan() {
+            0x7ff8_0000_0000_0000
+        } else {
+            x.to_bits()
+        });
     }
 
     fn decision(&mut self, d: Decision) {
@@ -216,7 +220,11 @@ pub fn detection_snippet<const N: usize>(
         onset,
         end: Some(end),
     };
-    let faults = std::vec![dead(0, 15.0, 30.0), dead(0, 45.0, 60.0), dead(1, 45.0, 60.0)];
+    let faults = std::vec![
+        dead(0, 15.0, 30.0),
+        dead(0, 45.0, 60.0),
+        dead(1, 45.0, 60.0)
+    ];
     let sim = Simulator::new(spacecraft, SimConfig::default(), faults)
         .expect("a valid spacecraft and faults on its wheels");
     let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
