@@ -148,6 +148,37 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         r: &SMatrix<f64, OS, OS>,
         dt: f64,
     ) -> Self {
+        let mut bank = Self::dormant();
+        bank.start(sc, cfg, hypotheses, z0, r, dt);
+        bank
+    }
+
+    /// A bank that has not started: every filter at zero, the hypotheses
+    /// "no fault". [`Self::start`] starts it in place.
+    pub fn dormant() -> Self {
+        Self {
+            hypotheses: [Hypothesis::NoFault; H],
+            filters: core::array::from_fn(|_| Ekf::new(SVector::zeros(), SMatrix::zeros())),
+            q: [SVector::zeros(); H],
+            prob: [1.0 / H as f64; H],
+            log_likelihood: [0.0; H],
+            floor: 0.0,
+            substeps: 1,
+        }
+    }
+
+    /// (Re)starts the bank in place, as [`Self::new`] makes it: no
+    /// temporary bank is built (on a small processor a bank is kilobytes of
+    /// stack).
+    pub fn start<const N: usize>(
+        &mut self,
+        sc: &Spacecraft<N>,
+        cfg: &BankConfig,
+        hypotheses: [Hypothesis; H],
+        z0: &SVector<f64, OS>,
+        r: &SMatrix<f64, OS, OS>,
+        dt: f64,
+    ) {
         assert_sizes::<N, SS>();
         assert_obs::<N, OS>();
         let mut q_common = SVector::<f64, SS>::zeros();
@@ -159,36 +190,29 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             q_common[3 + i] =
                 cfg.wheel_torque_noise * cfg.wheel_torque_noise * dt / (p.inertia * p.inertia);
         }
-        let filters = core::array::from_fn(|k| {
+        self.hypotheses = hypotheses;
+        for k in 0..H {
             let h = &hypotheses[k];
-            let mut x = SVector::<f64, SS>::zeros();
-            x.fixed_rows_mut::<OS>(0).copy_from(z0);
-            x[SS - 1] = h.nominal_parameter(sc);
-            let mut p = SMatrix::<f64, SS, SS>::zeros();
+            let f = &mut self.filters[k];
+            f.x.fill(0.0);
+            f.x.fixed_rows_mut::<OS>(0).copy_from(z0);
+            f.x[SS - 1] = h.nominal_parameter(sc);
+            f.p.fill(0.0);
             for i in 0..OS {
-                p[(i, i)] = r[(i, i)];
+                f.p[(i, i)] = r[(i, i)];
             }
             if !matches!(h, Hypothesis::NoFault) {
                 let s = cfg.parameter_prior.get(h);
-                p[(SS - 1, SS - 1)] = s * s;
+                f.p[(SS - 1, SS - 1)] = s * s;
             }
-            Ekf::new(x, p)
-        });
-        let q = core::array::from_fn(|k| {
-            let mut q = q_common;
-            let s = cfg.parameter_noise.get(&hypotheses[k]);
-            q[SS - 1] = s * s * dt;
-            q
-        });
-        Self {
-            hypotheses,
-            filters,
-            q,
-            prob: [1.0 / H as f64; H],
-            log_likelihood: [0.0; H],
-            floor: cfg.probability_floor,
-            substeps: cfg.substeps,
+            self.q[k].copy_from(&q_common);
+            let s = cfg.parameter_noise.get(h);
+            self.q[k][SS - 1] = s * s * dt;
+            self.prob[k] = 1.0 / H as f64;
+            self.log_likelihood[k] = 0.0;
         }
+        self.floor = cfg.probability_floor;
+        self.substeps = cfg.substeps;
     }
 
     /// One sample: predict every filter with the commands `u` held over `dt`,
@@ -410,5 +434,30 @@ mod tests {
         // nominal: no hypothesis should explain the data better than no-fault
         // by much; the no-fault filter has no extra parameter uncertainty.
         assert!(b.probabilities()[0] > 0.2, "{:?}", b.probabilities());
+    }
+
+    #[test]
+    fn a_bank_restarted_in_place_equals_a_new_one() {
+        // a bank that ran for a while (probabilities, states, covariances
+        // far from their start), restarted in place on other hypotheses
+        let mut used = run_bank(Some(FaultKind::Viscous(4e-4)), 50);
+        let sc = Spacecraft::reference();
+        let cfg = BankConfig {
+            probability_floor: 1e-3,
+            ..BankConfig::default()
+        };
+        let hyps = core::array::from_fn(|k| {
+            if k == 0 {
+                Hypothesis::NoFault
+            } else {
+                Hypothesis::Cause {
+                    wheel: 2,
+                    cause: Cause::ALL[k - 1],
+                }
+            }
+        });
+        let z0 = SVector::from([1e-3, -2e-3, 3e-4, 10.0, -20.0, 30.0]);
+        used.start(&sc, &cfg, hyps, &z0, &r3(), 0.1);
+        assert_eq!(used, Bank::new(&sc, &cfg, hyps, &z0, &r3(), 0.1));
     }
 }

@@ -289,7 +289,10 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     cfg: MemmaeConfig,
     r: SMatrix<f64, OS, OS>,
     detectors: [WheelDetector; N],
-    banks: [Option<Bank<SS, OS, BANK_SIZE>>; N],
+    /// One cause bank per wheel, restarted in place when the wheel is
+    /// flagged (`running`); a dormant bank is never stepped or read.
+    banks: [Bank<SS, OS, BANK_SIZE>; N],
+    running: [bool; N],
     decisions: [Decision; N],
     /// Per wheel, the episode's last confident decision with its
     /// probability, estimate and standard deviation.
@@ -336,7 +339,8 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             cfg,
             detectors,
             screen,
-            banks: core::array::from_fn(|_| None),
+            banks: core::array::from_fn(|_| Bank::dormant()),
+            running: [false; N],
             decisions: [Decision::Pending; N],
             finals: [None; N],
             episode: [Excitation::default(); N],
@@ -376,7 +380,15 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     }
     /// The cause bank of wheel `i`, while it runs.
     pub fn bank(&self, i: usize) -> Option<&Bank<SS, OS, BANK_SIZE>> {
-        self.banks[i].as_ref()
+        self.running[i].then_some(&self.banks[i])
+    }
+
+    /// The banks that run.
+    fn running_banks(&self) -> impl Iterator<Item = &Bank<SS, OS, BANK_SIZE>> + '_ {
+        self.banks
+            .iter()
+            .zip(self.running)
+            .filter_map(|(b, on)| on.then_some(b))
     }
     /// The last report.
     pub fn report(&self) -> &Report {
@@ -401,7 +413,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     fn believed_health(&self) -> [WheelHealth; N] {
         let mut h: [WheelHealth; N] =
             core::array::from_fn(|i| WheelHealth::nominal(&self.sc.wheels()[i]));
-        for bank in self.banks.iter().flatten() {
+        for bank in self.running_banks() {
             let (k, _) = bank.best();
             if let Some((w, hw)) = bank.hypotheses()[k].health(&self.sc, bank.parameter(k)) {
                 h[w] = hw;
@@ -557,8 +569,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
         if screened.restart {
             // after a gap: nothing is integrated across it
-            for bank in self.banks.iter_mut().flatten() {
-                bank.restart_at(&z, &self.r);
+            for (bank, on) in self.banks.iter_mut().zip(self.running) {
+                if on {
+                    bank.restart_at(&z, &self.r);
+                }
             }
         } else if let Some(dt) = dt {
             self.report.ekf_steps = self.step_banks(dt, valid.then_some(&z))?;
@@ -574,7 +588,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 let e = &mut self.excitation[i];
                 e[0] += a * (libm::fabs(u) - e[0]);
                 e[1] += a * (libm::fabs(w) - e[1]);
-                if self.banks[i].is_some() {
+                if self.running[i] {
                     let p = &self.sc.wheels()[i];
                     self.episode[i].add(p.motor_constant * commanded_current(p, u), w);
                 }
@@ -599,16 +613,16 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
     /// sample with the command held, then update with this measurement.
     /// With no wheel flagged (the nominal case) nothing of this runs.
     fn step_banks(&mut self, dt: f64, z: Option<&SVector<f64, OS>>) -> Result<u32> {
-        if self.banks.iter().all(Option::is_none) {
+        if !self.running.iter().any(|&on| on) {
             return Ok(0);
         }
         let believed = self.believed_health();
         let u = self.last_cmd;
         let mut ekf_steps = 0;
-        for (i, slot) in self.banks.iter_mut().enumerate() {
-            let Some(bank) = slot else {
+        for (i, (bank, &on)) in self.banks.iter_mut().zip(&self.running).enumerate() {
+            if !on {
                 continue;
-            };
+            }
             let mut base = believed;
             base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
             bank.step(&self.sc, &base, &u, dt, z, &self.r)?;
@@ -688,14 +702,15 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             Transition::Flagged => {
                 rep.flagged_now = true;
                 if !self.cfg.detect_only {
-                    self.banks[i] = Some(Bank::new(
+                    self.banks[i].start(
                         &self.sc,
                         &self.cfg.bank,
                         Self::hypotheses(i),
                         z,
                         &self.r,
                         self.cfg.dt,
-                    ));
+                    );
+                    self.running[i] = true;
                 }
                 self.decisions[i] = Decision::Pending;
                 self.finals[i] = None;
@@ -703,7 +718,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             }
             Transition::Cleared(_) => {
                 rep.cleared_now = true;
-                self.banks[i] = None;
+                self.running[i] = false;
                 self.decisions[i] = Decision::Pending;
             }
             Transition::None | Transition::Held(_) | Transition::Resumed => {}
@@ -716,9 +731,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let mut fused = SVector::<f64, OS>::zeros();
         let mut n_banks = 0;
         for i in 0..N {
-            let Some(bank) = self.banks[i].as_ref() else {
+            if !self.running[i] {
                 continue;
-            };
+            }
+            let bank = &self.banks[i];
             if !self.report.wheels()[i].flagged_now {
                 let d = self.diagnose(bank);
                 let rep = &mut self.report.wheels_mut()[i];

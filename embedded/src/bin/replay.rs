@@ -33,8 +33,13 @@ extern "C" {
 /// Paints the free RAM below the stack pointer, for the high-water mark.
 #[inline(never)]
 fn paint_stack() {
+    paint_below(cortex_m::register::msp::read() as usize - 256);
+}
+
+/// Paints the free RAM from the end of `.bss` up to `sp`.
+#[inline(never)]
+fn paint_below(sp: usize) {
     let bottom = core::ptr::addr_of_mut!(__sheap);
-    let sp = cortex_m::register::msp::read() as usize - 256;
     let mut p = bottom;
     while (p as usize) < sp {
         // SAFETY: between the end of .bss and below the live stack: unused RAM
@@ -49,6 +54,11 @@ fn paint_stack() {
 /// lowest overwritten word.
 #[inline(never)]
 fn stack_high_water() -> usize {
+    core::ptr::addr_of!(_stack_start) as usize - lowest_touched()
+}
+
+/// The lowest address written since the last paint.
+fn lowest_touched() -> usize {
     let mut p = core::ptr::addr_of_mut!(__sheap) as *const u32;
     let top = core::ptr::addr_of!(_stack_start) as usize;
     // SAFETY: reads RAM between the end of .bss and the top of the stack
@@ -57,7 +67,7 @@ fn stack_high_water() -> usize {
             p = p.add(1);
         }
     }
-    top - p as usize
+    p as usize
 }
 
 /// SysTick counts down from 2^24 - 1 at the core clock.
@@ -106,6 +116,9 @@ struct Outcome {
     /// and the steps that start a bank.
     cost: [Cost; 4],
     state_bytes: usize,
+    /// Stack below the caller's frame used by `step` (its own frames and
+    /// callees), bytes.
+    step_stack: usize,
     refused: bool,
 }
 
@@ -130,6 +143,7 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(
         event_count: 0,
         cost: [Cost::default(); 4],
         state_bytes: size_of::<Memmae<N, SS, OS>>(),
+        step_stack: 0,
         refused: false,
     };
     let Ok(mut fdd) = Memmae::<N, SS, OS>::new(sc, MemmaeConfig::default()) else {
@@ -137,6 +151,8 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(
         return out;
     };
     let mut sum = Checksum::new();
+    let sp = cortex_m::register::msp::read() as usize - 64;
+    paint_below(sp);
     for k in 0..out.steps {
         let (t, gyro, speeds, cmds) = row::<N>(snippet, k);
         let start = SYST::get_current();
@@ -164,6 +180,7 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(
             }
         }
     }
+    out.step_stack = sp - lowest_touched();
     out.checksum = sum.value();
     out
 }
@@ -193,9 +210,10 @@ fn report(name: &str, out: &Outcome, stack: usize, per_kilotick: u64) {
         }
     }
     hprintln!(
-        "memory {} state {} bytes, state and stack {} bytes",
+        "memory {} state {} bytes, step stack {} bytes, this replay's whole stack {} bytes",
         name,
         out.state_bytes,
+        out.step_stack,
         stack
     );
 }
