@@ -19,6 +19,7 @@ nav:
       - Spacecraft configuration: configuration.md
       - Scenarios: scenarios.md
   - Tuning and campaigns: tuning.md
+  - Flight software: embedded.md
   - Metrics: metrics.md
   - Output files:
       - telemetry.csv, truth.csv: outputs/simulate.md
