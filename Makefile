@@ -6,7 +6,7 @@ DEPS   := $(VENV)/.deps-installed
 BUILT  := $(VENV)/.memmae-built
 SOURCES := $(shell find src python -name '*.rs' -o -name '*.py' -o -name '*.pyi') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: demo test install dev rust-test python-test lint nostd cross embedded docs notebook bench soak fuzz bigfile clean
+.PHONY: demo test install dev rust-test python-test lint nostd cross embedded basilisk docs notebook bench soak fuzz bigfile clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -61,9 +61,29 @@ lint: dev
 	cargo clippy --locked --all-targets -- -D warnings
 	cargo clippy --locked --lib --features python -- -D warnings
 	cd embedded && cargo fmt --check && cargo clippy --locked --release -- -D warnings
-	$(VENV)/bin/ruff check python tests docs
-	$(VENV)/bin/ruff format --check python tests docs
+	$(VENV)/bin/ruff check python tests tests_basilisk docs
+	$(VENV)/bin/ruff format --check python tests tests_basilisk docs
 	$(PY) -m mypy.stubtest memmae._core --allowlist stubtest-allowlist.txt
+
+# Basilisk (bsk) in its own environment: it pins older pandas, matplotlib,
+# tqdm and pillow than the development lock. memmae is installed there too;
+# `.venv-basilisk/bin/memmae simulate --engine basilisk ...` is the command.
+BSK_VENV := .venv-basilisk
+$(BSK_VENV)/bin/python:
+	python3 -m venv $(BSK_VENV)
+	$(BSK_VENV)/bin/python -m pip install --quiet --upgrade pip
+
+$(BSK_VENV)/.deps-installed: requirements-basilisk.lock | $(BSK_VENV)/bin/python
+	$(BSK_VENV)/bin/python -m pip install --quiet -r requirements-basilisk.lock
+	touch $@
+
+$(BSK_VENV)/.memmae-built: $(BSK_VENV)/.deps-installed $(SOURCES)
+	VIRTUAL_ENV=$(CURDIR)/$(BSK_VENV) $(BSK_VENV)/bin/maturin develop --release --quiet
+	touch $@
+
+# memmae in a Basilisk simulation (tests_basilisk/, in .venv-basilisk)
+basilisk: $(BSK_VENV)/.memmae-built
+	$(BSK_VENV)/bin/python -m pytest -q -p no:cacheprovider tests_basilisk
 
 # the documentation site in site/ (MkDocs, warnings are errors), with the
 # Rust API reference from rustdoc (warnings are errors too) under rust/
@@ -76,7 +96,7 @@ docs: dev
 notebook: dev
 	$(PY) docs/run_notebook.py docs/examples/quickstart.ipynb
 
-test: rust-test nostd embedded python-test lint docs notebook
+test: rust-test nostd embedded python-test basilisk lint docs notebook
 
 # benchmarks (not part of `make test`): criterion, then the Python side with
 # the optional comparison packages (FilterPy, numba) from requirements-bench.lock
@@ -98,4 +118,4 @@ bigfile: install
 	$(PY) benches/big_telemetry.py --megabytes 200 --out out/bigfile
 
 clean:
-	rm -rf $(VENV) target out site
+	rm -rf $(VENV) $(BSK_VENV) target out site

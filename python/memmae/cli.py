@@ -97,6 +97,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = get_scenario(given)
         inputs = []
     choice = args.spacecraft or scenario.spacecraft or "reference"
+    if args.engine == "basilisk":
+        return _simulate_basilisk(args, scenario, choice, tuple(inputs))
     sc = _spacecraft(choice)
     inputs.append(_input_path(choice))
     run = simulate(scenario, sc, seed=args.seed, duration=args.duration, fdir=args.fdir == "on")
@@ -106,6 +108,38 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(
         f"simulated {scenario.name} ({len(run.t)} samples, {run.t[-1]:.1f} s, "
         f"{sc.wheel_count} wheels, seed {args.seed}) -> {', '.join(str(p) for p in paths)}"
+    )
+    return 0
+
+
+def _simulate_basilisk(args: argparse.Namespace, scenario: Any, preset: str, inputs: tuple) -> int:
+    from .config import PRESETS
+
+    try:
+        from . import basilisk
+    except ImportError:
+        raise MemmaeError(
+            "--engine basilisk: Basilisk is not installed in this environment; "
+            "run .venv-basilisk/bin/memmae (make basilisk creates it)"
+        ) from None
+    if preset not in PRESETS:
+        raise MemmaeError(
+            f"--engine basilisk: flies the presets {', '.join(PRESETS)}, got {preset!r}"
+        )
+    if scenario.later or scenario.maneuver.kind != "target":
+        raise MemmaeError(
+            f"--engine basilisk: scenario {scenario.name} needs a sinusoidal or chained maneuver; "
+            "the Basilisk engine flies a single target maneuver so far"
+        )
+    duration = scenario.duration if args.duration is None else args.duration
+    flight = basilisk.build(
+        preset, scenario.maneuver, scenario.faults, duration, seed=args.seed, fdir=args.fdir == "on"
+    ).run()
+    paths = flight.write(args.out, inputs=inputs)
+    print(
+        f"simulated {scenario.name} in Basilisk ({len(flight.memmae.reports)} samples, "
+        f"{duration:.1f} s, {flight.config.wheel_count} wheels, seed {args.seed}) -> "
+        + ", ".join(str(p) for p in paths)
     )
     return 0
 
@@ -285,6 +319,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["on", "off"],
         default="off",
         help="close the loop: MEMMAE in the loop reconfigures the wheels",
+    )
+    s.add_argument(
+        "--engine",
+        choices=["builtin", "basilisk"],
+        default="builtin",
+        help="the simulator: memmae's own, or Basilisk with memmae in the loop "
+        "(needs Basilisk: .venv-basilisk/bin/memmae)",
     )
     s.add_argument("--out", required=True, type=Path, help="output folder")
     s.set_defaults(func=_cmd_simulate)
