@@ -82,3 +82,25 @@ def test_the_configuration_derived_from_basilisk_is_memmaes_spacecraft(dead_flig
         list(dead_flight.parts["factory"].rwList.values()),
     )
     assert again.wheels == cfg.wheels
+
+
+def test_memmaes_sinusoid_is_flown_and_a_pyramid_bias_is_found():
+    from memmae import _core
+
+    sinusoid = Maneuver()  # memmae's sinusoidal maneuver, flown by Guidance
+    flight = build(
+        "pyramid4", sinusoid, [FaultSpec(3, "bias", 30.0, None, 0.03)], 50.0, seed=1
+    ).run()
+    truth = flight.truth_frame()
+    assert flight.config.wheel_count == 4 and len(truth) == 501
+    # the attitude follows the reference while healthy (a few degrees)
+    for t in (10.0, 20.0):
+        row = truth[np.isclose(truth.t, t)]
+        q = row[["q1", "q2", "q3", "q4"]].to_numpy()
+        e = [a * np.sin(2 * np.pi * t / p) for a, p in zip((20, 15, 25), (30, 40, 50), strict=True)]
+        assert _core.angle_between_deg(q, _core.quat_from_euler_deg(*e))[0] < 8.0
+    events = flight.memmae.events
+    flags = [(e[0], e[1]) for e in events if e[2] == "flagged"]
+    assert flags and flags[0][1] == 3 and 30.0 < flags[0][0] < 32.0
+    assert all(w == 3 for _, w in flags)  # no false alarm on the healthy wheels
+    assert truth.rw3_faulty.iloc[-1] == 1 and truth.rw3_faulty.iloc[0] == 0

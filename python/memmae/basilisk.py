@@ -49,7 +49,6 @@ import numpy as np
 
 from . import _core
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
-from .errors import InputError
 from .estimators import make_estimator
 from .scenarios import FaultSpec, Maneuver
 
@@ -61,7 +60,7 @@ except ImportError as e:  # pragma: no cover - exercised without Basilisk only
         "(or make basilisk, which creates .venv-basilisk)"
     ) from e
 
-__all__ = ["FaultInjector", "Flight", "MemmaeModule", "build", "spacecraft_config"]
+__all__ = ["FaultInjector", "Flight", "Guidance", "MemmaeModule", "build", "spacecraft_config"]
 
 #: Basilisk's ``FSWdeviceAvailability`` codes.
 AVAILABLE, UNAVAILABLE = messaging.AVAILABLE, messaging.UNAVAILABLE
@@ -267,6 +266,71 @@ class FaultInjector(sysModel.SysModel):
         self.cmdOutMsg.write(payload, CurrentSimNanos, self.moduleID)
 
 
+def _dcm(q: np.ndarray) -> np.ndarray:
+    """``[RN]`` of a vector-first quaternion rotating inertial to reference axes."""
+    v, s = q[:3], q[3]
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return (s * s - v @ v) * np.eye(3) + 2.0 * np.outer(v, v) - 2.0 * s * vx
+
+
+class Guidance(sysModel.SysModel):
+    """memmae's maneuvers (target and sinusoidal, chained by their start
+    times) as Basilisk's attitude reference, ``attRefOutMsg``: the MRPs of
+    ``[RN]`` and the reference rate and acceleration in inertial axes, by
+    central differences of the reference DCM."""
+
+    def __init__(self, maneuvers: Sequence[Maneuver]) -> None:
+        super().__init__()
+        self.ModelTag = "memmaeGuidance"
+        self.maneuvers = tuple(maneuvers)
+        self.attRefOutMsg = messaging.AttRefMsg()
+
+    def _dcm_at(self, t: float) -> np.ndarray:
+        m = self.maneuvers[0]
+        for later in self.maneuvers[1:]:
+            if t >= later.start:
+                m = later
+        since = t - m.start
+        if m.kind == "target":
+            e = m.euler_deg
+        else:
+            e = tuple(
+                a * math.sin(2.0 * math.pi * since / p)
+                for a, p in zip(m.amplitude_deg, m.period, strict=True)
+            )
+        q = np.asarray(_core.quat_from_euler_deg(*e), dtype=float).reshape(4)
+        return _dcm(q)
+
+    def _omega_n(self, t: float, h: float) -> np.ndarray:
+        c = self._dcm_at(t)
+        dc = (self._dcm_at(t + h) - self._dcm_at(t - h)) / (2.0 * h)
+        wx = -dc @ c.T  # dC/dt = -[w x] C, w in reference axes
+        w_r = np.array([wx[2, 1], wx[0, 2], wx[1, 0]])
+        return c.T @ w_r
+
+    def Reset(self, CurrentSimNanos: int) -> None:  # noqa: N802 - Basilisk's name
+        self.UpdateState(CurrentSimNanos)
+
+    def UpdateState(self, CurrentSimNanos: int) -> None:  # noqa: N802 - Basilisk's name
+        t = CurrentSimNanos / 1e9
+        h = 1e-3
+        c = self._dcm_at(t)
+        # MRPs of [RN] (the shorter rotation)
+        q4 = 0.5 * math.sqrt(max(1.0 + np.trace(c), 0.0))
+        if q4 > 1e-6:
+            v = np.array([c[1, 2] - c[2, 1], c[2, 0] - c[0, 2], c[0, 1] - c[1, 0]]) / (4.0 * q4)
+            sigma = v / (1.0 + q4)
+        else:  # a half turn: not met by memmae's maneuvers
+            sigma = np.zeros(3)
+        payload = messaging.AttRefMsgPayload()
+        payload.sigma_RN = sigma.tolist()
+        payload.omega_RN_N = self._omega_n(t, h).tolist()
+        payload.domega_RN_N = (
+            (self._omega_n(t + h, h) - self._omega_n(t - h, h)) / (2 * h)
+        ).tolist()
+        self.attRefOutMsg.write(payload, CurrentSimNanos, self.moduleID)
+
+
 @dataclass
 class Flight:
     """A Basilisk simulation set up by :func:`build`, with its parts."""
@@ -330,16 +394,9 @@ class Flight:
             return f.commit()
 
 
-def _mrp_from_euler_deg(roll: float, pitch: float, yaw: float) -> list[float]:
-    q = np.asarray(_core.quat_from_euler_deg(roll, pitch, yaw), dtype=float).reshape(4)
-    if q[3] < 0:
-        q = -q
-    return [float(x) for x in q[:3] / (1.0 + q[3])]
-
-
 def build(
     preset: str = "reference",
-    maneuver: Maneuver | None = None,
+    maneuver: Maneuver | Sequence[Maneuver] | None = None,
     faults: Sequence[FaultSpec] = (),
     duration: float = 60.0,
     *,
@@ -349,13 +406,13 @@ def build(
     dt: float = 0.1,
 ) -> Flight:
     """A Basilisk flight of memmae's ``preset`` spacecraft (the same wheels,
-    inertia and friction coefficients), holding or slewing to a ``target``
-    maneuver with Basilisk's ``mrpFeedback`` and ``rwMotorTorque``, point-mass
+    inertia and friction coefficients) flying memmae's maneuvers
+    (:class:`Guidance`) with Basilisk's ``mrpFeedback`` and ``rwMotorTorque``, point-mass
     gravity and the gravity-gradient torque of a 500 km circular orbit, the
     faults injected by :class:`FaultInjector`, and memmae in the loop.
     ``fdir=True`` feeds memmae's ``RWAvailabilityMsg`` to the torque
     mapping."""
-    from Basilisk.fswAlgorithms import attTrackingError, inertial3D, mrpFeedback, rwMotorTorque
+    from Basilisk.fswAlgorithms import attTrackingError, mrpFeedback, rwMotorTorque
     from Basilisk.simulation import (
         GravityGradientEffector,
         reactionWheelStateEffector,
@@ -369,9 +426,12 @@ def build(
         simIncludeRW,
     )
 
-    maneuver = maneuver or Maneuver.target(0.0, 0.0, 0.0)
-    if maneuver.kind != "target":
-        raise InputError("engine basilisk: only target maneuvers are built so far")
+    if maneuver is None:
+        maneuvers: tuple[Maneuver, ...] = (Maneuver.target(0.0, 0.0, 0.0),)
+    elif isinstance(maneuver, Maneuver):
+        maneuvers = (maneuver,)
+    else:
+        maneuvers = tuple(maneuver)
     model = SpacecraftConfig.preset(preset)
     task, process = "task", "process"
     sim = SimulationBaseClass.SimBaseClass()
@@ -429,10 +489,8 @@ def build(
     nav = simpleNav.SimpleNav()
     nav.ModelTag = "nav"
     sim.AddModelToTask(task, nav)
-    reference = inertial3D.inertial3D()
-    reference.ModelTag = "reference"
-    reference.sigma_R0N = _mrp_from_euler_deg(*maneuver.euler_deg)
-    sim.AddModelToTask(task, reference)
+    reference = Guidance(maneuvers)
+    sim.AddModelToTask(task, reference, 10)
     error = attTrackingError.attTrackingError()
     error.ModelTag = "attError"
     sim.AddModelToTask(task, error)

@@ -126,14 +126,14 @@ def _simulate_basilisk(args: argparse.Namespace, scenario: Any, preset: str, inp
         raise MemmaeError(
             f"--engine basilisk: flies the presets {', '.join(PRESETS)}, got {preset!r}"
         )
-    if scenario.later or scenario.maneuver.kind != "target":
-        raise MemmaeError(
-            f"--engine basilisk: scenario {scenario.name} needs a sinusoidal or chained maneuver; "
-            "the Basilisk engine flies a single target maneuver so far"
-        )
     duration = scenario.duration if args.duration is None else args.duration
     flight = basilisk.build(
-        preset, scenario.maneuver, scenario.faults, duration, seed=args.seed, fdir=args.fdir == "on"
+        preset,
+        scenario.maneuvers,
+        scenario.faults,
+        duration,
+        seed=args.seed,
+        fdir=args.fdir == "on",
     ).run()
     paths = flight.write(args.out, inputs=inputs)
     print(
