@@ -6,7 +6,7 @@ DEPS   := $(VENV)/.deps-installed
 BUILT  := $(VENV)/.memmae-built
 SOURCES := $(shell find src python -name '*.rs' -o -name '*.py' -o -name '*.pyi') Cargo.toml Cargo.lock pyproject.toml
 
-.PHONY: demo test install dev rust-test python-test lint nostd cross embedded basilisk docs notebook bench soak fuzz bigfile clean
+.PHONY: demo test install dev rust-test python-test lint nostd cross embedded basilisk basilisk-validation docs notebook bench soak fuzz bigfile clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -84,6 +84,11 @@ $(BSK_VENV)/.memmae-built: $(BSK_VENV)/.deps-installed $(SOURCES)
 # memmae in a Basilisk simulation (tests_basilisk/, in .venv-basilisk)
 basilisk: $(BSK_VENV)/.memmae-built
 	$(BSK_VENV)/bin/python -m pytest -q -p no:cacheprovider tests_basilisk
+
+# the Basilisk validation table (20 flights, 5 h healthy; about 1.5 min;
+# not part of `make test`): out/basilisk/validation.md
+basilisk-validation: $(BSK_VENV)/.memmae-built
+	$(BSK_VENV)/bin/python -m memmae.basilisk_validation --out out/basilisk
 
 # the documentation site in site/ (MkDocs, warnings are errors), with the
 # Rust API reference from rustdoc (warnings are errors too) under rust/

@@ -20,6 +20,7 @@ nav:
       - Scenarios: scenarios.md
   - Tuning and campaigns: tuning.md
   - Flight software: embedded.md
+  - Inside Basilisk: basilisk.md
   - Metrics: metrics.md
   - Output files:
       - telemetry.csv, truth.csv: outputs/simulate.md

@@ -48,8 +48,13 @@ def test_the_module_writes_basilisks_availability_and_the_mapping_honours_it(dea
     avail = np.array(dead_flight.parts["avail"].wheelAvailability)[:, :3]
     t = np.array(dead_flight.parts["avail"].times()) * 1e-9
     off = t[avail[:, 0] == messaging.UNAVAILABLE]
-    # unavailable from the dead decision; available again once it clears
-    assert len(off) and 20.0 < off[0] < 22.0 and avail[-1, 0] == messaging.AVAILABLE
+    # unavailable from the dead decision; available again only once the data
+    # prove it healthy (with the mapping commanding it nothing, they cannot:
+    # it stays held)
+    assert len(off) and 20.0 < off[0] < 22.0
+    cleared = [e[0] for e in dead_flight.memmae.events if e[1] == 1 and e[2] == "cleared"]
+    last = avail[-1, 0]
+    assert last == (messaging.AVAILABLE if cleared else messaging.UNAVAILABLE)
     assert (avail[:, 1:] == messaging.AVAILABLE).all()
     # with RW1 unavailable, Basilisk's torque mapping commands it nothing
     cmd = np.array([r["t"] for r in dead_flight.memmae.reports])

@@ -31,11 +31,24 @@ integrate to the next task time, so a command written at ``t`` acts over
 after the torque mapping, so the command it logs at ``t`` is the one issued
 at ``t``.
 
-Basilisk's friction law (sign-based Coulomb with a linear band of width
-``omegaLimitCycle`` near zero, and Stribeck only on start-up from rest)
-differs from memmae's smooth one near zero speed; memmae does not model it
-but covers it with the detector's friction allowance near rest (see the
-method docs), the same allowance that covers a noisy speed's sign.
+Basilisk's friction law is modelled where it can be and covered by the
+detector's friction allowance where it cannot. Basilisk's wheel, started
+from rest with ``betaStatic = β > 0``, has friction ``fCoulomb tanh(10 Ω /
+β) + cViscous Ω`` plus a Stribeck bump ``fStatic − fCoulomb`` peaking at
+``Ω = β``; once the wheel decelerates or reverses it switches to
+``fCoulomb sign(Ω) + cViscous Ω``, linear inside ``|Ω| < omegaLimitCycle``
+(1e-4 rad/s). memmae's law is ``b W + tanh(W / W_eps) [c + d exp(−W² /
+ws²)]``. So the derived configuration takes ``W_eps = β / 10`` (Basilisk's
+start-up Coulomb law is memmae's smooth sign exactly), ``d = fStatic −
+fCoulomb`` and ``ws = β``, and :func:`build` flies memmae's presets with
+``β = 10 W_eps`` = 0.5 rad/s. What differs (the Stribeck bump's shape, the
+switch to a sign law without Stribeck, the linear band) is at most ``d``
+(1e-3 N m with the presets), inside the allowance ``ε (c + d)`` (1.5e-3
+N m at the default ``friction_allowance`` 0.5): no detection power is
+spent on it beyond the allowance memmae's own campaigns use. Flying the
+presets with ``β = ws`` = 5 rad/s instead (Basilisk's start-up Coulomb
+then ramps over 0.5 rad/s) raised 2 false alarms in a 1 h hold of the
+pyramid, with wheels crawling at 0.2 to 0.5 rad/s.
 """
 
 from __future__ import annotations
@@ -49,6 +62,7 @@ import numpy as np
 
 from . import _core
 from .config import SensorConfig, SpacecraftConfig, WheelConfig
+from .errors import InputError
 from .estimators import make_estimator
 from .scenarios import FaultSpec, Maneuver
 
@@ -74,7 +88,6 @@ def spacecraft_config(
     hub_inertia: Any,
     rws: Sequence[Any],
     sensors: SensorConfig | None = None,
-    sign_eps: float = 0.05,
 ) -> SpacecraftConfig:
     """A memmae configuration from a Basilisk hub inertia (3 x 3, about the
     centre of mass, kg m^2) and its ``RWConfigMsgPayload`` wheels.
@@ -83,9 +96,18 @@ def spacecraft_config(
     about their axes); each wheel's motor constant is ``u_max`` per ampere
     (Basilisk commands torque, so ``max_current`` is 1 A and K ratios read
     as torque ratios); Basilisk's Stribeck term becomes ``stribeck =
-    fStatic - fCoulomb`` over ``stribeck_speed = betaStatic`` (none when
-    ``betaStatic <= 0``).
+    fStatic - fCoulomb`` over ``stribeck_speed = betaStatic``, and the
+    smooth sign's width ``sign_eps = betaStatic / 10`` (the module's
+    docstring says why; without Stribeck, ``betaStatic <= 0``, no Stribeck
+    term and the default width 0.05 rad/s).
     """
+    betas = {float(rw.betaStatic) for rw in rws if rw.betaStatic > 0}
+    if len(betas) > 1:
+        raise InputError(
+            f"basilisk: the wheels have different betaStatic {sorted(betas)}; memmae has one "
+            "sign width for all wheels"
+        )
+    sign_eps = betas.pop() / 10.0 if betas else 0.05
     j = np.array(hub_inertia, dtype=float).reshape(3, 3)
     wheels = []
     for rw in rws:
@@ -450,7 +472,8 @@ def build(
             fCoulomb=float(w.coulomb),
             cViscous=float(w.viscous),
             fStatic=float(w.coulomb + w.stribeck),
-            betaStatic=float(w.stribeck_speed),
+            # Basilisk's start-up Coulomb law tanh(10 Ω / β) is then memmae's smooth sign
+            betaStatic=float(10.0 * model.sign_eps),
             useRWfriction=True,
             RWModel=messaging.BalancedWheels,
         )
@@ -506,9 +529,7 @@ def build(
     mapping.ModelTag = "rwMotorTorque"
     mapping.controlAxes_B = [1, 0, 0, 0, 1, 0, 0, 0, 1]
     sim.AddModelToTask(task, mapping)
-    config = spacecraft_config(
-        np.array(sc.hub.IHubPntBc_B), rws, sensors=model.sensors, sign_eps=model.sign_eps
-    )
+    config = spacecraft_config(np.array(sc.hub.IHubPntBc_B), rws, sensors=model.sensors)
     injector = FaultInjector(faults, rw_effector, len(rws))
     sim.AddModelToTask(task, injector, -2)
     fdd = MemmaeModule(config, method, seed=seed)
