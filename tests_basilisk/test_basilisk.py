@@ -109,3 +109,30 @@ def test_memmaes_sinusoid_is_flown_and_a_pyramid_bias_is_found():
     assert flags and flags[0][1] == 3 and 30.0 < flags[0][0] < 32.0
     assert all(w == 3 for _, w in flags)  # no false alarm on the healthy wheels
     assert truth.rw3_faulty.iloc[-1] == 1 and truth.rw3_faulty.iloc[0] == 0
+
+
+def test_simulate_engine_basilisk_writes_what_the_builtin_engine_writes(tmp_path):
+    import pandas as pd
+    from memmae.cli import main
+
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(
+        'duration = 30.0\nspacecraft = "pyramid4"\n'
+        '[[maneuvers]]\nkind = "sinusoidal"\n'
+        '[[faults]]\nkind = "coulomb"\nwheel = 2\nmagnitude = 0.02\nonset = 10.0\n'
+    )
+    for engine in ("builtin", "basilisk"):
+        argv = ["simulate", "--scenario", str(scenario), "--engine", engine]
+        assert main([*argv, "--out", str(tmp_path / engine)]) == 0
+    for name in ("telemetry.csv", "truth.csv"):
+        ours = pd.read_csv(tmp_path / "builtin" / name)
+        theirs = pd.read_csv(tmp_path / "basilisk" / name)
+        # the same rows and columns
+        assert len(ours) == len(theirs) == 301
+        assert list(ours.columns) == list(theirs.columns)
+        np.testing.assert_array_equal(ours.t, theirs.t)
+    cfg = memmae.SpacecraftConfig.load(tmp_path / "basilisk" / "spacecraft.toml")
+    assert cfg.wheel_count == 4
+    d = memmae.diagnose(tmp_path / "basilisk" / "telemetry.csv", cfg)
+    flags = [e for e in d.events if e[2] == "flagged"]
+    assert flags and flags[0][1] == 2 and 10.0 < flags[0][0] < 12.0

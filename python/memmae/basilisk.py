@@ -190,13 +190,15 @@ class MemmaeModule(sysModel.SysModel):
         t = CurrentSimNanos / 1e9
         n = self.n
         speeds = np.array(self.rwSpeedInMsg().wheelSpeeds[:n], dtype=float)
-        gyro = np.array(self.navAttInMsg().omega_BN_B, dtype=float)
+        nav = self.navAttInMsg()
+        gyro = np.array(nav.omega_BN_B, dtype=float)
+        q = _quaternion(np.array(nav.sigma_BN, dtype=float))
         cmd = np.array(self.rwMotorTorqueInMsg().motorTorque[:n], dtype=float)
         if self.noise:
             s = self.config.sensors
             speeds = speeds + self.rng.normal(0.0, s.wheel_speed_noise, n)
             gyro = gyro + self.rng.normal(0.0, s.gyro_noise, 3)
-        self._rows.append(np.concatenate([[t], gyro, speeds, cmd]))
+        self._rows.append(np.concatenate([[t], gyro, speeds, cmd, q]))
         step = self.estimator.step(t, gyro, speeds, cmd)
         report = step.to_dict()
         self.reports.append(report)
@@ -218,7 +220,8 @@ class MemmaeModule(sysModel.SysModel):
         self.rwAvailOutMsg.write(payload, nanos, self.moduleID)
 
     def telemetry_frame(self) -> Any:
-        """What the module saw, in the columns ``memmae diagnose`` reads."""
+        """What the module saw, in the columns ``memmae diagnose`` reads
+        (``q1..q4``: the navigation attitude, exact)."""
         import pandas as pd
 
         from .telemetry import csv_times
@@ -228,6 +231,8 @@ class MemmaeModule(sysModel.SysModel):
         cols: dict[str, Any] = {"t": csv_times(rows[:, 0])}
         for j, c in enumerate(("wx", "wy", "wz")):
             cols[c] = rows[:, 1 + j]
+        for j in range(4):
+            cols[f"q{j + 1}"] = rows[:, 4 + 2 * n + j]
         for i in range(n):
             cols[f"rw{i + 1}_speed"] = rows[:, 4 + i]
         for i in range(n):
@@ -286,6 +291,13 @@ class FaultInjector(sysModel.SysModel):
         payload = messaging.ArrayMotorTorqueMsgPayload()
         payload.motorTorque = torque
         self.cmdOutMsg.write(payload, CurrentSimNanos, self.moduleID)
+
+
+def _quaternion(sigma: np.ndarray) -> np.ndarray:
+    """The vector-first quaternion (``q4 >= 0``) of the MRPs ``sigma``."""
+    s2 = float(sigma @ sigma)
+    q = np.concatenate([2.0 * sigma, [1.0 - s2]]) / (1.0 + s2)
+    return -q if q[3] < 0 else q
 
 
 def _dcm(q: np.ndarray) -> np.ndarray:
@@ -381,10 +393,7 @@ class Flight:
 
         state, speeds = self.parts["state_log"], self.parts["speed_log"]
         t = np.array(state.times()) / 1e9
-        sigma = np.array(state.sigma_BN)
-        s2 = (sigma * sigma).sum(axis=1, keepdims=True)
-        q = np.hstack([2.0 * sigma, 1.0 - s2]) / (1.0 + s2)
-        q[q[:, 3] < 0] *= -1.0
+        q = np.array([_quaternion(s) for s in np.array(state.sigma_BN)])
         w = np.array(state.omega_BN_B)
         n = self.config.wheel_count
         wheel = np.array(speeds.wheelSpeeds)[:, :n]
