@@ -59,7 +59,19 @@ PRESETS = ("reference", "pyramid4")
 
 @dataclass(frozen=True)
 class WheelConfig:
-    """One reaction wheel (SI units)."""
+    """One reaction wheel (SI units; accepted ranges: :data:`KEYS`).
+
+    Attributes:
+        axis: spin axis in body axes (unit vector).
+        inertia: rotor inertia about the spin axis, kg m^2.
+        motor_constant: motor torque constant K, N m/A.
+        max_current: largest motor current, A (torque limit ``K i_max``).
+        max_speed: largest wheel speed, rad/s.
+        viscous: viscous friction coefficient b, N m s/rad.
+        coulomb: Coulomb friction torque c, N m.
+        stribeck: extra static friction at rest d, N m.
+        stribeck_speed: speed over which the Stribeck term decays, rad/s.
+    """
 
     axis: tuple[float, float, float]
     inertia: float = 0.01
@@ -79,7 +91,18 @@ class WheelConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Sample time and sensor noise (the method docs: Plant, sensors)."""
+    """Sample time, sensor noise and the estimators' screen.
+
+    Attributes:
+        dt: sample time of the telemetry and the estimators, s.
+        gyro_noise: gyro white-noise standard deviation per sample, rad/s.
+        gyro_bias: constant gyro bias per axis, rad/s (simulator).
+        wheel_speed_noise: tachometer noise standard deviation, rad/s.
+        attitude_noise: star-tracker noise per axis, rad (simulator).
+        gyro_range: largest body rate the gyro measures, rad/s.
+        stuck_samples: exact repeats that make a sensor stuck (0: off).
+        gap_samples: sample times without data after which the estimators restart.
+    """
 
     dt: float = 0.1
     gyro_noise: float = 1e-5
@@ -98,7 +121,17 @@ def _reference_wheels() -> tuple[WheelConfig, ...]:
 
 @dataclass(frozen=True)
 class SpacecraftConfig:
-    """A spacecraft: inertia including the wheels, wheels, sensors, tuning."""
+    """A spacecraft: inertia including the wheels, wheels, sensors, tuning.
+
+    Attributes:
+        inertia: inertia of the whole spacecraft, wheels included, in body
+            axes (3 x 3), kg m^2.
+        wheels: the wheels, RW1 first (3 to 8).
+        sensors: sample time, noise, screen.
+        sign_eps: width of the friction model's smooth sign, rad/s.
+        detector: step-1 tuning by key (``[detector]``).
+        diagnoser: step-2 tuning by key (``[diagnoser]``).
+    """
 
     inertia: tuple[tuple[float, float, float], ...] = (
         (10.0, 0.0, 0.0),

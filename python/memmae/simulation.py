@@ -176,11 +176,20 @@ def simulate(
 
 @dataclass
 class SimRun:
-    """Arrays of a simulated run (rows are samples).
+    """Arrays of a simulated run (rows are samples), read as attributes.
 
-    ``t`` (n,), ``gyro`` (n, 3), ``attitude`` (n, 4), ``wheel_speed`` (n, N),
-    ``cmd`` (n, N), and the truth ``q_true`` (n, 4), ``w_true`` (n, 3),
-    ``wheel_speed_true`` (n, N), ``faulty`` (n, N) bool.
+    Attributes:
+        t: sample times (n,), s.
+        gyro: measured body rate (n, 3), rad/s.
+        attitude: star-tracker quaternion (n, 4), vector part first.
+        wheel_speed: tachometer speeds (n, N), rad/s.
+        cmd: torque commands (n, N), N m, each held over the next sample.
+        q_true: true attitude (n, 4).
+        w_true: true body rate (n, 3), rad/s.
+        wheel_speed_true: true wheel speeds (n, N), rad/s.
+        faulty: whether a fault acts on each wheel (n, N), bool.
+        action: with FDIR, each wheel's recovery action code (n, N).
+        reconfigured: with FDIR, the samples where an action changed (n,).
     """
 
     arrays: dict[str, np.ndarray]

@@ -60,7 +60,22 @@ def csv_times(t: Any) -> np.ndarray:
 
 @dataclass
 class Telemetry:
-    """Telemetry arrays (rows are samples) and what the reader found."""
+    """Telemetry arrays in SI units (rows are samples) and what the reader found.
+
+    Attributes:
+        t: sample times (n,), s (since the first ISO timestamp when the file had them).
+        gyro: body rate (n, 3), rad/s; NaN where missing.
+        wheel_speed: tachometer speeds (n, N), rad/s; NaN where missing.
+        cmd: torque commands (n, N), N m, each held over the next sample.
+        attitude: measured quaternion (n, 4), or ``None``.
+        dt: the sample time (median time step), s.
+        gaps: gaps in the time column.
+        missing_samples: samples missing in the gaps.
+        nan_rows: rows with a missing measurement or command.
+        source: the file (or ``DataFrame``, ``arrays``) read.
+        epoch: the first ISO-8601 timestamp, when the time column had them.
+        first_row: 1-based row of this chunk's first row in the file.
+    """
 
     t: np.ndarray
     gyro: np.ndarray
