@@ -87,5 +87,25 @@ def test_each_episode_ends_with_one_final_diagnosis() -> None:
     assert len(cleared) == len(finals) == 6
     for f in finals:
         assert f[3] == "K" and abs(f[5] / 0.04) < 0.1 and f[6] > 0
-        last = [e for e in ev if e[1] == f[1] and e[2] == "diagnosed" and e[0] <= f[0]][-1]
+        last = [
+            e
+            for e in ev
+            if e[1] == f[1] and e[2] == "diagnosed" and e[0] <= f[0] and e[3] != "none"
+        ][-1]
         assert last[3:] == f[3:]
+
+
+def test_a_fault_that_goes_away_before_the_clear_keeps_its_cause_as_final() -> None:
+    # a Coulomb rise on RW2 for 60 s: when it ends the bank decides "none"
+    # before step 1 can clear the wheel; the episode's final stays "c"
+    from memmae.scenarios import FaultSpec, Maneuver, Scenario
+
+    s = Scenario("coulomb", Maneuver(), (FaultSpec(2, "coulomb", 30.0, 90.0, 0.02),), 120.0)
+    run = memmae.simulate(s, seed=8)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    ev = [e for e in r["events"] if e[1] == 2]
+    decided = [e[3] for e in ev if e[2] == "diagnosed"]
+    finals = [e for e in ev if e[2] == "final"]
+    assert "c" in decided and len(finals) == 1
+    assert "none" in decided[decided.index("c") :]  # the fault went away first
+    assert finals[0][3] == "c" and abs(finals[0][5] - 0.02) < 0.2 * 0.02

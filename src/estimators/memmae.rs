@@ -27,7 +27,7 @@
 //! hypothesis alone reaches it. While the data cannot separate two causes
 //! (no zero crossing for `c` vs bias, nearly constant speed for `b`), both
 //! stay in the set. When step 1 clears the wheel a `final` event repeats
-//! the episode's last confident decision.
+//! the episode's last confident cause ("no fault" only if it decided none).
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
@@ -294,7 +294,7 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     banks: [Bank<SS, OS, BANK_SIZE>; N],
     running: [bool; N],
     decisions: [Decision; N],
-    /// Per wheel, the episode's last confident decision with its
+    /// Per wheel, the episode's last confident cause decision with its
     /// probability, estimate and standard deviation.
     finals: [Option<(Decision, f64, f64, f64)>; N],
     /// Per wheel, the excitation seen since its flag.
@@ -742,7 +742,12 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                     rep.decided_now = true;
                     self.decisions[i] = d.decision;
                 }
-                if rep.decided_now {
+                // the episode's final diagnosis is its last confident cause:
+                // a later "no fault" (the fault went away before the wheel
+                // could be cleared) does not replace a cause
+                let keeps_cause = d.decision == Decision::NoFault
+                    && matches!(self.finals[i], Some((Decision::Causes(_), ..)));
+                if rep.decided_now && !keeps_cause {
                     let (est, std) = match d.decision {
                         Decision::Causes(_) => (d.estimate, d.estimate_std),
                         _ => (f64::NAN, f64::NAN),

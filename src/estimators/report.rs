@@ -178,8 +178,9 @@ pub enum EventKind {
     Cleared(CauseSet),
     /// A new confident decision (causes or no fault).
     Diagnosed(Decision),
-    /// The episode's final diagnosis (its last confident decision), when
-    /// the wheel clears.
+    /// The episode's final diagnosis when the wheel clears: its last
+    /// confident cause (a "no fault" decided after a cause, as the fault
+    /// went away, does not replace it), or "no fault" if no cause was decided.
     Final(Decision),
 }
 
