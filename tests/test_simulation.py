@@ -138,3 +138,20 @@ def test_fdir_in_the_loop_takes_a_dead_wheel_out_and_says_when(tmp_path) -> None
     )
     truth = __import__("pandas").read_csv(tmp_path / "o" / "truth.csv")
     assert "excluded" in set(truth["rw1_action"])
+
+
+def test_a_wheel_out_on_three_wheels_comes_back_when_its_fault_ends() -> None:
+    # on the triad an exclusion loses an axis; the excluded wheel keeps its
+    # axis' command, so when the motor works again it is seen to respond,
+    # cleared and restored, and the axis with it
+    from memmae.fdir import pointing_error_deg
+    from memmae.scenarios import FaultSpec, Maneuver, Scenario
+
+    s = Scenario(
+        "back", Maneuver.target(80.0, 5.0, -40.0), (FaultSpec(2, "dead", 12.0, 28.0),), 90.0
+    )
+    run = memmae.simulate(s, seed=4, fdir=True)
+    moves = run.reconfigurations()
+    assert [(w, a) for _, w, a in moves] == [(2, "excluded"), (2, "nominal")]
+    assert 12.0 < moves[0][0] < 13.0 and 28.0 < moves[1][0] < 30.0
+    assert pointing_error_deg(run, s.maneuver)[-1] < 0.5

@@ -58,6 +58,7 @@ pub struct AttitudeController<const N: usize> {
     gains: ControllerGains,
     limits: SVector<f64, N>,
     integral: Vector3<f64>,
+    torque: Vector3<f64>,
 }
 
 impl<const N: usize> AttitudeController<N> {
@@ -68,6 +69,7 @@ impl<const N: usize> AttitudeController<N> {
             gains,
             limits,
             integral: Vector3::zeros(),
+            torque: Vector3::zeros(),
         }
     }
 
@@ -87,6 +89,12 @@ impl<const N: usize> AttitudeController<N> {
         w_ref: &Vector3<f64>,
     ) -> SVector<f64, N> {
         self.update_allocated(sc.distribution(), dt, q, w, q_ref, w_ref)
+    }
+
+    /// The body torque the last update asked for, N m (before allocation
+    /// and saturation).
+    pub fn torque(&self) -> Vector3<f64> {
+        self.torque
     }
 
     /// [`Self::update`] with another torque allocation (`N × 3`, body
@@ -109,6 +117,7 @@ impl<const N: usize> AttitudeController<N> {
         let tau = -g.kp.component_mul(&e)
             - g.kd.component_mul(&w_err)
             - g.ki.component_mul(&self.integral);
+        self.torque = tau;
         // The wheels' reaction on the body is `−A τ_wheel` (the method docs: Plant), so the
         // wheel torques that give the body torque `tau` are `−Aᵀ(AAᵀ)⁻¹ tau`.
         let mut cmd = -(allocation * tau);

@@ -194,19 +194,32 @@ impl<const N: usize> Reconfiguration<N> {
         if scale > 1.0 {
             cmd /= scale;
         }
-        self.compensate(sc, &mut cmd, wheel_speed);
+        self.compensate(sc, &mut cmd, wheel_speed, tau);
         cmd
     }
 
     /// Adds the feed-forward of friction and bias actions to allocated
-    /// commands, zeroes excluded wheels, and keeps every command within its
-    /// wheel's torque limit.
+    /// commands, sets the command of excluded wheels, and keeps every
+    /// command within its wheel's torque limit. `tau` is the body torque
+    /// the controller asked for.
+    ///
+    /// An excluded wheel gets no torque on a redundant set (the others
+    /// carry its share). Where its exclusion lost an axis (no redundancy),
+    /// it keeps the command its axis would get from the nominal allocation,
+    /// outside the others' saturation scaling: a dead motor ignores it, and
+    /// a motor that comes back is seen to respond, so the wheel clears and
+    /// the axis returns. (Commanded nothing, a wheel whose fault ended could
+    /// never be proven healthy, and its axis stayed lost for the rest of the
+    /// flight: campaign seed 11 run 126, pointing error 1.3 deg without
+    /// recovery and 83 deg with it.)
     pub fn compensate(
         &self,
         sc: &Spacecraft<N>,
         cmd: &mut SVector<f64, N>,
         wheel_speed: &SVector<f64, N>,
+        tau: &Vector3<f64>,
     ) {
+        let probe = self.uncontrollable.map(|_| -(sc.distribution() * tau));
         for (i, a) in self.actions.iter().enumerate() {
             let p = &sc.wheels()[i];
             let w = wheel_speed[i];
@@ -221,7 +234,7 @@ impl<const N: usize> Reconfiguration<N> {
                         - friction_torque(p, p.viscous, p.coulomb, w, eps)
                 }
                 WheelAction::Bias(b) => -b,
-                WheelAction::Excluded => -cmd[i],
+                WheelAction::Excluded => probe.map_or(0.0, |p| p[i]) - cmd[i],
                 _ => 0.0,
             };
             cmd[i] = (cmd[i] + ff).clamp(-p.max_torque(), p.max_torque());
@@ -376,10 +389,26 @@ mod tests {
         assert!((lost.abs() - Vector3::y()).norm() < 1e-12);
         let tau = Vector3::new(1e-3, 2e-3, -3e-3);
         let cmd = r.command(&sc, &tau, &SVector::from([10.0, 20.0, 30.0]));
-        assert_eq!(cmd[1], 0.0);
-        // x and z delivered, y lost
-        let body = -(sc.axes() * cmd);
+        // the excluded wheel is still commanded what its axis needs (a dead
+        // motor ignores it; one that comes back is seen to respond) ...
+        assert!((cmd[1] + 2e-3).abs() < 1e-15);
+        // ... and, dead, delivers nothing: x and z delivered, y lost
+        let mut delivered = cmd;
+        delivered[1] = 0.0;
+        let body = -(sc.axes() * delivered);
         assert!((body - Vector3::new(1e-3, 0.0, -3e-3)).norm() < 1e-15);
+        // its command does not scale the others down when it saturates
+        let big = Vector3::new(1e-3, 5.0, -3e-3);
+        let cmd = r.command(&sc, &big, &SVector::zeros());
+        assert!((cmd[0] + 1e-3).abs() < 1e-15 && (cmd[2] - 3e-3).abs() < 1e-15);
+        assert_eq!(cmd[1], -sc.wheels()[1].max_torque());
+        // on a redundant set an excluded wheel gets nothing
+        let sc4 = Spacecraft::pyramid4();
+        let mut r4 = Reconfiguration::new(&sc4);
+        let mut want4 = [WheelAction::Nominal; 4];
+        want4[0] = WheelAction::Excluded;
+        assert!(r4.apply(&sc4, want4) && r4.uncontrollable().is_none());
+        assert_eq!(r4.command(&sc4, &tau, &SVector::zeros())[0], 0.0);
     }
 
     #[test]

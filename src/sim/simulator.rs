@@ -495,7 +495,8 @@ impl<const N: usize> ClosedLoop<N> {
             &w_ref,
         );
         if let Some(f) = &self.fdir {
-            f.recovery.compensate(sc, &mut own, &m.wheel_speed);
+            let tau = self.controller.torque();
+            f.recovery.compensate(sc, &mut own, &m.wheel_speed, &tau);
         }
         let cmd = cmd_override.copied().unwrap_or(own);
         let mut reconfigured = false;
