@@ -12,7 +12,7 @@
 //! | flagged, cause not decided yet | unchanged (the last decided action of the episode, else nominal) |
 //! | decided "no fault" | nominal |
 //! | `K`, ratio below [`DEAD_RATIO`] | excluded from the allocation |
-//! | `K`, ratio `ρ` at or above it | allocated as a wheel of authority `ρ` (its command is scaled by `1/ρ` where it alone can act, the lost authority moves to the others where redundancy allows) |
+//! | `K`, ratio `ρ` at or above it | allocated as a wheel of authority `min(1, ρ + 2σ)` (σ: the ratio's standard deviation; its command is scaled by the inverse where it alone can act, the lost authority moves to the others where redundancy allows) |
 //! | `b` or `c` | the estimated extra friction fed forward at the measured speed |
 //! | bias | the estimated bias fed forward (subtracted) |
 //! | a set holding `K` (`K\|b`, `K\|bias`, ...) | excluded on a redundant set (safe whether the motor or the friction or a bias is at fault); nominal on a set that needs every wheel |
@@ -119,9 +119,11 @@ impl<const N: usize> Reconfiguration<N> {
             }
             wanted[i] = match w.state {
                 WheelState::Healthy => WheelAction::Nominal,
-                _ => match w.diagnosis.map(|d| (d.decision, d.estimate)) {
-                    Some((Decision::NoFault, _)) => WheelAction::Nominal,
-                    Some((Decision::Causes(set), est)) => self.action_for(sc, i, set.0, est),
+                _ => match w.diagnosis.map(|d| (d.decision, d.estimate, d.estimate_std)) {
+                    Some((Decision::NoFault, ..)) => WheelAction::Nominal,
+                    Some((Decision::Causes(set), est, std)) => {
+                        self.action_for(sc, i, set.0, est, std)
+                    }
                     _ => self.actions[i],
                 },
             };
@@ -241,7 +243,18 @@ impl<const N: usize> Reconfiguration<N> {
         }
     }
 
-    fn action_for(&self, sc: &Spacecraft<N>, i: usize, set: u8, estimate: f64) -> WheelAction {
+    /// The action for a decided set with the estimate of its cause and the
+    /// estimate's standard deviation. A weak wheel is compensated for the
+    /// ratio two standard deviations above the estimate (never above 1): a
+    /// poorly known ratio is under-compensated rather than over-driven.
+    fn action_for(
+        &self,
+        sc: &Spacecraft<N>,
+        i: usize,
+        set: u8,
+        estimate: f64,
+        std: f64,
+    ) -> WheelAction {
         let k = Cause::MotorConstant.index();
         let has_k = set & (1 << k) != 0;
         let single = set.count_ones() == 1;
@@ -254,10 +267,15 @@ impl<const N: usize> Reconfiguration<N> {
                 } else {
                     0.0
                 };
+                let sigma = if std.is_finite() {
+                    std / p.motor_constant
+                } else {
+                    f64::INFINITY
+                };
                 return if ratio < DEAD_RATIO {
                     WheelAction::Excluded
                 } else {
-                    WheelAction::Weak(ratio.min(1.0))
+                    WheelAction::Weak((ratio + 2.0 * sigma).min(1.0))
                 };
             }
             if !finite {
@@ -474,15 +492,18 @@ mod tests {
         let r4 = Reconfiguration::new(&sc4);
         let k_bias = (1 << Cause::MotorConstant.index()) | (1 << Cause::Bias.index());
         let c_bias = (1 << Cause::Coulomb.index()) | (1 << Cause::Bias.index());
-        assert_eq!(r4.action_for(&sc4, 0, k_bias, 0.0), WheelAction::Excluded);
-        assert_eq!(r4.action_for(&sc4, 0, c_bias, 0.01), WheelAction::Nominal);
+        assert_eq!(r4.action_for(&sc4, 0, k_bias, 0.0, 0.0), WheelAction::Excluded);
+        assert_eq!(r4.action_for(&sc4, 0, c_bias, 0.01, 0.0), WheelAction::Nominal);
         let sc3 = Spacecraft::reference();
         let r3 = Reconfiguration::new(&sc3);
-        assert_eq!(r3.action_for(&sc3, 0, k_bias, 0.0), WheelAction::Nominal);
+        assert_eq!(r3.action_for(&sc3, 0, k_bias, 0.0, 0.0), WheelAction::Nominal);
         // a single K: dead below the ratio, weak above
         let k = 1 << Cause::MotorConstant.index();
-        assert_eq!(r3.action_for(&sc3, 0, k, 0.0), WheelAction::Excluded);
-        assert_eq!(r3.action_for(&sc3, 0, k, 0.02), WheelAction::Weak(0.5));
-        assert_eq!(r3.action_for(&sc3, 0, k, f64::NAN), WheelAction::Excluded);
+        assert_eq!(r3.action_for(&sc3, 0, k, 0.0, 0.0), WheelAction::Excluded);
+        assert_eq!(r3.action_for(&sc3, 0, k, 0.02, 0.0), WheelAction::Weak(0.5));
+        // compensated for the ratio two sigmas up; unsized: not compensated
+        assert_eq!(r3.action_for(&sc3, 0, k, 0.02, 0.002), WheelAction::Weak(0.6));
+        assert_eq!(r3.action_for(&sc3, 0, k, 0.02, f64::INFINITY), WheelAction::Weak(1.0));
+        assert_eq!(r3.action_for(&sc3, 0, k, f64::NAN, 0.0), WheelAction::Excluded);
     }
 }
