@@ -119,7 +119,10 @@ impl<const N: usize> Reconfiguration<N> {
             }
             wanted[i] = match w.state {
                 WheelState::Healthy => WheelAction::Nominal,
-                _ => match w.diagnosis.map(|d| (d.decision, d.estimate, d.estimate_std)) {
+                _ => match w
+                    .diagnosis
+                    .map(|d| (d.decision, d.estimate, d.estimate_std))
+                {
                     Some((Decision::NoFault, ..)) => WheelAction::Nominal,
                     Some((Decision::Causes(set), est, std)) => {
                         self.action_for(sc, i, set.0, est, std)
@@ -492,18 +495,36 @@ mod tests {
         let r4 = Reconfiguration::new(&sc4);
         let k_bias = (1 << Cause::MotorConstant.index()) | (1 << Cause::Bias.index());
         let c_bias = (1 << Cause::Coulomb.index()) | (1 << Cause::Bias.index());
-        assert_eq!(r4.action_for(&sc4, 0, k_bias, 0.0, 0.0), WheelAction::Excluded);
-        assert_eq!(r4.action_for(&sc4, 0, c_bias, 0.01, 0.0), WheelAction::Nominal);
+        assert_eq!(
+            r4.action_for(&sc4, 0, k_bias, 0.0, 0.0),
+            WheelAction::Excluded
+        );
+        assert_eq!(
+            r4.action_for(&sc4, 0, c_bias, 0.01, 0.0),
+            WheelAction::Nominal
+        );
         let sc3 = Spacecraft::reference();
         let r3 = Reconfiguration::new(&sc3);
-        assert_eq!(r3.action_for(&sc3, 0, k_bias, 0.0, 0.0), WheelAction::Nominal);
+        assert_eq!(
+            r3.action_for(&sc3, 0, k_bias, 0.0, 0.0),
+            WheelAction::Nominal
+        );
         // a single K: dead below the ratio, weak above
         let k = 1 << Cause::MotorConstant.index();
         assert_eq!(r3.action_for(&sc3, 0, k, 0.0, 0.0), WheelAction::Excluded);
         assert_eq!(r3.action_for(&sc3, 0, k, 0.02, 0.0), WheelAction::Weak(0.5));
         // compensated for the ratio two sigmas up; unsized: not compensated
-        assert_eq!(r3.action_for(&sc3, 0, k, 0.02, 0.002), WheelAction::Weak(0.6));
-        assert_eq!(r3.action_for(&sc3, 0, k, 0.02, f64::INFINITY), WheelAction::Weak(1.0));
-        assert_eq!(r3.action_for(&sc3, 0, k, f64::NAN, 0.0), WheelAction::Excluded);
+        assert_eq!(
+            r3.action_for(&sc3, 0, k, 0.02, 0.002),
+            WheelAction::Weak(0.6)
+        );
+        assert_eq!(
+            r3.action_for(&sc3, 0, k, 0.02, f64::INFINITY),
+            WheelAction::Weak(1.0)
+        );
+        assert_eq!(
+            r3.action_for(&sc3, 0, k, f64::NAN, 0.0),
+            WheelAction::Excluded
+        );
     }
 }
