@@ -273,3 +273,14 @@ def test_help_shows_the_defaults(capsys: pytest.CaptureFixture[str]) -> None:
         with pytest.raises(SystemExit):
             main([command, "--help"])
         assert shown in capsys.readouterr().out, command
+
+
+def test_the_basilisk_engine_says_where_basilisk_lives(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the development environment has no Basilisk (it pins older packages)
+    argv = ["simulate", "--scenario", "slew", "--engine", "basilisk", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ".venv-basilisk/bin/memmae" in err[0]
+    assert not (tmp_path / "o").exists()
