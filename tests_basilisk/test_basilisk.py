@@ -131,6 +131,14 @@ def test_simulate_engine_basilisk_writes_what_the_builtin_engine_writes(tmp_path
         assert len(ours) == len(theirs) == 301
         assert list(ours.columns) == list(theirs.columns)
         np.testing.assert_array_equal(ours.t, theirs.t)
+    # with FDIR both write each wheel's recovery action in truth.csv
+    for engine in ("builtin", "basilisk"):
+        argv = ["simulate", "--scenario", str(scenario), "--engine", engine, "--fdir", "on"]
+        assert main([*argv, "--out", str(tmp_path / f"{engine}-fdir")]) == 0
+    ours = pd.read_csv(tmp_path / "builtin-fdir" / "truth.csv")
+    theirs = pd.read_csv(tmp_path / "basilisk-fdir" / "truth.csv")
+    assert list(ours.columns) == list(theirs.columns) and "rw2_action" in theirs.columns
+    assert set(theirs.rw2_action) <= {"nominal", "excluded"}
     cfg = memmae.SpacecraftConfig.load(tmp_path / "basilisk" / "spacecraft.toml")
     assert cfg.wheel_count == 4
     d = memmae.diagnose(tmp_path / "basilisk" / "telemetry.csv", cfg)

@@ -178,6 +178,8 @@ class MemmaeModule(sysModel.SysModel):
         self.reports: list[dict[str, Any]] = []
         self._rows: list[np.ndarray] = []
         self.available = [True] * self.n
+        #: Per step, each wheel's availability after it (what was written).
+        self.availability: list[list[bool]] = []
 
     def Reset(self, CurrentSimNanos: int) -> None:  # noqa: N802 - Basilisk's name
         for name in ("rwSpeedInMsg", "navAttInMsg", "rwMotorTorqueInMsg"):
@@ -211,6 +213,7 @@ class MemmaeModule(sysModel.SysModel):
                 k0 = self.config.wheels[w].motor_constant
                 dead = cause == "K" and abs(est / k0) < self.dead_ratio
                 self.available[w] = not dead
+        self.availability.append(list(self.available))
         self._write(CurrentSimNanos)
 
     def _write(self, nanos: int) -> None:
@@ -376,6 +379,8 @@ class Flight:
     rw_effector: Any
     duration: float
     parts: dict[str, Any] = field(default_factory=dict)
+    #: Whether memmae's availability message feeds the torque mapping.
+    fdir: bool = False
 
     def run(self) -> Flight:
         """Runs the whole flight."""
@@ -409,6 +414,11 @@ class Flight:
                 any(f.wheel == i + 1 and f.active(x) for f in self.injector.faults) for x in t
             ]
             cols[f"rw{i + 1}_faulty"] = np.array(active, dtype=np.int8)
+        if self.fdir:
+            # the builtin engine's action names: an unavailable wheel is excluded
+            avail = np.array(self.memmae.availability, dtype=bool)[: len(t)]
+            for i in range(n):
+                cols[f"rw{i + 1}_action"] = np.where(avail[:, i], "nominal", "excluded")
         return pd.DataFrame(cols)
 
     def write(self, out: Any, inputs: tuple[Any, ...] = ()) -> list[Any]:
@@ -583,4 +593,4 @@ def build(
         "reference": reference,
         "error": error,
     }
-    return Flight(sim, config, fdd, injector, rw_effector, duration, parts)
+    return Flight(sim, config, fdd, injector, rw_effector, duration, parts, fdir)
