@@ -76,7 +76,7 @@
 use nalgebra::Vector2;
 
 use crate::error::{ensure, Result};
-use crate::models::wheel::{friction_parts, motor_torque};
+use crate::models::wheel::{friction_and_sign, motor_torque};
 use crate::models::{Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
 use super::report::CauseSet;
@@ -478,7 +478,7 @@ impl WheelDetector {
         let p = &sc.wheels()[i];
         let eps = self.sign_width;
         let mid = 0.5 * (speed + speed0);
-        let (tau_f, _, sign) = friction_parts(p, p.viscous, p.coulomb, mid, eps);
+        let (tau_f, sign) = friction_and_sign(p, p.viscous, p.coulomb, mid, eps);
         let u = motor_torque(p, &WheelHealth::nominal(p), cmd_prev, speed0);
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;

@@ -673,8 +673,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         };
         rep.statistic = det.statistic();
         rep.threshold = det.threshold();
-        rep.kappa = det.estimate()[0];
-        rep.beta = det.estimate()[1];
+        let [kappa, beta] = det.estimate().into();
+        rep.kappa = kappa;
+        rep.beta = beta;
         Ok(transition)
     }
 

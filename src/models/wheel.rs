@@ -20,6 +20,25 @@ pub fn friction_parts(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
+    let (f, s, stribeck) = friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps);
+    let ds = (1.0 - s * s) / sign_eps;
+    let df = viscous
+        + ds * (coulomb + stribeck)
+        + s * stribeck * (-2.0 * speed / (p.stribeck_speed * p.stribeck_speed));
+    (f, df, s)
+}
+
+/// The friction torque, the smooth sign and the Stribeck term, without the
+/// derivative (what [`friction_parts`] adds): the same numbers, fewer
+/// operations where the derivative is not needed.
+#[inline]
+fn friction_sign_stribeck(
+    p: &WheelParams,
+    viscous: f64,
+    coulomb: f64,
+    speed: f64,
+    sign_eps: f64,
+) -> (f64, f64, f64) {
     let s = smooth_sign(speed, sign_eps);
     let x = speed / p.stribeck_speed;
     // beyond 6.3 Stribeck speeds the term is below exp(-40) = 4e-18 of the
@@ -29,12 +48,20 @@ pub fn friction_parts(
     } else {
         p.stribeck * libm::exp(-x * x)
     };
-    let f = viscous * speed + s * (coulomb + stribeck);
-    let ds = (1.0 - s * s) / sign_eps;
-    let df = viscous
-        + ds * (coulomb + stribeck)
-        + s * stribeck * (-2.0 * speed / (p.stribeck_speed * p.stribeck_speed));
-    (f, df, s)
+    (viscous * speed + s * (coulomb + stribeck), s, stribeck)
+}
+
+/// Friction torque and the smooth sign `s(W)` it used, without the
+/// derivative (the detector's residual needs only these).
+pub fn friction_and_sign(
+    p: &WheelParams,
+    viscous: f64,
+    coulomb: f64,
+    speed: f64,
+    sign_eps: f64,
+) -> (f64, f64) {
+    let (f, s, _) = friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps);
+    (f, s)
 }
 
 /// Friction torque opposing the wheel's rotation, N m (paper eq. 5).
@@ -45,7 +72,7 @@ pub fn friction_torque(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    friction_parts(p, viscous, coulomb, speed, sign_eps).0
+    friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps).0
 }
 
 /// Derivative of [`friction_torque`] with respect to the wheel speed.
