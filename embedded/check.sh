@@ -13,8 +13,8 @@ mkdir -p "$out"
 if ! command -v qemu-system-arm >/dev/null 2>&1; then
     echo "embedded: qemu-system-arm is missing; installing it with apt-get" >&2
     if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-        apt-get install -y -q qemu-system-arm >/dev/null 2>&1 ||
-            { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q qemu-system-arm >/dev/null; } || true
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -q qemu-system-arm >/dev/null 2>&1 ||
+            { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q qemu-system-arm >/dev/null; } || true
     elif command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then
         sudo apt-get install -y -q qemu-system-arm >/dev/null 2>&1 ||
             { sudo apt-get update -q >/dev/null 2>&1 && sudo apt-get install -y -q qemu-system-arm >/dev/null; } || true
