@@ -30,12 +30,12 @@ then applies to the converted values and names the file's own column.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .config import read_toml
 from .errors import InputError
 
 __all__ = ["RATE_UNITS", "TIME_UNITS", "TORQUE_UNITS", "ColumnMap"]
@@ -79,16 +79,7 @@ class ColumnMap:
     @classmethod
     def load(cls, path: str | Path) -> ColumnMap:
         """Reads a mapping TOML file."""
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise InputError(f"{p}: cannot read: {e.strerror}") from None
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise InputError(f"{p}: malformed TOML: {e}") from None
-        return cls.from_dict(doc, source=str(p))
+        return cls.from_dict(read_toml(path, InputError), source=str(Path(path)))
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], source: str = "columns") -> ColumnMap:

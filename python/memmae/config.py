@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
-from .errors import ConfigError
+from .errors import ConfigError, MemmaeError
 
 __all__ = ["KEYS", "PRESETS", "SensorConfig", "SpacecraftConfig", "WheelConfig", "template"]
 
@@ -294,21 +294,12 @@ class SpacecraftConfig:
     @classmethod
     def from_toml(cls, text: str, source: str = "<string>") -> SpacecraftConfig:
         """Parses TOML text."""
-        try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError(f"{source}: malformed TOML: {e}") from None
-        return cls.from_dict(doc)
+        return cls.from_dict(parse_toml(text, source))
 
     @classmethod
     def load(cls, path: str | Path) -> SpacecraftConfig:
         """Reads a TOML file."""
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise ConfigError(f"{p}: cannot read: {e.strerror}") from None
-        return cls.from_toml(text, source=str(p))
+        return cls.from_dict(read_toml(path))
 
     # -- core ----------------------------------------------------------------
     def to_core(self) -> _core.Spacecraft:
@@ -331,6 +322,28 @@ class SpacecraftConfig:
             col("stribeck_speed"),
             sign_eps=self.sign_eps,
         )
+
+
+# -- TOML files ------------------------------------------------------------------
+
+
+def parse_toml(text: str, source: str, error: type[MemmaeError] = ConfigError) -> dict[str, Any]:
+    """TOML text as a dict; malformed TOML raises ``error`` naming ``source``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{source}: malformed TOML: {e}") from None
+
+
+def read_toml(path: str | Path, error: type[MemmaeError] = ConfigError) -> dict[str, Any]:
+    """A TOML file (spacecraft, column mapping, scenario) as a dict; a file
+    that cannot be read or parsed raises ``error`` naming it."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise error(f"{p}: cannot read: {e.strerror}") from None
+    return parse_toml(text, str(p), error)
 
 
 # -- documentation of every key ------------------------------------------------

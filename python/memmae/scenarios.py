@@ -38,12 +38,12 @@ viscous coefficient (N m s/rad), ``coulomb`` the new Coulomb torque (N m);
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from . import _core
+from .config import read_toml
 from .errors import InputError
 
 __all__ = ["FAULT_KINDS", "SCENARIOS", "FaultSpec", "Maneuver", "Scenario", "get_scenario"]
@@ -142,12 +142,7 @@ class Scenario:
         a mistake raises :class:`~memmae.errors.InputError` naming the file
         and the key (``faults[2].wheel``)."""
         p = Path(path)
-        try:
-            doc = tomllib.loads(p.read_text(encoding="utf-8"))
-        except OSError as e:
-            raise InputError(f"{p}: cannot read: {e.strerror}") from None
-        except tomllib.TOMLDecodeError as e:
-            raise InputError(f"{p}: malformed TOML: {e}") from None
+        doc = read_toml(p, InputError)
         try:
             return _scenario_from_dict(doc, p)
         except InputError as e:
