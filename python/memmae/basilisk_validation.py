@@ -8,9 +8,10 @@ all) and, per spacecraft, a dead, a weak (gain), a biased, a viscous and
 a Coulomb wheel, two simultaneous faults, an intermittent and a persistent
 one. MEMMAE is scored on what the module decided in the loop, EMMAE on the
 same logged telemetry (``memmae.diagnose(..., "emmae")``). Per fault:
-detection delay, the cause decided (the decision standing when the fault
-ends) and its size error (K: the K ratio's absolute error; b, c, bias:
-relative); per method: false alarms per healthy wheel-hour. Writes
+detection delay, the cause decided and its size error; per method: false
+alarms per healthy wheel-hour; all as the campaigns score them
+(:mod:`memmae.metrics`: the last cause decided while the fault acts; the
+K ratio's absolute error, the relative error of ``b``, ``c`` and bias). Writes
 ``DIR/validation.md`` and ``DIR/validation.json``.
 """
 
@@ -29,10 +30,10 @@ import numpy as np
 
 from . import diagnose
 from .basilisk import build
+from .config import SpacecraftConfig
+from .estimators import CAUSE_OF_KIND
+from .metrics import detection_metrics, last_decision, size_error
 from .scenarios import FaultSpec, Maneuver
-
-#: Flags within this time after a fault on the wheel ended are not false alarms.
-GRACE = 2.0
 
 
 @dataclass(frozen=True)
@@ -78,38 +79,27 @@ def runs() -> list[Run]:
     return out
 
 
-def _flag_times(t: np.ndarray, flagged: np.ndarray) -> list[list[float]]:
-    """Per wheel, the times it became flagged."""
-    rising = flagged & ~np.vstack([np.zeros((1, flagged.shape[1]), bool), flagged[:-1]])
-    return [list(t[rising[:, i]]) for i in range(flagged.shape[1])]
-
-
-def _score(run: Run, t: np.ndarray, flagged: np.ndarray, events: list[tuple], k0: tuple) -> dict:
-    n = flagged.shape[1]
-    rises = _flag_times(t, flagged)
-    end_of_run = float(t[-1])
+def _score(
+    run: Run,
+    t: np.ndarray,
+    flagged: np.ndarray,
+    faulty: np.ndarray,
+    events: list[tuple],
+    config: SpacecraftConfig,
+) -> dict[str, Any]:
+    """The campaign's metrics (:mod:`memmae.metrics`) of one method on one run."""
+    detection = detection_metrics(t, flagged, faulty, run.faults)
     faults = []
     for f in run.faults:
-        w = f.wheel - 1
-        end = end_of_run if f.end is None else f.end
-        inside = (t >= f.onset) & (t < end + GRACE)
-        hit = np.flatnonzero(inside & flagged[:, w])
-        delay = float(t[hit[0]] - f.onset) if len(hit) else None
-        # the decision standing when the fault ends (a later "none" says the
-        # fault has gone, not what it was)
-        decided = [
-            e for e in events if e[1] == f.wheel and e[2] == "diagnosed" and f.onset <= e[0] <= end
-        ]
-        cause = decided[-1][3] if decided else None
-        estimate = decided[-1][5] if decided else None
-        truth = {"dead": "K", "gain": "K", "bias": "bias", "viscous": "b", "coulomb": "c"}
-        size_error = None
-        if cause == truth[f.kind] and estimate is not None:
-            if cause == "K":
-                ratio = 0.0 if f.kind == "dead" else f.magnitude
-                size_error = abs(estimate / k0[w] - ratio)
-            else:
-                size_error = abs(estimate - f.magnitude) / abs(f.magnitude)
+        end = np.inf if f.end is None else f.end
+        hit = np.flatnonzero((t >= f.onset - 1e-9) & (t < end) & flagged[:, f.wheel - 1])
+        found = last_decision(events, f.wheel, f.onset, end)
+        cause = None if found is None else found[0][3]
+        error = None
+        if found is not None and cause == CAUSE_OF_KIND[f.kind]:
+            wheel = config.wheels[f.wheel - 1]
+            # the plant's friction is the model's: no friction-model error
+            error, _ = size_error(f, wheel, found[0][5], found[0][6], 0.0)
         faults.append(
             {
                 "wheel": f.wheel,
@@ -117,27 +107,17 @@ def _score(run: Run, t: np.ndarray, flagged: np.ndarray, events: list[tuple], k0
                 "magnitude": f.magnitude,
                 "onset": f.onset,
                 "end": f.end,
-                "delay": delay,
-                "cause_true": truth[f.kind],
+                "delay": float(t[hit[0]] - f.onset) if len(hit) else None,
+                "cause_true": CAUSE_OF_KIND[f.kind],
                 "cause_decided": cause,
-                "size_error": size_error,
+                "size_error": error,
             }
         )
-    false_alarms = 0
-    healthy = 0.0
-    dt = float(np.median(np.diff(t)))
-    for i in range(n):
-        windows = [
-            (f.onset, (end_of_run if f.end is None else f.end) + GRACE)
-            for f in run.faults
-            if f.wheel == i + 1
-        ]
-        false_alarms += sum(not any(a <= x < b for a, b in windows) for x in rises[i])
-        covered = np.zeros(len(t), bool)
-        for a, b in windows:
-            covered |= (t >= a) & (t < b)
-        healthy += float((~covered).sum()) * dt / 3600.0
-    return {"faults": faults, "false_alarms": false_alarms, "healthy_hours": healthy}
+    return {
+        "faults": faults,
+        "false_alarms": detection["false_alarms"],
+        "healthy_hours": detection["healthy_hours"],
+    }
 
 
 def validate(out: Path, seed: int = 0) -> dict[str, Any]:
@@ -148,7 +128,9 @@ def validate(out: Path, seed: int = 0) -> dict[str, Any]:
         flight = build(run.preset, run.maneuver, run.faults, run.duration, seed=seed + k).run()
         frame = flight.memmae.telemetry_frame()
         t = frame["t"].to_numpy()
-        k0 = tuple(w.motor_constant for w in flight.config.wheels)
+        truth = flight.truth_frame()
+        faulty = truth[[f"rw{i + 1}_faulty" for i in range(flight.config.wheel_count)]]
+        faulty = faulty.to_numpy(dtype=bool)
         mem_flagged = np.array([r["flagged"] for r in flight.memmae.reports], dtype=bool)
         emmae = diagnose(frame, flight.config, "emmae")
         emm_flagged = np.asarray(emmae.result["flagged"], dtype=bool)
@@ -157,8 +139,8 @@ def validate(out: Path, seed: int = 0) -> dict[str, Any]:
                 "run": run.name,
                 "preset": run.preset,
                 "duration": run.duration,
-                "memmae": _score(run, t, mem_flagged, flight.memmae.events, k0),
-                "emmae": _score(run, t, emm_flagged, emmae.events, k0),
+                "memmae": _score(run, t, mem_flagged, faulty, flight.memmae.events, flight.config),
+                "emmae": _score(run, t, emm_flagged, faulty, emmae.events, flight.config),
                 "wall_s": time.perf_counter() - t0,
             }
         )
