@@ -425,14 +425,10 @@ class Flight:
         """``telemetry.csv`` (what memmae saw), ``truth.csv`` and
         ``spacecraft.toml`` (the configuration derived from the Basilisk
         objects), as ``memmae simulate`` writes them; all or none."""
-        from .outputs import OutputSet
+        from .simulation import write_outputs
 
-        names = ("telemetry.csv", "truth.csv", "spacecraft.toml")
-        with OutputSet(out, names, inputs) as f:
-            self.memmae.telemetry_frame().to_csv(f.path("telemetry.csv"), index=False)
-            self.truth_frame().to_csv(f.path("truth.csv"), index=False)
-            self.config.save(f.path("spacecraft.toml"))
-            return f.commit()
+        telemetry = self.memmae.telemetry_frame()
+        return write_outputs(out, telemetry, self.truth_frame(), self.config, inputs)
 
 
 def build(

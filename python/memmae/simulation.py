@@ -257,11 +257,26 @@ class SimRun:
     def write(self, out: str | Path, inputs: tuple[Path | None, ...] = ()) -> list[Path]:
         """Writes ``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml``,
         all or none, never over one of ``inputs``."""
-        from .outputs import OutputSet
+        return write_outputs(
+            out, self.telemetry_frame(), self.truth_frame(), self.spacecraft, inputs
+        )
 
-        with OutputSet(out, ("telemetry.csv", "truth.csv", "spacecraft.toml"), inputs) as f:
-            # pandas writes the shortest repr that reads back as the same float.
-            self.telemetry_frame().to_csv(f.path("telemetry.csv"), index=False)
-            self.truth_frame().to_csv(f.path("truth.csv"), index=False)
-            self.spacecraft.save(f.path("spacecraft.toml"))
-            return f.commit()
+
+def write_outputs(
+    out: str | Path,
+    telemetry: pd.DataFrame,
+    truth: pd.DataFrame,
+    spacecraft: SpacecraftConfig,
+    inputs: tuple[Path | None, ...] = (),
+) -> list[Path]:
+    """``telemetry.csv``, ``truth.csv`` and ``spacecraft.toml`` of a
+    simulation (either engine) into ``out``, all or none, never over one of
+    ``inputs``."""
+    from .outputs import OutputSet
+
+    with OutputSet(out, ("telemetry.csv", "truth.csv", "spacecraft.toml"), inputs) as f:
+        # pandas writes the shortest repr that reads back as the same float.
+        telemetry.to_csv(f.path("telemetry.csv"), index=False)
+        truth.to_csv(f.path("truth.csv"), index=False)
+        spacecraft.save(f.path("spacecraft.toml"))
+        return f.commit()
