@@ -124,6 +124,7 @@ def test_resume_after_interruption_recomputes_nothing_done(
 def test_summary_matches_hand_computation() -> None:
     def fault(wheel, kind, delay, true, decided, score, persistent=False, clears=0, reflags=0, m=0):
         cls = "observable" if score >= 10 else "marginal" if score >= 3 else "unobservable"
+        lit = "observable" if kind == "gain" and delay is None else cls  # held at rest
         return {
             "wheel": wheel,
             "kind": kind,
@@ -133,6 +134,7 @@ def test_summary_matches_hand_computation() -> None:
             "cause_decided": decided,
             "observability": score,
             "observability_class": cls,
+            "observability_literal_class": lit,
             "persistent": persistent,
             "clears_while_active": clears,
             "reflags": reflags,
@@ -210,6 +212,12 @@ def test_summary_matches_hand_computation() -> None:
         "median_clear_delay": pytest.approx(2.25),
         "p95_clear_delay": pytest.approx(0.5 + 0.95 * 3.5),
     }
+    # the missed gain fault on a resting wheel is observable only without
+    # the stiction allowance
+    literal = s["by_observability_literal"]
+    assert literal["observable"]["faults"] == 4
+    assert literal["observable"]["detection_rate"] == pytest.approx(3 / 4)
+    assert literal["unobservable"]["faults"] == 1
     # the resting gain fault is left out of the moving-wheel figure
     moving = s["observable_moving"]
     assert moving["faults"] == 2 and moving["median_delay"] == pytest.approx(0.6)

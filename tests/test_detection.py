@@ -57,6 +57,33 @@ def test_a_dead_wheel_without_command_and_viscous_friction_at_rest_are_unobserva
     assert s2 == pytest.approx(per_sample * 0.1 * 60 / FLOOR, rel=1e-9)
 
 
+def test_a_fault_friction_could_hold_at_rest_is_unobservable_by_hand() -> None:
+    # a dead wheel resting at 0.01 rad/s under 2 mN m for 10 s: its torque
+    # deficit less half the friction integrates to 24 noise floors, so the score
+    # without stiction calls it observable; but a healthy wheel would sit
+    # at W_eps atanh(u / (c + d)) ~ 0.04 rad/s, held by friction, so with
+    # the allowance of friction's hold at rest (1.5 x 3 mN m) it scores 0
+    t = np.arange(0.0, 20.0, 0.1)
+    dead = FaultSpec(1, "dead", 5.0, 15.0)
+    rest = np.full_like(t, 0.01)
+    cmd = np.full_like(t, 2e-3)
+    literal = observability(t, dead, WHEEL, 0.05, 0.05, rest, cmd, 0.5, stiction=False)
+    tau_f = 4e-6 * 0.01 + math.tanh(0.01 / 0.05) * (2e-3 + 1e-3 * math.exp(-((0.01 / 5) ** 2)))
+    assert literal == pytest.approx((2e-3 - 0.5 * tau_f) * 10.0 / FLOOR, rel=1e-6)
+    assert observability_class(literal) == "observable"
+    assert observability(t, dead, WHEEL, 0.05, 0.05, rest, cmd, 0.5) == 0.0
+    # a command beyond the hold would break a healthy wheel away: the
+    # excess over the hold counts
+    big = np.full_like(t, 0.01)
+    score = observability(t, dead, WHEEL, 0.05, 0.05, rest, big, 0.5)
+    assert score == pytest.approx((0.01 - 1.5 * 3e-3) * 10.0 / FLOOR, rel=1e-6)
+    # on a moving wheel both scores agree
+    fast = np.full_like(t, 50.0)
+    assert observability(t, dead, WHEEL, 0.05, 0.05, fast, big, 0.5) == observability(
+        t, dead, WHEEL, 0.05, 0.05, fast, big, 0.5, stiction=False
+    )
+
+
 def test_rest_share_by_hand() -> None:
     t = np.arange(0.0, 10.0, 1.0)
     speed = np.array([0.0, 0.01, 0.1, 0.2, 5.0, 0.05, 0.0, 0.0, 0.0, 0.0])

@@ -92,7 +92,31 @@ def test_each_episode_ends_with_one_final_diagnosis() -> None:
             for e in ev
             if e[1] == f[1] and e[2] == "diagnosed" and e[0] <= f[0] and e[3] != "none"
         ][-1]
-        assert last[3:] == f[3:]
+        # the same cause, sized by the filter's latest estimate while the
+        # fault showed: never less certain than when it was first decided,
+        # and the truth (K = 0) within two stated sigmas
+        assert last[3] == f[3]
+        assert f[6] <= last[6] and abs(f[5]) <= max(abs(last[5]), 2 * f[6])
+
+
+def test_the_final_size_is_the_latest_while_the_fault_shows() -> None:
+    # RW1 dead from 15 s: decided K at once on a young filter; the final
+    # carries the estimate the filter reached by the time the fault ended,
+    # equal to the status's at the last sample that showed the fault
+    run = memmae.simulate(get_scenario("detection"), seed=0)
+    r = memmae.Memmae(SpacecraftConfig.reference()).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    ev = [e for e in r["events"] if e[1] == 1 and e[0] < 31]
+    first = next(e for e in ev if e[2] == "diagnosed" and e[3] == "K")
+    final = next(e for e in ev if e[2] == "final")
+    assert final[6] < 0.5 * first[6]
+    assert abs(final[5]) < abs(first[5]) and abs(final[5]) <= 2 * final[6]
+    shows = (r["statistic"][:, 0] >= r["threshold"][:, 0]) & (run.t < final[0])
+    k = np.flatnonzero(shows & (r["decision"][:, 0] == 1))[-1]
+    assert (r["estimate"][k, 0], r["estimate_std"][k, 0]) == (final[5], final[6])
+    from memmae.metrics import latest_size
+
+    assert latest_size(r, 1, "K", 15.0, final[0]) == (final[5], final[6])
+    assert latest_size(r, 1, "bias", 15.0, 30.0) is None
 
 
 def test_a_fault_that_goes_away_before_the_clear_keeps_its_cause_as_final() -> None:

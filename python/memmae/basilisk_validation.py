@@ -32,7 +32,7 @@ from . import diagnose
 from .basilisk import build
 from .config import SpacecraftConfig
 from .estimators import CAUSE_OF_KIND
-from .metrics import detection_metrics, last_decision, size_error
+from .metrics import detection_metrics, final_diagnosis, size_error
 from .scenarios import FaultSpec, Maneuver
 
 
@@ -93,13 +93,13 @@ def _score(
     for f in run.faults:
         end = np.inf if f.end is None else f.end
         hit = np.flatnonzero((t >= f.onset - 1e-9) & (t < end) & flagged[:, f.wheel - 1])
-        found = last_decision(events, f.wheel, f.onset, end)
+        found = final_diagnosis({"events": events}, f.wheel, f.onset, end, end)
         cause = None if found is None else found[0][3]
         error = None
         if found is not None and cause == CAUSE_OF_KIND[f.kind]:
             wheel = config.wheels[f.wheel - 1]
             # the plant's friction is the model's: no friction-model error
-            error, _ = size_error(f, wheel, found[0][5], found[0][6], 0.0)
+            error, _ = size_error(f, wheel, found[2], found[3], 0.0)
         faults.append(
             {
                 "wheel": f.wheel,

@@ -12,7 +12,8 @@
   the integrated torque the fault takes from (or adds to) the wheel, less
   the integrated worst-case friction-model error, in units of the noise
   floor of the integrated wheel-speed measurement ``sqrt(2) Js sigma_W``.
-  Observable >= 10, marginal 3 to 10, unobservable < 3.
+  Observable >= 10, marginal 3 to 10, unobservable < 3. At rest the
+  allowance is friction's hold (see ``observability``).
 - Persistence: a clear of a wheel while its fault is still active is a
   clear-while-active; a later flag within the same fault a re-flag.
 """
@@ -39,7 +40,9 @@ __all__ = [
     "episode_counts",
     "fault_events",
     "fault_torque",
+    "final_diagnosis",
     "last_decision",
+    "latest_size",
     "observability",
     "observability_class",
     "rest_share",
@@ -98,6 +101,59 @@ def last_decision(
     return last, next(e[0] for e in causes if e[3] == last[3])
 
 
+def latest_size(
+    result: dict[str, Any],
+    wheel: int,
+    decided: str,
+    start: float,
+    stop: float,
+) -> tuple[float, float] | None:
+    """The size of the decided cause set ``decided`` (``"K|bias"``) for
+    ``wheel`` (1-based) at the last sample in ``[start, stop)`` on which
+    MEMMAE's status showed that decision while the fault showed (step-1
+    statistic at or above its threshold): the filter's latest estimate and
+    standard deviation, as the episode's final diagnosis carries them.
+    ``None`` where no such sample exists. ``result`` is a ``run()`` result."""
+    from .estimators import CAUSE_LETTERS
+
+    code = sum(1 << CAUSE_LETTERS.index(c) for c in decided.split("|"))
+    t = np.asarray(result["t"])
+    i = wheel - 1
+    ok = (
+        (t >= start - 1e-9)
+        & (t < stop - 1e-9)
+        & (np.asarray(result["decision"])[:, i] == code)
+        & (np.asarray(result["statistic"])[:, i] >= np.asarray(result["threshold"])[:, i])
+    )
+    hit = np.flatnonzero(ok)
+    if not len(hit):
+        return None
+    k = hit[-1]
+    return float(result["estimate"][k, i]), float(result["estimate_std"][k, i])
+
+
+def final_diagnosis(
+    result: dict[str, Any], wheel: int, start: float, stop: float, active_end: float
+) -> tuple[tuple, float, float, float] | None:
+    """An episode's diagnosis as the campaign, ``reproduce`` and the
+    Basilisk validation score it: the last confident cause decided for
+    ``wheel`` in ``[start, stop)`` (:func:`last_decision`), the time it was
+    first decided, and its size and standard deviation from
+    :func:`latest_size` up to ``active_end`` (the fault's end), or the
+    decision event's own where the result has no per-sample status.
+    ``None`` if no cause was decided."""
+    found = last_decision(result["events"], wheel, start, stop)
+    if found is None:
+        return None
+    event, decided_at = found
+    estimate, std = event[5], event[6]
+    if "decision" in result:
+        latest = latest_size(result, wheel, event[3], start, min(stop, active_end))
+        if latest is not None:
+            estimate, std = latest
+    return event, decided_at, estimate, std
+
+
 def _window(t: np.ndarray, fault: FaultSpec) -> np.ndarray:
     """The samples of ``t`` inside ``[onset, end)`` of ``fault``."""
     end = np.inf if fault.end is None else fault.end
@@ -132,6 +188,11 @@ def friction(wheel: Any, sign_eps: float, speed: np.ndarray) -> np.ndarray:
     )
 
 
+#: A wheel counts as resting below this true speed, rad/s (three tachometer
+#: sigmas plus the smooth-sign width at the default sensors).
+REST_SPEED = 0.16
+
+
 def observability(
     t: np.ndarray,
     fault: FaultSpec,
@@ -141,11 +202,23 @@ def observability(
     speed: np.ndarray,
     cmd: np.ndarray,
     friction_error: float,
+    stiction: bool = True,
 ) -> float:
     """The observability score of ``fault`` (the metrics docs) from the truth: the
     largest ``|int_a^b f dt| - int_a^b m dt`` over windows inside the fault,
-    with ``m = friction_error * |tau_f(W)|``, over ``sqrt(2) Js sigma_W``.
-    ``speed`` and ``cmd`` are the faulty wheel's true speed and command."""
+    over ``sqrt(2) Js sigma_W``. ``speed`` and ``cmd`` are the faulty wheel's
+    true speed and command.
+
+    The allowance is ``m = friction_error * |tau_f(W)|`` while the wheel
+    moves. While it rests (true speed below ``REST_SPEED``) the nominal
+    wheel's friction is not a function of the speed but a holding torque
+    anywhere up to its breakaway, so ``m = (1 + friction_error)(c + d)``
+    there: a fault that only changes how hard friction holds a resting
+    wheel (a dead or weak motor, more Coulomb friction, under a command
+    friction could hold) counts as unobservable, as the metrics docs' own
+    example of a dead wheel under a command near zero says. ``stiction=False``
+    gives the score without that (the allowance of the moving wheel
+    everywhere), reported beside it as ``observability_literal``."""
     t = np.asarray(t, dtype=float)
     inside = _window(t, fault)
     if inside.sum() < 1:
@@ -153,18 +226,17 @@ def observability(
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     w = np.asarray(speed, dtype=float)[inside]
     f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
-    m = friction_error * np.abs(friction(wheel, sign_eps, w)) * dt
+    m = friction_error * np.abs(friction(wheel, sign_eps, w))
+    if stiction:
+        hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
+        m = np.where(np.abs(w) < REST_SPEED, np.maximum(m, hold), m)
+    m = m * dt
     best = 0.0
     for sign in (1.0, -1.0):
         # max over a < b of (S_b - S_a) with S the running sum of sign*f - m
         s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
         best = max(best, float(np.max(s - np.minimum.accumulate(s))))
     return best / (math.sqrt(2.0) * wheel.inertia * speed_noise)
-
-
-#: A wheel counts as resting below this true speed, rad/s (three tachometer
-#: sigmas plus the smooth-sign width at the default sensors).
-REST_SPEED = 0.16
 
 
 def rest_share(

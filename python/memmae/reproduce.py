@@ -18,7 +18,7 @@ import numpy as np
 from . import _core
 from .config import SpacecraftConfig
 from .estimators import make_estimator
-from .metrics import detection_metrics, last_decision
+from .metrics import detection_metrics, final_diagnosis
 from .scenarios import get_scenario
 from .simulation import SimRun, simulate
 
@@ -47,9 +47,12 @@ def _run_methods(run: SimRun, methods: tuple[str, ...]) -> dict[str, dict[str, A
     return {m: make_estimator(run.spacecraft, m).run(*args) for m in methods}
 
 
-def _diagnosis(events: list[tuple], wheel: int, start: float, stop: float) -> dict[str, Any]:
-    """The last confident cause decided for ``wheel`` in ``[start, stop)``."""
-    found = last_decision(events, wheel, start, stop)
+def _diagnosis(
+    result: dict[str, Any], wheel: int, start: float, stop: float, end: float
+) -> dict[str, Any]:
+    """The last confident cause decided for ``wheel`` in ``[start, stop)``,
+    sized as the episode ends (:func:`memmae.metrics.final_diagnosis`)."""
+    found = final_diagnosis(result, wheel, start, stop, end)
     if found is None:
         return {
             "cause": None,
@@ -58,12 +61,12 @@ def _diagnosis(events: list[tuple], wheel: int, start: float, stop: float) -> di
             "estimate_std": None,
             "decided_at": None,
         }
-    last, decided_at = found
+    last, decided_at, estimate, std = found
     return {
         "cause": last[3],
         "cause_probability": last[4],
-        "estimate": last[5],
-        "estimate_std": last[6],
+        "estimate": estimate,
+        "estimate_std": std,
         "decided_at": decided_at,
     }
 
@@ -125,12 +128,12 @@ def reproduce(
             m = detection_metrics(run.t, r["flagged"], run.faulty, scenario.faults)
             if method == "memmae":
                 for ev in m["events"]:
-                    stop = (ev["end"] if ev["end"] is not None else math.inf) + 2.0
+                    end = ev["end"] if ev["end"] is not None else math.inf
                     ev["diagnosis"] = {
-                        str(w): _diagnosis(r["events"], w, ev["onset"], stop) for w in ev["wheels"]
+                        str(w): _diagnosis(r, w, ev["onset"], end + 2.0, end) for w in ev["wheels"]
                     }
                 if name == "diagnosis":
-                    m.update(_diagnosis(r["events"], 1, 0.0, math.inf))
+                    m.update(_diagnosis(r, 1, 0.0, math.inf, math.inf))
             m["ekf_steps"] = int(np.asarray(r["ekf_steps"]).sum())
             metrics["methods"][method] = m
         if d is not None and figures:

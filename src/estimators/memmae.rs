@@ -726,6 +726,13 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
     }
 
+    /// Whether wheel `i`'s fault shows in the data now (its step-1
+    /// statistic at or above the threshold).
+    fn showing(&self, i: usize) -> bool {
+        let det = &self.detectors[i];
+        det.statistic() >= det.threshold()
+    }
+
     /// Each running bank's diagnosis and decision; the fused state (eq. 18)
     /// averaged over the banks, the measurement itself when none runs.
     fn decide_and_fuse(&mut self, z: &SVector<f64, OS>) {
@@ -738,6 +745,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             let bank = &self.banks[i];
             if !self.report.wheels()[i].flagged_now {
                 let d = self.diagnose(bank);
+                let showing = self.showing(i);
                 let rep = &mut self.report.wheels_mut()[i];
                 if d.decision != Decision::Pending && d.decision != self.decisions[i] {
                     rep.decided_now = true;
@@ -754,6 +762,15 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                         _ => (f64::NAN, f64::NAN),
                     };
                     self.finals[i] = Some((d.decision, d.probability, est, std));
+                } else if matches!(d.decision, Decision::Causes(_)) && showing {
+                    // the same cause still decided while the fault shows:
+                    // the final size is the filter's latest, not the one
+                    // it had when it first decided
+                    if let Some((fd, fp, fe, fs)) = self.finals[i].as_mut() {
+                        if *fd == d.decision {
+                            (*fp, *fe, *fs) = (d.probability, d.estimate, d.estimate_std);
+                        }
+                    }
                 }
                 rep.diagnosis = Some(d);
             }

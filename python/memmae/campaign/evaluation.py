@@ -17,7 +17,7 @@ from ..metrics import (
     clear_delay,
     detection_metrics,
     episode_counts,
-    last_decision,
+    final_diagnosis,
     observability,
     observability_class,
     rest_share,
@@ -39,7 +39,7 @@ def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
     wheel = plant.wheels[f.wheel - 1]
     speed = run_.wheel_speed_true[:, f.wheel - 1]
     cmd = run_.cmd[:, f.wheel - 1]
-    score = observability(
+    args = (
         run_.t,
         f,
         wheel,
@@ -49,10 +49,14 @@ def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
         cmd,
         FRICTION_ERROR,
     )
+    score = observability(*args)
+    literal = observability(*args, stiction=False)
     return {
         "separable": separable(run_.t, f, wheel, speed, cmd),
         "observability": score,
         "observability_class": observability_class(score),
+        "observability_literal": literal,
+        "observability_literal_class": observability_class(literal),
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
         "persistent": f.end is None,
     }
@@ -113,10 +117,10 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
             clears, reflags = episode_counts(run_.t, flagged[:, f.wheel - 1], f)
             at_end, cleared_after = clear_delay(run_.t, flagged[:, f.wheel - 1], f)
             stop = run_.t[-1] + 1.0 if f.end is None else f.end + CLEAR_GRACE_S
-            found = last_decision(r["events"], f.wheel, f.onset, stop)
+            found = final_diagnosis(r, f.wheel, f.onset, stop, end)
             decided = None if found is None else found[0][3]
             delay = float(run_.t[hit[0]] - f.onset) if len(hit) else None
-            estimate, std = (None, None) if found is None else (found[0][5], found[0][6])
+            estimate, std = (None, None) if found is None else found[2:]
             err, within = size_error(
                 f, plant.wheels[f.wheel - 1], estimate, std, spec.friction_error[f.wheel - 1]
             )

@@ -157,6 +157,11 @@ def summarize(frame: Any) -> dict[str, Any]:
                 c: _detection([f for f in faults if f.get("observability_class") == c])
                 for c in ("observable", "marginal", "unobservable")
             },
+            # the same classes by the score without the stiction allowance
+            "by_observability_literal": {
+                c: _detection([f for f in faults if f.get("observability_literal_class") == c])
+                for c in ("observable", "marginal", "unobservable")
+            },
             # observable faults on a wheel that does not spend most of the
             # fault resting under a command friction could hold
             "observable_moving": _detection(
