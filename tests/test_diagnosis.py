@@ -24,13 +24,14 @@ def test_a_dead_wheel_under_a_saturated_command_is_k_not_bias(seed: int) -> None
     assert last[3] == "K" and abs(last[5] / 0.04) < 0.1 and last[6] > 0
 
 
-def test_without_the_size_prior_the_dead_wheel_can_end_as_bias() -> None:
-    # the same run with a bias prior so wide it no longer weighs: the
-    # prior is what decides it (seed 1 ended as bias before the change)
+def test_the_size_prior_weighs_the_decision() -> None:
+    # the same run with a K prior so narrow that a dead motor is
+    # implausible: the wheel is then decided bias while the fault lasts, so
+    # the prior is applied (with the default one it is K throughout)
     run = memmae.simulate(get_scenario("detection"), seed=1)
-    wide = memmae.Memmae(SpacecraftConfig.reference(), size_prior_bias=1e3, size_prior_K=1e3)
-    r = wide.run(run.t, run.gyro, run.wheel_speed, run.cmd)
-    decided = [e for e in r["events"] if e[1] == 2 and e[2] == "diagnosed" and 75 <= e[0] < 92]
+    narrow = memmae.Memmae(SpacecraftConfig.reference(), size_prior_K=0.05)
+    r = narrow.run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    decided = [e for e in r["events"] if e[1] == 2 and e[2] == "diagnosed" and 75 <= e[0] < 90]
     assert decided[-1][3] == "bias"
     with pytest.raises(memmae.ConfigError, match="size_prior_b"):
         memmae.Memmae(SpacecraftConfig.reference(), size_prior_b=0.0)
@@ -110,7 +111,10 @@ def test_the_final_size_is_the_latest_while_the_fault_shows() -> None:
     final = next(e for e in ev if e[2] == "final")
     assert final[6] < 0.5 * first[6]
     assert abs(final[5]) < abs(first[5]) and abs(final[5]) <= 2 * final[6]
-    shows = (r["statistic"][:, 0] >= r["threshold"][:, 0]) & (run.t < final[0])
+    from memmae.metrics import SHOWS_CLEARLY
+
+    above = r["statistic"][:, 0] - r["threshold"][:, 0]
+    shows = (above >= SHOWS_CLEARLY) & (run.t < final[0])
     k = np.flatnonzero(shows & (r["decision"][:, 0] == 1))[-1]
     assert (r["estimate"][k, 0], r["estimate_std"][k, 0]) == (final[5], final[6])
     from memmae.metrics import latest_size
@@ -120,8 +124,9 @@ def test_the_final_size_is_the_latest_while_the_fault_shows() -> None:
 
 
 def test_a_fault_that_goes_away_before_the_clear_keeps_its_cause_as_final() -> None:
-    # a Coulomb rise on RW2 for 60 s: when it ends the bank decides "none"
-    # before step 1 can clear the wheel; the episode's final stays "c"
+    # a Coulomb rise on RW2 for 60 s: once decided, c stands through the
+    # fault and after it (the episode's evidence, and no cause decided on
+    # data that no longer show the fault); the final is "c"
     from memmae.scenarios import FaultSpec, Maneuver, Scenario
 
     s = Scenario("coulomb", Maneuver(), (FaultSpec(2, "coulomb", 30.0, 90.0, 0.02),), 120.0)
@@ -131,5 +136,57 @@ def test_a_fault_that_goes_away_before_the_clear_keeps_its_cause_as_final() -> N
     decided = [e[3] for e in ev if e[2] == "diagnosed"]
     finals = [e for e in ev if e[2] == "final"]
     assert "c" in decided and len(finals) == 1
-    assert "none" in decided[decided.index("c") :]  # the fault went away first
+    assert set(decided[decided.index("c") :]) <= {"c", "none"}
     assert finals[0][3] == "c" and abs(finals[0][5] - 0.02) < 0.2 * 0.02
+
+
+def _coulomb_on_a_sinusoid(seed: int) -> tuple:
+    # more Coulomb friction on RW4 of the pyramid while the maneuver swings
+    # the command and the speed through both signs: while they share a
+    # sign a weaker motor fits the data as well, so a short memory of the
+    # evidence lets K and c take turns
+    from memmae.scenarios import FaultSpec, Maneuver, Scenario
+
+    s = Scenario(
+        "coulomb_sinus",
+        Maneuver(amplitude_deg=(5.3, 18.6, 13.7), period=(78.7, 20.9, 40.8)),
+        (FaultSpec(4, "coulomb", 79.6, 104.1, 0.0116),),
+        120.0,
+    )
+    cfg = SpacecraftConfig.preset("pyramid4")
+    return memmae.simulate(s, cfg, seed=seed), cfg
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_episode_evidence_settles_what_alternating_phases_do_not(seed: int) -> None:
+    run, cfg = _coulomb_on_a_sinusoid(seed)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+
+    def decisions(**kw: float) -> list[str]:
+        r = memmae.Memmae(cfg, **kw).run(*args)
+        return [e[3] for e in r["events"] if e[1] == 4 and e[2] in ("diagnosed", "final")]
+
+    settled = decisions()  # 30 s of evidence
+    assert settled[-1] == "c" and settled.count("c") == len(settled) - 1, settled
+    # with 0.1 s of memory the decision follows the floored recursion's
+    # turns and the episode ends on a set
+    short = decisions(evidence_memory=0.1)
+    assert len(short) >= 8 and short[-1] != "c", short
+    with pytest.raises(memmae.ConfigError, match="evidence_memory"):
+        memmae.Memmae(cfg, evidence_memory=0.0)
+
+
+@pytest.mark.parametrize("name", ["detection", "diagnosis", "coulomb"])
+def test_a_cause_is_decided_only_on_data_that_show_the_fault(name: str) -> None:
+    # after a fault stops showing the cause filters relax toward the
+    # nominal wheel; no cause decision may come from that relaxation
+    if name == "coulomb":
+        run, cfg = _coulomb_on_a_sinusoid(1)
+    else:
+        run, cfg = memmae.simulate(get_scenario(name), seed=2), SpacecraftConfig.reference()
+    r = memmae.Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    decided = [e for e in r["events"] if e[2] == "diagnosed" and e[3] != "none"]
+    assert decided
+    for t, wheel, *_ in decided:
+        k = int(np.searchsorted(run.t, t - 1e-9))
+        assert r["statistic"][k, wheel - 1] >= r["threshold"][k, wheel - 1], (t, wheel)

@@ -91,6 +91,7 @@ _Event = tuple[int, str, str | None, float | None, float | None]
 OPTIONS: list[dict[str, Any]]
 """The estimators' tuning options (``key``, ``table``, ``methods``, ``default``, ``unit``)."""
 CAUSES: list[dict[str, Any]]
+SHOWS_CLEARLY: float
 """The cause table (``letter``, ``unit``, ``meaning``, domain, default tuning)."""
 FAULT_KINDS: dict[str, str]
 """Fault kind name (``dead``, ``gain``, ...) to the letter of its cause."""

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
 from .scenarios import FaultSpec
 
 __all__ = [
@@ -110,20 +111,24 @@ def latest_size(
 ) -> tuple[float, float] | None:
     """The size of the decided cause set ``decided`` (``"K|bias"``) for
     ``wheel`` (1-based) at the last sample in ``[start, stop)`` on which
-    MEMMAE's status showed that decision while the fault showed (step-1
-    statistic at or above its threshold): the filter's latest estimate and
-    standard deviation, as the episode's final diagnosis carries them.
-    ``None`` where no such sample exists. ``result`` is a ``run()`` result."""
+    MEMMAE's status showed that decision while the fault clearly showed
+    (step-1 statistic ``SHOWS_CLEARLY`` noise floors above its threshold):
+    the filter's latest estimate and standard deviation, as the episode's
+    final diagnosis carries them (the first nominal samples after a fault
+    can still read just above the threshold). ``None`` where no such sample
+    exists. ``result`` is a ``run()`` result."""
     from .estimators import CAUSE_LETTERS
 
     code = sum(1 << CAUSE_LETTERS.index(c) for c in decided.split("|"))
     t = np.asarray(result["t"])
     i = wheel - 1
+    floor_above = np.asarray(result["statistic"])[:, i] - np.asarray(result["threshold"])[:, i]
+    clearly = floor_above >= SHOWS_CLEARLY
     ok = (
         (t >= start - 1e-9)
         & (t < stop - 1e-9)
         & (np.asarray(result["decision"])[:, i] == code)
-        & (np.asarray(result["statistic"])[:, i] >= np.asarray(result["threshold"])[:, i])
+        & clearly
     )
     hit = np.flatnonzero(ok)
     if not len(hit):
@@ -187,6 +192,11 @@ def friction(wheel: Any, sign_eps: float, speed: np.ndarray) -> np.ndarray:
         wheel.coulomb + wheel.stribeck * np.exp(-x * x)
     )
 
+
+#: Noise floors above the step-1 threshold at which a flagged wheel's fault
+#: clearly shows (the core's constant): the size an episode ends with is
+#: read on such samples.
+SHOWS_CLEARLY: float = _core.SHOWS_CLEARLY
 
 #: A wheel counts as resting below this true speed, rad/s (three tachometer
 #: sigmas plus the smooth-sign width at the default sensors).

@@ -58,6 +58,10 @@ pub struct MemmaeConfig {
     pub separated_ratio: f64,
     /// Probability at which a bank decides.
     pub decision_probability: f64,
+    /// Memory of the episode evidence the decision weighs, s: each filter's
+    /// measurement log-likelihoods since the flag, older ones discounted by
+    /// `exp(-age / evidence_memory)`.
+    pub evidence_memory: f64,
     /// Plausible size of each cause's parameter change (in `Cause::ALL`
     /// order: `K` ratio, `b` N m s/rad, `c` N m, bias N m): a cause's
     /// probability is weighed by `exp(−½ (Δθ / s)²)` of the change its
@@ -86,6 +90,7 @@ impl Default for MemmaeConfig {
             ambiguity_ratio: 0.1,
             separated_ratio: 0.5,
             decision_probability: 0.9,
+            evidence_memory: EVIDENCE_MEMORY_S,
             size_prior: SIZE_PRIOR,
             gyro_noise: 1e-5,
             wheel_speed_noise: 0.05,
@@ -124,6 +129,12 @@ impl MemmaeConfig {
             "decision_probability",
             0,
             "must be in (0.5, 1)",
+        )?;
+        ensure(
+            self.evidence_memory.is_finite() && self.evidence_memory > 0.0,
+            "evidence_memory",
+            0,
+            "must be a positive time, s",
         )?;
         for (k, s) in self.size_prior.iter().enumerate() {
             ensure(
@@ -209,6 +220,17 @@ impl Excitation {
         m
     }
 }
+
+/// Noise floors above the threshold at which a flagged wheel's fault
+/// *clearly* shows, for the size the episode ends with: while flagged the
+/// statistic is capped at the threshold, so the first nominal samples after
+/// a fault still read about `h ± 1` floors (and their estimate already moves
+/// toward the healthy wheel); three floors above it is a fault torque, not
+/// noise, on all but one sample in a thousand.
+pub const SHOWS_CLEARLY: f64 = 3.0;
+
+/// Default [`MemmaeConfig::evidence_memory`], s.
+pub const EVIDENCE_MEMORY_S: f64 = 30.0;
 
 /// Memory of the command and speed averages behind a size's model error, s.
 const EXCITATION_MEMORY_S: f64 = 2.0;
@@ -299,6 +321,10 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     finals: [Option<(Decision, f64, f64, f64)>; N],
     /// Per wheel, the excitation seen since its flag.
     episode: [Excitation; N],
+    /// Per wheel and hypothesis, the episode's log-evidence: the sum of
+    /// the filter's measurement log-likelihoods since the flag, discounted
+    /// with memory `evidence_memory` (see [`Self::weighed`]).
+    evidence: [[f64; BANK_SIZE]; N],
     screen: Screen<OS>,
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
@@ -344,6 +370,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             decisions: [Decision::Pending; N],
             finals: [None; N],
             episode: [Excitation::default(); N],
+            evidence: [[0.0; BANK_SIZE]; N],
             last_t: None,
             last_cmd: SVector::zeros(),
             excitation: [[0.0; 2]; N],
@@ -422,17 +449,27 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         h
     }
 
-    /// The bank's probabilities weighed by each cause's size prior and
-    /// renormalized. The bank's own recursion is left as it is (the weight
-    /// is applied once, to what is reported and decided, not compounded
-    /// per sample): with the probability floor and restarts a filter that
-    /// needs an implausible parameter can otherwise catch up with the
-    /// plausible explanation whenever both fit the data alike (a dead motor
-    /// and a bias of minus the command under a constant command).
-    fn weighed(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> [f64; BANK_SIZE] {
-        let mut p = *bank.probabilities();
-        let mut sum = p[0];
-        for k in 1..BANK_SIZE {
+    /// The hypotheses' probabilities from wheel `wheel`'s episode evidence,
+    /// weighed by each cause's size prior and normalized. The bank's own
+    /// recursion is left as it is (it drives the fused state and the
+    /// restarts); the weight is applied once, to what is reported and
+    /// decided, not compounded per sample: with the probability floor and
+    /// restarts a filter that needs an implausible parameter could
+    /// otherwise catch up with the plausible explanation whenever both fit
+    /// the data alike (a dead motor and a bias of minus the command under a
+    /// constant command).
+    fn weighed(&self, bank: &Bank<SS, OS, BANK_SIZE>, wheel: usize) -> [f64; BANK_SIZE] {
+        // the episode's evidence, not the bank's floored recursion: with
+        // the floor a hypothesis is never more than ln(1 / floor) behind, so
+        // two causes that fit alternate phases of a maneuver (a weak motor
+        // and more Coulomb friction while command and speed share a sign)
+        // take turns; their evidence summed over the episode tells them apart
+        let ev = &self.evidence[wheel];
+        let max = ev.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut p = [0.0; BANK_SIZE];
+        let mut sum = 0.0;
+        for k in 0..BANK_SIZE {
+            p[k] = libm::exp(ev[k] - max);
             if let Hypothesis::Cause { wheel, cause } = bank.hypotheses()[k] {
                 let d = (bank.parameter(k) - cause.nominal(&self.sc.wheels()[wheel]))
                     / self.cfg.size_prior[cause.index()];
@@ -470,8 +507,8 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
     }
 
-    fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>) -> Diagnosis {
-        let p = self.weighed(bank);
+    fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>, wheel: usize) -> Diagnosis {
+        let p = self.weighed(bank, wheel);
         let mut best_cause = 1;
         for k in 2..BANK_SIZE {
             if p[k] > p[best_cause] {
@@ -627,6 +664,12 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             base[i] = WheelHealth::nominal(&self.sc.wheels()[i]);
             bank.step(&self.sc, &base, &u, dt, z, &self.r)?;
             ekf_steps += BANK_SIZE as u32;
+            if z.is_some() {
+                let keep = libm::exp(-dt / self.cfg.evidence_memory);
+                for (e, ll) in self.evidence[i].iter_mut().zip(bank.log_likelihoods()) {
+                    *e = keep * *e + ll;
+                }
+            }
         }
         Ok(ekf_steps)
     }
@@ -716,6 +759,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 self.decisions[i] = Decision::Pending;
                 self.finals[i] = None;
                 self.episode[i] = Excitation::default();
+                self.evidence[i] = [0.0; BANK_SIZE];
             }
             Transition::Cleared(_) => {
                 rep.cleared_now = true;
@@ -726,11 +770,11 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
     }
 
-    /// Whether wheel `i`'s fault shows in the data now (its step-1
-    /// statistic at or above the threshold).
-    fn showing(&self, i: usize) -> bool {
+    /// Whether wheel `i`'s fault shows in the data now: its step-1
+    /// statistic at or above the threshold plus `margin` noise floors.
+    fn showing(&self, i: usize, margin: f64) -> bool {
         let det = &self.detectors[i];
-        det.statistic() >= det.threshold()
+        det.statistic() >= det.threshold() + margin
     }
 
     /// Each running bank's diagnosis and decision; the fused state (eq. 18)
@@ -744,10 +788,19 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             }
             let bank = &self.banks[i];
             if !self.report.wheels()[i].flagged_now {
-                let d = self.diagnose(bank);
-                let showing = self.showing(i);
+                let d = self.diagnose(bank, i);
+                let showing = self.showing(i, 0.0);
+                let clearly = self.showing(i, SHOWS_CLEARLY);
                 let rep = &mut self.report.wheels_mut()[i];
-                if d.decision != Decision::Pending && d.decision != self.decisions[i] {
+                // a cause is decided (or replaced by another) only on data
+                // that show the fault: once it stops showing, the cause
+                // filters relax toward the nominal wheel and whichever
+                // relaxes fastest would otherwise take the episode over
+                let cause_on_quiet = matches!(d.decision, Decision::Causes(_)) && !showing;
+                if d.decision != Decision::Pending
+                    && d.decision != self.decisions[i]
+                    && !cause_on_quiet
+                {
                     rep.decided_now = true;
                     self.decisions[i] = d.decision;
                 }
@@ -762,10 +815,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                         _ => (f64::NAN, f64::NAN),
                     };
                     self.finals[i] = Some((d.decision, d.probability, est, std));
-                } else if matches!(d.decision, Decision::Causes(_)) && showing {
-                    // the same cause still decided while the fault shows:
-                    // the final size is the filter's latest, not the one
-                    // it had when it first decided
+                } else if matches!(d.decision, Decision::Causes(_)) && clearly {
+                    // the same cause still decided while the fault clearly
+                    // shows: the final size is the filter's latest, not the
+                    // one it had when it first decided
                     if let Some((fd, fp, fe, fs)) = self.finals[i].as_mut() {
                         if *fd == d.decision {
                             (*fp, *fe, *fs) = (d.probability, d.estimate, d.estimate_std);

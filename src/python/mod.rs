@@ -114,5 +114,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OPTIONS", options)?;
     m.add("CAUSES", causes)?;
     m.add("FAULT_KINDS", kinds)?;
+    m.add("SHOWS_CLEARLY", crate::estimators::memmae::SHOWS_CLEARLY)?;
     Ok(())
 }
