@@ -255,6 +255,19 @@ impl<const N: usize> FilterModel<'_, N> {
     ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
         let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
+        // friction near rest is stiff: with a large Coulomb level the
+        // wheel's own pole |∂τ/∂W| / Js reaches 100/s, beyond what one RK4
+        // step (and the second-order F) of a 0.1 s sample can follow; such
+        // a sample is cut into steps of at most STIFF_STEP poles
+        let mut pole = 0.0_f64;
+        for (i, p) in self.sc.wheels().iter().enumerate() {
+            pole = pole.max(libm::fabs(d_speed[i]) / p.inertia);
+        }
+        let stiff = libm::ceil(pole * dt / STIFF_STEP).min(MAX_STIFF_SUBSTEPS) as u32;
+        if stiff > 1 {
+            return self.propagate_stiff(x, u, dt, substeps.max(stiff));
+        }
+        let n = substeps.max(1);
         let ac = self.jacobian_with(x, &speed, &d_speed, &d_theta) * dt;
         // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
         // zero and the product skips it
@@ -268,7 +281,6 @@ impl<const N: usize> FilterModel<'_, N> {
                 f[(i, j)] += 0.5 * v;
             }
         }
-        let n = substeps.max(1);
         let h = dt / n as f64;
         let mut y = *x;
         for step in 0..n {
@@ -277,6 +289,42 @@ impl<const N: usize> FilterModel<'_, N> {
             } else {
                 self.derivative(&y, u)
             };
+            let k2 = self.derivative(&(y + k1 * (h / 2.0)), u);
+            let k3 = self.derivative(&(y + k2 * (h / 2.0)), u);
+            let k4 = self.derivative(&(y + k3 * h), u);
+            y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        (y, f)
+    }
+}
+
+/// Largest `|pole| h` of one propagation step (see [`FilterModel::propagate`]).
+const STIFF_STEP: f64 = 1.0;
+/// At most this many steps per sample for stiff friction.
+const MAX_STIFF_SUBSTEPS: f64 = 64.0;
+
+impl<const N: usize> FilterModel<'_, N> {
+    /// [`Self::propagate`] over `n` steps of a stiff sample: RK4 steps and
+    /// second-order transitions, the Jacobian evaluated at each step's
+    /// start, so `F` follows the trajectory (a wheel that settles across
+    /// zero speed reverses the sign of friction's sensitivities on the way).
+    fn propagate_stiff<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+        dt: f64,
+        n: u32,
+    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
+        let h = dt / n as f64;
+        let mut y = *x;
+        let mut f = SMatrix::<f64, SS, SS>::identity();
+        for _ in 0..n {
+            let speed = SVector::<f64, N>::from_fn(|i, _| y[3 + i]);
+            let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
+            let a = self.jacobian_with(&y, &speed, &d_speed, &d_theta) * h;
+            let fk = SMatrix::<f64, SS, SS>::identity() + a + a * a * 0.5;
+            f = fk * f;
+            let k1 = self.derivative_with(&y, &speed, &tau);
             let k2 = self.derivative(&(y + k1 * (h / 2.0)), u);
             let k3 = self.derivative(&(y + k2 * (h / 2.0)), u);
             let k4 = self.derivative(&(y + k3 * h), u);
@@ -405,6 +453,72 @@ mod tests {
             x,
             SVector::from([0.01, 0.02, -0.03, 0.04]),
         );
+    }
+
+    #[test]
+    fn stiff_friction_at_rest_is_propagated_like_a_fine_integration() {
+        // a Coulomb level of 0.03 N m on a wheel at rest: its pole
+        // |dtau/dW| / Js = 0.03 / 0.05 / 0.01 = 60/s, six times the sample
+        // rate. The sample's state must match 1000 plain RK4 steps, and F
+        // the finite differences of that fine integration; one RK4 step
+        // and a second-order F over 0.1 s are unstable there
+        let sc = Spacecraft::reference();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let m = FilterModel {
+            sc: &sc,
+            base: &base,
+            hypothesis: Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::Coulomb,
+            },
+        };
+        let u = SVector::from([-0.005, 0.01, 0.0]);
+        let x = SVector::<f64, 7>::from([1e-4, -2e-4, 1e-4, 0.02, 30.0, -60.0, 0.03]);
+        let dt = 0.1;
+        let fine = |x0: &SVector<f64, 7>| {
+            let (n, mut y) = (1000, *x0);
+            let h = dt / n as f64;
+            for _ in 0..n {
+                let k1 = m.derivative(&y, &u);
+                let k2 = m.derivative(&(y + k1 * (h / 2.0)), &u);
+                let k3 = m.derivative(&(y + k2 * (h / 2.0)), &u);
+                let k4 = m.derivative(&(y + k3 * h), &u);
+                y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            }
+            y
+        };
+        let (y, f) = m.propagate(&x, &u, dt, 1);
+        let reference = fine(&x);
+        // the wheel settles at W_eps atanh(u / (c + d)) in both
+        assert!(
+            (y[3] - reference[3]).abs() < 1e-4,
+            "{} vs {}",
+            y[3],
+            reference[3]
+        );
+        for i in 0..7 {
+            assert!(
+                (y[i] - reference[i]).abs() < 1e-4 * (1.0 + reference[i].abs()),
+                "state {i}"
+            );
+        }
+        for c in 0..7 {
+            let h = 1e-6 * (1.0 + x[c].abs());
+            let (mut xp, mut xm) = (x, x);
+            xp[c] += h;
+            xm[c] -= h;
+            let fd = (fine(&xp) - fine(&xm)) / (2.0 * h);
+            for r in 0..7 {
+                assert!(
+                    (fd[r] - f[(r, c)]).abs() < 0.05 * (1.0 + fd[r].abs()),
+                    "F[{r},{c}]: {} vs fine {}",
+                    f[(r, c)],
+                    fd[r]
+                );
+            }
+        }
+        // the wheel's own entry of F is a decay, not the blow-up of one step
+        assert!(f[(3, 3)].abs() < 0.05, "{}", f[(3, 3)]);
     }
 
     #[test]
