@@ -179,14 +179,22 @@ def test_the_episode_evidence_settles_what_alternating_phases_do_not(seed: int) 
 @pytest.mark.parametrize("name", ["detection", "diagnosis", "coulomb"])
 def test_a_cause_is_decided_only_on_data_that_show_the_fault(name: str) -> None:
     # after a fault stops showing the cause filters relax toward the
-    # nominal wheel; no cause decision may come from that relaxation
+    # nominal wheel; no new cause may come from that relaxation
     if name == "coulomb":
         run, cfg = _coulomb_on_a_sinusoid(1)
     else:
         run, cfg = memmae.simulate(get_scenario(name), seed=2), SpacecraftConfig.reference()
     r = memmae.Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
-    decided = [e for e in r["events"] if e[2] == "diagnosed" and e[3] != "none"]
-    assert decided
-    for t, wheel, *_ in decided:
+    events = [e for e in r["events"] if e[2] in ("diagnosed", "flagged")]
+    assert any(e[2] == "diagnosed" and e[3] != "none" for e in events)
+    standing: dict[int, set[str]] = {}
+    for t, wheel, kind, cause, *_ in events:
+        if kind == "flagged" or cause == "none":  # a new episode, or no cause stands
+            standing[wheel] = set()
+            continue
         k = int(np.searchsorted(run.t, t - 1e-9))
-        assert r["statistic"][k, wheel - 1] >= r["threshold"][k, wheel - 1], (t, wheel)
+        shows = r["statistic"][k, wheel - 1] >= r["threshold"][k, wheel - 1]
+        causes = set(cause.split("|"))
+        # on quiet data only a narrowing of the standing set
+        assert shows or causes < standing.get(wheel, set()), (t, wheel, cause)
+        standing[wheel] = causes

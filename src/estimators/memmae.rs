@@ -795,8 +795,16 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 // a cause is decided (or replaced by another) only on data
                 // that show the fault: once it stops showing, the cause
                 // filters relax toward the nominal wheel and whichever
-                // relaxes fastest would otherwise take the episode over
-                let cause_on_quiet = matches!(d.decision, Decision::Causes(_)) && !showing;
+                // relaxes fastest would otherwise take the episode over.
+                // Narrowing the standing set is always allowed: a small
+                // fault that shows only now and then keeps separating its
+                // causes in between
+                let narrows = match (d.decision, self.decisions[i]) {
+                    (Decision::Causes(new), Decision::Causes(old)) => new.0 & !old.0 == 0,
+                    _ => false,
+                };
+                let cause_on_quiet =
+                    matches!(d.decision, Decision::Causes(_)) && !showing && !narrows;
                 if d.decision != Decision::Pending
                     && d.decision != self.decisions[i]
                     && !cause_on_quiet
