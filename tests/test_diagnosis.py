@@ -7,6 +7,7 @@ import memmae
 import numpy as np
 import pytest
 from memmae import SpacecraftConfig
+from memmae.estimators import CAUSE_LETTERS
 from memmae.scenarios import get_scenario
 
 
@@ -178,16 +179,29 @@ def test_the_episode_evidence_settles_what_alternating_phases_do_not(seed: int) 
 
 @pytest.mark.parametrize("name", ["detection", "diagnosis", "coulomb"])
 def test_a_cause_is_decided_only_on_data_that_show_the_fault(name: str) -> None:
+    _check_decisions(name)
+
+
+def test_a_cause_replaces_another_only_after_holding_a_second() -> None:
+    # with 0.1 s of evidence the Coulomb case keeps changing its mind
+    # (K|b|c to b|c|bias at 87.4 s on this seed); each
+    # change to a set that neither narrows nor widens the standing one came
+    # after the status had shown it for a second
+    assert _check_decisions("coulomb", seed=2, evidence_memory=0.1) >= 1
+
+
+def _check_decisions(name: str, seed: int = 1, **options: float) -> int:
     # after a fault stops showing the cause filters relax toward the
     # nominal wheel; no new cause may come from that relaxation
     if name == "coulomb":
-        run, cfg = _coulomb_on_a_sinusoid(1)
+        run, cfg = _coulomb_on_a_sinusoid(seed)
     else:
         run, cfg = memmae.simulate(get_scenario(name), seed=2), SpacecraftConfig.reference()
-    r = memmae.Memmae(cfg).run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    r = memmae.Memmae(cfg, **options).run(run.t, run.gyro, run.wheel_speed, run.cmd)
     events = [e for e in r["events"] if e[2] in ("diagnosed", "flagged")]
     assert any(e[2] == "diagnosed" and e[3] != "none" for e in events)
     standing: dict[int, set[str]] = {}
+    replaced = 0
     for t, wheel, kind, cause, *_ in events:
         if kind == "flagged" or cause == "none":  # a new episode, or no cause stands
             standing[wheel] = set()
@@ -195,6 +209,14 @@ def test_a_cause_is_decided_only_on_data_that_show_the_fault(name: str) -> None:
         k = int(np.searchsorted(run.t, t - 1e-9))
         shows = r["statistic"][k, wheel - 1] >= r["threshold"][k, wheel - 1]
         causes = set(cause.split("|"))
+        old = standing.get(wheel, set())
         # on quiet data only a narrowing of the standing set
-        assert shows or causes < standing.get(wheel, set()), (t, wheel, cause)
+        assert shows or causes < old, (t, wheel, cause)
+        if old and not (causes < old or causes > old):
+            # a replacement: the new set was the status's decision for the
+            # second before it
+            code = sum(1 << CAUSE_LETTERS.index(c) for c in causes)
+            assert (r["decision"][k - 9 : k + 1, wheel - 1] == code).all(), (t, wheel, cause)
+            replaced += 1
         standing[wheel] = causes
+    return replaced

@@ -28,7 +28,7 @@ def test_the_quoted_diagnosis_lines_are_what_diagnose_prints(
     block = quickstart.split("```text\n", 1)[1].split("```", 1)[0].splitlines()
     assert block and block == printed[: len(block)]
     readme = " ".join((ROOT / "README.md").read_text().split())
-    quoted = re.search(r"prints one line per event \(`([^`]+)`\)", readme)
+    quoted = re.search(r"prints one line per event, [^(]*\(`([^`]+)`\)", readme)
     assert quoted is not None and quoted.group(1) in printed
 
 

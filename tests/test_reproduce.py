@@ -126,8 +126,12 @@ def test_reproduce_fdir_writes_the_cases_and_meets_the_claims(tmp_path: Path) ->
     assert dead["without_fdir"]["settle_time"] is None or (
         dead["without_fdir"]["settle_time"] > 2 * dead["with_fdir"]["settle_time"]
     )
-    # a weak motor: weighted, pointing as good as healthy (within 1.5 x RMS)
-    assert [(r["wheel"], r["action"]) for r in gain["reconfigurations"]] == [(2, "weighted")]
+    # a weak motor: weighted, pointing as good as healthy (within 1.5 x RMS);
+    # on the redundant pyramid it may be taken out for the sample or two its
+    # cause set is still unresolved (all four causes) before K is sized
+    actions = [(r["wheel"], r["action"]) for r in gain["reconfigurations"]]
+    assert actions[-1] == (2, "weighted") and set(actions[:-1]) <= {(2, "excluded")}
+    assert len(actions) <= 2
     assert gain["with_fdir"]["rms_error_deg"] <= 1.5 * gain["healthy"]["rms_error_deg"]
     assert gain["without_fdir"]["rms_error_deg"] > 2 * gain["with_fdir"]["rms_error_deg"]
     # viscous friction: fed forward

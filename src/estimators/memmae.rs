@@ -87,7 +87,7 @@ impl Default for MemmaeConfig {
         Self {
             detector: DetectorConfig::default(),
             bank: BankConfig::default(),
-            ambiguity_ratio: 0.1,
+            ambiguity_ratio: 0.01,
             separated_ratio: 0.5,
             decision_probability: 0.9,
             evidence_memory: EVIDENCE_MEMORY_S,
@@ -229,6 +229,10 @@ impl Excitation {
 /// noise, on all but one sample in a thousand.
 pub const SHOWS_CLEARLY: f64 = 3.0;
 
+/// How long a cause decision must hold, on data showing the fault, to
+/// replace a standing one (not a narrowing of it), s.
+pub const CHANGE_CONFIRM_S: f64 = 1.0;
+
 /// Default [`MemmaeConfig::evidence_memory`], s.
 pub const EVIDENCE_MEMORY_S: f64 = 30.0;
 
@@ -321,6 +325,9 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     finals: [Option<(Decision, f64, f64, f64)>; N],
     /// Per wheel, the excitation seen since its flag.
     episode: [Excitation; N],
+    /// Per wheel, a cause decision that would replace the standing one and
+    /// the samples it has held for (see `decide_and_fuse`).
+    challenger: [Option<(Decision, u32)>; N],
     /// Per wheel and hypothesis, the episode's log-evidence: the sum of
     /// the filter's measurement log-likelihoods since the flag, discounted
     /// with memory `evidence_memory` (see [`Self::weighed`]).
@@ -370,6 +377,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             decisions: [Decision::Pending; N],
             finals: [None; N],
             episode: [Excitation::default(); N],
+            challenger: [None; N],
             evidence: [[0.0; BANK_SIZE]; N],
             last_t: None,
             last_cmd: SVector::zeros(),
@@ -760,6 +768,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 self.finals[i] = None;
                 self.episode[i] = Excitation::default();
                 self.evidence[i] = [0.0; BANK_SIZE];
+                self.challenger[i] = None;
             }
             Transition::Cleared(_) => {
                 rep.cleared_now = true;
@@ -805,9 +814,30 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 };
                 let cause_on_quiet =
                     matches!(d.decision, Decision::Causes(_)) && !showing && !narrows;
+                // a standing cause is replaced by another (neither a subset
+                // nor a superset of it) only when the new one has held for
+                // CHANGE_CONFIRM_S and the fault shows: the
+                // samples right after a fault ends still read at the
+                // threshold (where the statistic is capped) while the
+                // filters jump at the change
+                let replaces = match (d.decision, self.decisions[i]) {
+                    // neither a narrowing nor a widening (an honest retreat)
+                    (Decision::Causes(new), Decision::Causes(old)) => {
+                        new.0 & !old.0 != 0 && old.0 & !new.0 != 0
+                    }
+                    _ => false,
+                };
+                let held_for = match self.challenger[i] {
+                    Some((c, n)) if c == d.decision => n + 1,
+                    _ => 1,
+                };
+                self.challenger[i] =
+                    (replaces && d.decision != self.decisions[i]).then_some((d.decision, held_for));
+                let confirmed = !replaces || f64::from(held_for) * self.cfg.dt >= CHANGE_CONFIRM_S;
                 if d.decision != Decision::Pending
                     && d.decision != self.decisions[i]
                     && !cause_on_quiet
+                    && confirmed
                 {
                     rep.decided_now = true;
                     self.decisions[i] = d.decision;
