@@ -256,16 +256,17 @@ impl<const N: usize> FilterModel<'_, N> {
         let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
         // friction near rest is stiff: with a large Coulomb level the
-        // wheel's own pole |∂τ/∂W| / Js reaches 100/s, beyond what one RK4
-        // step (and the second-order F) of a 0.1 s sample can follow; such
-        // a sample is cut into steps of at most STIFF_STEP poles
+        // wheel's own pole |∂τ/∂W| / Js reaches hundreds per second, beyond
+        // what one RK4 step (and the second-order F) of a 0.1 s sample can
+        // follow; such a sample is integrated linearly implicitly
         let mut pole = 0.0_f64;
         for (i, p) in self.sc.wheels().iter().enumerate() {
             pole = pole.max(libm::fabs(d_speed[i]) / p.inertia);
         }
-        let stiff = libm::ceil(pole * dt / STIFF_STEP).min(MAX_STIFF_SUBSTEPS) as u32;
-        if stiff > 1 {
-            return self.propagate_stiff(x, u, dt, substeps.max(stiff));
+        if pole * dt > STIFF_STEP {
+            if let Some(done) = self.propagate_stiff(x, u, dt) {
+                return done;
+            }
         }
         let n = substeps.max(1);
         let ac = self.jacobian_with(x, &speed, &d_speed, &d_theta) * dt;
@@ -298,43 +299,54 @@ impl<const N: usize> FilterModel<'_, N> {
     }
 }
 
-/// Largest `|pole| h` of one propagation step (see [`FilterModel::propagate`]):
-/// the second-order transition `1 + z + z²/2` decays like `exp(z)` only to
-/// about 1 (at 2 it no longer decays at all; RK4's state is good to 2.8).
+/// Largest `|pole| dt` a sample is propagated explicitly with (see
+/// [`FilterModel::propagate`]): the second-order transition `1 + z + z²/2`
+/// decays like `exp(z)` only to about 1 (at 2 it no longer decays at all).
 const STIFF_STEP: f64 = 1.0;
-/// At most this many steps per sample for stiff friction: poles up to
-/// 640/s at 0.1 s, a Coulomb level beyond the reference wheel's whole
-/// torque (a dead wheel at rest drives its Coulomb filter there).
-const MAX_STIFF_SUBSTEPS: f64 = 64.0;
+/// Linearly implicit steps of a stiff sample (see `propagate_stiff`).
+const STIFF_IMPLICIT_STEPS: u32 = 4;
 
 impl<const N: usize> FilterModel<'_, N> {
-    /// [`Self::propagate`] over `n` steps of a stiff sample: RK4 steps and
-    /// second-order transitions, the Jacobian evaluated at each step's
-    /// start, so `F` follows the trajectory (a wheel that settles across
-    /// zero speed reverses the sign of friction's sensitivities on the way).
+    /// [`Self::propagate`] over a stiff sample (`None` if a step's matrix
+    /// cannot be inverted): `STIFF_IMPLICIT_STEPS`
+    /// linearly implicit Euler steps, `y ← y + (I − hA)⁻¹ h f(y)` with the
+    /// Jacobian `A` at each step's start, and `F` the product of backward
+    /// Euler's transitions `(I − hA)⁻¹` with `A` at each step's end. The stiff mode (a resting wheel held by a large
+    /// Coulomb level, poles of hundreds per second) settles in one step
+    /// whatever its pole, where an explicit step would need `|pole| h ≤ 1`
+    /// (tens of RK4 steps); the slow modes lose an order of accuracy over
+    /// the sample, far below the sensors' noise. `F` follows the trajectory,
+    /// so a wheel that settles across zero speed reverses friction's
+    /// sensitivities as it should.
     fn propagate_stiff<const SS: usize>(
         &self,
         x: &SVector<f64, SS>,
         u: &SVector<f64, N>,
         dt: f64,
-        n: u32,
-    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
-        let h = dt / n as f64;
+    ) -> Option<(SVector<f64, SS>, SMatrix<f64, SS, SS>)> {
+        let h = dt / STIFF_IMPLICIT_STEPS as f64;
+        let eye = SMatrix::<f64, SS, SS>::identity();
         let mut y = *x;
-        let mut f = SMatrix::<f64, SS, SS>::identity();
-        for _ in 0..n {
+        let mut f = eye;
+        // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
+        // λ ≤ 0); should it not be, the explicit step runs. The matrix at a
+        // step's end is the next step's start: one inverse per step
+        let at = |y: &SVector<f64, SS>| {
             let speed = SVector::<f64, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
-            let a = self.jacobian_with(&y, &speed, &d_speed, &d_theta) * h;
-            let fk = SMatrix::<f64, SS, SS>::identity() + a + a * a * 0.5;
-            f = fk * f;
-            let k1 = self.derivative_with(&y, &speed, &tau);
-            let k2 = self.derivative(&(y + k1 * (h / 2.0)), u);
-            let k3 = self.derivative(&(y + k2 * (h / 2.0)), u);
-            let k4 = self.derivative(&(y + k3 * h), u);
-            y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            let m = (eye - self.jacobian_with(y, &speed, &d_speed, &d_theta) * h).try_inverse()?;
+            Some((m, self.derivative_with(y, &speed, &tau)))
+        };
+        let (mut m, mut dy) = at(&y)?;
+        for _ in 0..STIFF_IMPLICIT_STEPS {
+            y += m * (dy * h);
+            // the step's transition is that of backward Euler,
+            // (I − hA(y_next))⁻¹: a settled stiff mode's sensitivities are
+            // those at its equilibrium, not where the step began
+            (m, dy) = at(&y)?;
+            f = m * f;
         }
-        (y, f)
+        Some((y, f))
     }
 }
 
