@@ -515,6 +515,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
     }
 
+    #[inline(never)]
     fn diagnose(&self, bank: &Bank<SS, OS, BANK_SIZE>, wheel: usize) -> Diagnosis {
         let p = self.weighed(bank, wheel);
         let mut best_cause = 1;

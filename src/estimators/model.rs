@@ -264,12 +264,26 @@ impl<const N: usize> FilterModel<'_, N> {
             pole = pole.max(libm::fabs(d_speed[i]) / p.inertia);
         }
         if pole * dt > STIFF_STEP {
-            if let Some(done) = self.propagate_stiff(x, u, dt) {
-                return done;
-            }
+            return self.propagate_stiff(x, u, dt);
         }
+        self.propagate_explicit(x, u, dt, substeps, (&speed, &tau, &d_speed, &d_theta))
+    }
+
+    /// [`Self::propagate`] of a sample that is not stiff: RK4 in
+    /// `substeps` steps and the second-order transition, from the torques
+    /// already evaluated at `x`. Its own frame (on a small processor the
+    /// stack of a step is the deepest of the two paths, not their sum).
+    #[inline(never)]
+    fn propagate_explicit<const SS: usize>(
+        &self,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+        dt: f64,
+        substeps: u32,
+        (speed, tau, d_speed, d_theta): Torques<'_, N>,
+    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
         let n = substeps.max(1);
-        let ac = self.jacobian_with(x, &speed, &d_speed, &d_theta) * dt;
+        let ac = self.jacobian_with(x, speed, d_speed, d_theta) * dt;
         // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
         // zero and the product skips it
         let mut f = SMatrix::<f64, SS, SS>::identity() + ac;
@@ -286,7 +300,7 @@ impl<const N: usize> FilterModel<'_, N> {
         let mut y = *x;
         for step in 0..n {
             let k1 = if step == 0 {
-                self.derivative_with(&y, &speed, &tau)
+                self.derivative_with(&y, speed, tau)
             } else {
                 self.derivative(&y, u)
             };
@@ -299,6 +313,15 @@ impl<const N: usize> FilterModel<'_, N> {
     }
 }
 
+/// A state's wheel speeds, the wheel torques there and their derivatives
+/// by speed and by the augmented parameter.
+type Torques<'a, const N: usize> = (
+    &'a SVector<f64, N>,
+    &'a SVector<f64, N>,
+    &'a SVector<f64, N>,
+    &'a SVector<f64, N>,
+);
+
 /// Largest `|pole| dt` a sample is propagated explicitly with (see
 /// [`FilterModel::propagate`]): the second-order transition `1 + z + z²/2`
 /// decays like `exp(z)` only to about 1 (at 2 it no longer decays at all).
@@ -307,8 +330,7 @@ const STIFF_STEP: f64 = 1.0;
 const STIFF_IMPLICIT_STEPS: u32 = 4;
 
 impl<const N: usize> FilterModel<'_, N> {
-    /// [`Self::propagate`] over a stiff sample (`None` if a step's matrix
-    /// cannot be inverted): `STIFF_IMPLICIT_STEPS`
+    /// [`Self::propagate`] over a stiff sample: `STIFF_IMPLICIT_STEPS`
     /// linearly implicit Euler steps, `y ← y + (I − hA)⁻¹ h f(y)` with the
     /// Jacobian `A` at each step's start, and `F` the product of backward
     /// Euler's transitions `(I − hA)⁻¹` with `A` at each step's end. The stiff mode (a resting wheel held by a large
@@ -318,35 +340,38 @@ impl<const N: usize> FilterModel<'_, N> {
     /// the sample, far below the sensors' noise. `F` follows the trajectory,
     /// so a wheel that settles across zero speed reverses friction's
     /// sensitivities as it should.
+    #[inline(never)]
     fn propagate_stiff<const SS: usize>(
         &self,
         x: &SVector<f64, SS>,
         u: &SVector<f64, N>,
         dt: f64,
-    ) -> Option<(SVector<f64, SS>, SMatrix<f64, SS, SS>)> {
+    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
         let h = dt / STIFF_IMPLICIT_STEPS as f64;
         let eye = SMatrix::<f64, SS, SS>::identity();
         let mut y = *x;
         let mut f = eye;
         // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
-        // λ ≤ 0); should it not be, the explicit step runs. The matrix at a
-        // step's end is the next step's start: one inverse per step
+        // λ ≤ 0); should it not be, that step is explicit Euler's (I + hA).
+        // The matrix at a step's end is the next step's start: one inverse
+        // per step
         let at = |y: &SVector<f64, SS>| {
             let speed = SVector::<f64, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
-            let m = (eye - self.jacobian_with(y, &speed, &d_speed, &d_theta) * h).try_inverse()?;
-            Some((m, self.derivative_with(y, &speed, &tau)))
+            let a = self.jacobian_with(y, &speed, &d_speed, &d_theta) * h;
+            let m = (eye - a).try_inverse().unwrap_or(eye + a);
+            (m, self.derivative_with(y, &speed, &tau))
         };
-        let (mut m, mut dy) = at(&y)?;
+        let (mut m, mut dy) = at(&y);
         for _ in 0..STIFF_IMPLICIT_STEPS {
             y += m * (dy * h);
             // the step's transition is that of backward Euler,
             // (I − hA(y_next))⁻¹: a settled stiff mode's sensitivities are
             // those at its equilibrium, not where the step began
-            (m, dy) = at(&y)?;
+            (m, dy) = at(&y);
             f = m * f;
         }
-        Some((y, f))
+        (y, f)
     }
 }
 
