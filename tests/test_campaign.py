@@ -151,8 +151,14 @@ def test_summary_matches_hand_computation() -> None:
             fault(1, "bias", 1.0, "bias", "bias", 30.0, m=0.02),
             flagged_at_end=True,
             clear_delay=0.5,
+            excited_after_end=True,
         ),
-        dict(fault(2, "gain", None, "K", None, 1.0, m=0.6), flagged_at_end=True, clear_delay=4.0),
+        dict(
+            fault(2, "gain", None, "K", None, 1.0, m=0.6),
+            flagged_at_end=True,
+            clear_delay=4.0,
+            excited_after_end=False,  # its late clear is not due
+        ),
     ]
     roc1 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 0}]
     roc2 = [{"false_alarm_rate_setting": 1e-4, "detected": 2, "false_alarms": 1}]
@@ -211,6 +217,8 @@ def test_summary_matches_hand_computation() -> None:
         "cleared_within_3s": 1,
         "median_clear_delay": pytest.approx(2.25),
         "p95_clear_delay": pytest.approx(0.5 + 0.95 * 3.5),
+        "flagged_at_end_excited": 1,
+        "excited_cleared_within_3s": 1,
     }
     # the missed gain fault on a resting wheel is observable only without
     # the stiction allowance

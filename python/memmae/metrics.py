@@ -31,6 +31,7 @@ from . import _core
 from .scenarios import FaultSpec
 
 __all__ = [
+    "CLEAR_WINDOW_S",
     "OBSERVABLE",
     "MARGINAL",
     "FaultEvent",
@@ -58,6 +59,9 @@ MARGINAL = 3.0
 
 #: the metrics docs: flags within this time after a fault on the wheel ended are not false alarms.
 CLEAR_GRACE_S = 2.0
+#: A fault that ends should be cleared within this time when the wheel is
+#: excited (the metrics docs: Clearing).
+CLEAR_WINDOW_S = 3.0
 #: the metrics docs: samples within this time after a transition are left out of isolation accuracy.
 TRANSITION_GUARD_S = 3.0
 

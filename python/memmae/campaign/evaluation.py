@@ -3,6 +3,7 @@ model, and reduce the outputs to one table row per method."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Sequence
@@ -13,6 +14,8 @@ import numpy as np
 from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
 from ..metrics import (
     CLEAR_GRACE_S,
+    CLEAR_WINDOW_S,
+    OBSERVABLE,
     cause_correct,
     clear_delay,
     detection_metrics,
@@ -51,12 +54,19 @@ def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
     )
     score = observability(*args)
     literal = observability(*args, stiction=False)
+    # excited after its end: the same fault, had it gone on for the 3 s
+    # after its end, would have been observable on the wheel's trajectory
+    excited = None
+    if f.end is not None:
+        after = dataclasses.replace(f, onset=f.end, end=f.end + CLEAR_WINDOW_S)
+        excited = observability(run_.t, after, *args[2:]) >= OBSERVABLE
     return {
         "separable": separable(run_.t, f, wheel, speed, cmd),
         "observability": score,
         "observability_class": observability_class(score),
         "observability_literal": literal,
         "observability_literal_class": observability_class(literal),
+        "excited_after_end": excited,
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
         "persistent": f.end is None,
     }

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..estimators import names_causes
+from ..metrics import CLEAR_WINDOW_S
 
 __all__ = ["summarize", "write_outputs"]
 
@@ -59,15 +60,24 @@ def min_detectable(faults: list[dict[str, Any]], kind: str) -> float | None:
 
 def _ended(fs: list[dict[str, Any]]) -> dict[str, Any]:
     """Faults that end: how many were still flagged at their end, how many
-    of those cleared (within 3 s), and how soon after the end."""
+    of those cleared (within 3 s), and how soon after the end; and the same
+    for those whose wheel was excited after the end (the fault, had it gone
+    on for 3 s, would have been observable), where a clear is due."""
     delays = [f["clear_delay"] for f in fs if f.get("clear_delay") is not None]
+    excited = [f for f in fs if f.get("flagged_at_end") and f.get("excited_after_end")]
     return {
         "faults": len(fs),
         "flagged_at_end": sum(1 for f in fs if f.get("flagged_at_end")),
         "cleared": len(delays),
-        "cleared_within_3s": sum(1 for d in delays if d <= 3.0),
+        "cleared_within_3s": sum(1 for d in delays if d <= CLEAR_WINDOW_S),
         "median_clear_delay": _percentile(delays, 50),
         "p95_clear_delay": _percentile(delays, 95),
+        "flagged_at_end_excited": len(excited),
+        "excited_cleared_within_3s": sum(
+            1
+            for f in excited
+            if f.get("clear_delay") is not None and f["clear_delay"] <= CLEAR_WINDOW_S
+        ),
     }
 
 
