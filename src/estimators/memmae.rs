@@ -229,8 +229,9 @@ impl Excitation {
 /// noise, on all but one sample in a thousand.
 pub const SHOWS_CLEARLY: f64 = 3.0;
 
-/// How long a cause decision must hold, on data showing the fault, to
-/// replace a standing one (not a narrowing of it), s.
+/// How long a cause decision must hold to replace a standing one that it
+/// neither narrows nor widens (it is adopted on a sample showing the
+/// fault), s.
 pub const CHANGE_CONFIRM_S: f64 = 1.0;
 
 /// Default [`MemmaeConfig::evidence_memory`], s.
@@ -817,10 +818,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                     matches!(d.decision, Decision::Causes(_)) && !showing && !narrows;
                 // a standing cause is replaced by another (neither a subset
                 // nor a superset of it) only when the new one has held for
-                // CHANGE_CONFIRM_S and the fault shows: the
-                // samples right after a fault ends still read at the
-                // threshold (where the statistic is capped) while the
-                // filters jump at the change
+                // CHANGE_CONFIRM_S and the fault shows: the samples right
+                // after a fault ends still read at the threshold (where the
+                // statistic is capped) while the filters jump at the change
                 let replaces = match (d.decision, self.decisions[i]) {
                     // neither a narrowing nor a widening (an honest retreat)
                     (Decision::Causes(new), Decision::Causes(old)) => {
