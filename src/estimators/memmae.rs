@@ -666,6 +666,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let believed = self.believed_health();
         let u = self.last_cmd;
         let mut ekf_steps = 0;
+        let keep = libm::exp(-dt / self.cfg.evidence_memory);
         for (i, (bank, &on)) in self.banks.iter_mut().zip(&self.running).enumerate() {
             if !on {
                 continue;
@@ -675,7 +676,6 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             bank.step(&self.sc, &base, &u, dt, z, &self.r)?;
             ekf_steps += BANK_SIZE as u32;
             if z.is_some() {
-                let keep = libm::exp(-dt / self.cfg.evidence_memory);
                 for (e, ll) in self.evidence[i].iter_mut().zip(bank.log_likelihoods()) {
                     *e = keep * *e + ll;
                 }
@@ -810,10 +810,14 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 // Narrowing the standing set is always allowed: a small
                 // fault that shows only now and then keeps separating its
                 // causes in between
-                let narrows = match (d.decision, self.decisions[i]) {
-                    (Decision::Causes(new), Decision::Causes(old)) => new.0 & !old.0 == 0,
-                    _ => false,
+                // causes the new decision adds to the standing one, and drops
+                let (added, dropped) = match (d.decision, self.decisions[i]) {
+                    (Decision::Causes(new), Decision::Causes(old)) => {
+                        (Some(new.0 & !old.0), old.0 & !new.0)
+                    }
+                    _ => (None, 0),
                 };
+                let narrows = added == Some(0);
                 let cause_on_quiet =
                     matches!(d.decision, Decision::Causes(_)) && !showing && !narrows;
                 // a standing cause is replaced by another (neither a subset
@@ -821,13 +825,8 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 // CHANGE_CONFIRM_S and the fault shows: the samples right
                 // after a fault ends still read at the threshold (where the
                 // statistic is capped) while the filters jump at the change
-                let replaces = match (d.decision, self.decisions[i]) {
-                    // neither a narrowing nor a widening (an honest retreat)
-                    (Decision::Causes(new), Decision::Causes(old)) => {
-                        new.0 & !old.0 != 0 && old.0 & !new.0 != 0
-                    }
-                    _ => false,
-                };
+                // neither a narrowing nor a widening (an honest retreat)
+                let replaces = added.is_some_and(|a| a != 0) && dropped != 0;
                 let held_for = match self.challenger[i] {
                     Some((c, n)) if c == d.decision => n + 1,
                     _ => 1,
