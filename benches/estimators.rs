@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use memmae::estimators::{
-    Cause, Ekf, Emmae, EmmaeConfig, FilterModel, Hypothesis, Memmae, MemmaeConfig, Rls,
+    BankConfig, Cause, Ekf, Emmae, EmmaeConfig, FilterModel, Hypothesis, Memmae, MemmaeConfig, Rls,
 };
 use memmae::models::WheelHealth;
 use memmae::sim::{ClosedLoop, Maneuver, SimConfig, Simulator};
@@ -77,15 +77,28 @@ macro_rules! bench_wheels {
                 };
                 let q = SVector::<f64, $ss>::from_element(1e-8);
                 let r = SVector::<f64, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
+                let substeps = BankConfig::default().substeps;
+                // the filter starts where the first sample says (a filter
+                // tracks the measured state; starting it at rest would time
+                // the stiff path of friction at zero speed instead)
+                let start = || {
+                    let m = &nominal[0].measurement;
+                    let mut x = SVector::<f64, $ss>::zeros();
+                    for (i, v) in m.gyro.iter().chain(m.wheel_speed.iter()).enumerate() {
+                        x[i] = *v;
+                    }
+                    x[$ss - 1] = sc.wheels()[0].viscous;
+                    Ekf::<$ss, $os>::new(x, SMatrix::identity() * 1e-3)
+                };
                 let mut k = 0usize;
-                let mut ekf = Ekf::<$ss, $os>::new(SVector::zeros(), SMatrix::identity() * 1e-3);
+                let mut ekf = start();
                 b.iter(|| {
                     let s = &nominal[k % nominal.len()];
                     k += 1;
                     if k % nominal.len() == 0 {
-                        ekf = Ekf::new(SVector::zeros(), SMatrix::identity() * 1e-3);
+                        ekf = start();
                     }
-                    let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, 1);
+                    let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, substeps);
                     ekf.predict_diagonal(xn, &f, &q);
                     let z = SVector::<f64, $os>::from_iterator(
                         s.measurement

@@ -13,7 +13,9 @@ its ratio is not a claim).
 
 The comparison bank is EMMAE's for the reference spacecraft: 4 filters with
 state 7 (body rates, 3 wheel speeds, one augmented torque) and 6
-measurements, RK4 prediction, `F = I + A dt + (A dt)^2 / 2`, Joseph update,
+measurements, the core's prediction (the linearized model's step where the
+wheels' torques are linear over the sample, RK4 elsewhere),
+`F = I + A dt + (A dt)^2 / 2`, Joseph update,
 log-domain Bayesian weights with a floor, the same tuning as memmae's
 ``Emmae``. FilterPy and numba are optional (``pip install memmae[bench]``);
 missing ones are reported as ``null``. Absolute times are for the machine
@@ -109,6 +111,12 @@ def _build_kernels(jit: Callable[[Any], Any]) -> Callable[..., float]:
         ac = jacobian(x, u, hyp, J, Jbi, A, Js, K, imax, b, c, d, ws, eps) * dt
         f = np.eye(7) + ac + ac @ ac * 0.5
         k1 = deriv(x, u, hyp, J, Jbi, A, Js, K, imax, b, c, d, ws, eps)
+        # the core's linearized step where every wheel's torque is linear in
+        # its speed over the sample (this bank models no speed limit)
+        reach = 1.5 * np.abs(k1[3:6]) * dt
+        if np.all(np.abs(x[3:6]) - reach > np.maximum(3.0 * ws, 20.0 * eps)):
+            g = k1 * dt
+            return x + g + ac @ (g * 0.5 + ac @ g * (1.0 / 6.0)), f
         k2 = deriv(x + k1 * (dt / 2), u, hyp, J, Jbi, A, Js, K, imax, b, c, d, ws, eps)
         k3 = deriv(x + k2 * (dt / 2), u, hyp, J, Jbi, A, Js, K, imax, b, c, d, ws, eps)
         k4 = deriv(x + k3 * dt, u, hyp, J, Jbi, A, Js, K, imax, b, c, d, ws, eps)

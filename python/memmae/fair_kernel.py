@@ -8,7 +8,9 @@ the same run (:func:`fair_bank_inputs`, :func:`fair_bank_run`).
 
 Same mathematics as the core, line for line: the filters' process model
 (friction with a smooth sign and the Stribeck term, the motor's current
-and speed limits, the gyroscopic body dynamics), RK4 over the sample with
+and speed limits, the gyroscopic body dynamics), the sample's step
+(the linearized model's ``x + phi_1(A dt) f dt`` where every wheel's
+torque is linear in its speed over the sample, RK4 elsewhere) with
 ``F = I + A dt + (A dt)^2 / 2``, the diagonal process noise, sequential
 updates, the log-domain Bayesian weights with a floor, and the restart of
 filters whose probability sits at the floor. Hypothesis kinds: 0 no fault,
@@ -30,6 +32,9 @@ __all__ = ["KERNEL_ARGUMENTS", "fair_bank_inputs", "fair_bank_run", "jitted", "k
 
 LN_2PI = math.log(2.0 * math.pi)
 STRIBECK_CUTOFF = 40.0
+#: The core's linear region: beyond 3 Stribeck speeds and 20 sign widths.
+LINEAR_STRIBECK = 3.0
+LINEAR_SIGN = 20.0
 RESTART_FACTOR = 2.0
 #: Wheels, state and observation sizes: compile-time constants of the
 #: jitted kernel (numba freezes globals), so every loop has a fixed trip
@@ -123,35 +128,62 @@ def fair_bank_run(
                     F[i, j] = ac[i, j] + 0.5 * v + (1.0 if i == j else 0.0)
             for j in range(ss):
                 F[ss - 1, j] = 1.0 if j == ss - 1 else 0.0
-            # -- RK4 (one substep), the first stage shares the torques -------
+            # -- the sample: the linearized model's step where every wheel's
+            # torque is linear in its speed over the sample, else RK4 (one
+            # substep, the first stage sharing the torques) --------------------
             _deriv(x, n, J, Jbi, A, Js, tau, h3, dw, stages[0])
-            for st in range(1, 4):
-                h = dt if st == 3 else dt / 2.0
+            linear = True
+            for i in range(n):
+                reach = 1.5 * abs(stages[0, 3 + i]) * dt
+                w = abs(x[3 + i])
+                region = max(LINEAR_STRIBECK * ws[i], LINEAR_SIGN * eps)
+                if not (w - reach > region and w + reach < wmax[i]):
+                    linear = False
+            if linear:
+                # x + phi_1(Ac) f dt, phi_1(Z) = I + Z/2 + Z^2/6
                 for i in range(ss):
-                    tmp[i] = x[i] + stages[st - 1, i] * h
-                _torques(
-                    tmp,
-                    u[step - 1],
-                    kind[k],
-                    wheel[k],
-                    n,
-                    K,
-                    imax,
-                    wmax,
-                    b,
-                    c,
-                    d,
-                    ws,
-                    eps,
-                    tau,
-                    dsp,
-                    dth,
-                )
-                _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, stages[st])
-            for i in range(ss):
-                y[i] = x[i] + (
-                    stages[0, i] + (stages[1, i] + stages[2, i]) * 2.0 + stages[3, i]
-                ) * (dt / 6.0)
+                    col[i] = stages[0, i] * dt
+                for i in range(ss - 1):
+                    v = 0.0
+                    for m in range(ss - 1):
+                        v += ac[i, m] * col[m]
+                    tmp[i] = v
+                tmp[ss - 1] = 0.0
+                for i in range(ss):
+                    y[i] = x[i] + col[i]
+                for i in range(ss - 1):
+                    v = 0.0
+                    for m in range(ss - 1):
+                        v += ac[i, m] * (col[m] * 0.5 + tmp[m] * (1.0 / 6.0))
+                    y[i] += v
+            else:
+                for st in range(1, 4):
+                    h = dt if st == 3 else dt / 2.0
+                    for i in range(ss):
+                        tmp[i] = x[i] + stages[st - 1, i] * h
+                    _torques(
+                        tmp,
+                        u[step - 1],
+                        kind[k],
+                        wheel[k],
+                        n,
+                        K,
+                        imax,
+                        wmax,
+                        b,
+                        c,
+                        d,
+                        ws,
+                        eps,
+                        tau,
+                        dsp,
+                        dth,
+                    )
+                    _deriv(tmp, n, J, Jbi, A, Js, tau, h3, dw, stages[st])
+                for i in range(ss):
+                    y[i] = x[i] + (
+                        stages[0, i] + (stages[1, i] + stages[2, i]) * 2.0 + stages[3, i]
+                    ) * (dt / 6.0)
             # -- predict: P = F P F^T + diag(q), upper triangle ---------------
             p = P[k]
             for i in range(ss):

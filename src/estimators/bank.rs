@@ -59,7 +59,9 @@ pub struct BankConfig {
     pub parameter_prior: ParameterTuning,
     /// Lower bound on every hypothesis probability.
     pub probability_floor: f64,
-    /// RK4 sub-steps per sample in the prediction.
+    /// How the filters predict over a sample: 0, one step of the linearized
+    /// model; 1 to 100, RK4 in that many sub-steps (see
+    /// [`FilterModel::propagate`](super::model::FilterModel::propagate)).
     pub substeps: u32,
 }
 
@@ -77,7 +79,7 @@ impl Default for BankConfig {
                 delivered_torque: 0.1,
             },
             probability_floor: 1e-4,
-            substeps: 1,
+            substeps: 0,
         }
     }
 }
@@ -114,10 +116,10 @@ impl BankConfig {
             "must be in [0, 1 / number of hypotheses)",
         )?;
         ensure(
-            self.substeps >= 1 && self.substeps <= 100,
+            self.substeps <= 100,
             "substeps",
             0,
-            "must be 1 to 100",
+            "must be 0 (the linearized step) or 1 to 100 (RK4)",
         )
     }
 }
@@ -163,7 +165,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             prob: [1.0 / H as f64; H],
             log_likelihood: [0.0; H],
             floor: 0.0,
-            substeps: 1,
+            substeps: 0,
         }
     }
 

@@ -296,11 +296,36 @@ impl<const N: usize> FilterModel<'_, N> {
                 f[(i, j)] += 0.5 * v;
             }
         }
+        let k1 = self.derivative_with(x, speed, tau);
+        if substeps == 0 && self.linear_over(speed, &k1, dt) {
+            // the wheels' torques are linear in their speeds over the whole
+            // sample, so the linearized model's step is the solution to the
+            // order of F: x + φ₁(Ac) f dt, φ₁(Z) = I + Z/2 + Z²/6 (Ac's last
+            // row and f's last entry are zero)
+            let g = k1 * dt;
+            let mut ag = SVector::<f64, SS>::zeros();
+            for i in 0..SS - 1 {
+                let mut v = 0.0;
+                for m in 0..SS - 1 {
+                    v += ac[(i, m)] * g[m];
+                }
+                ag[i] = v;
+            }
+            let mut y = *x + g;
+            for i in 0..SS - 1 {
+                let mut v = 0.0;
+                for m in 0..SS - 1 {
+                    v += ac[(i, m)] * (g[m] * 0.5 + ag[m] * (1.0 / 6.0));
+                }
+                y[i] += v;
+            }
+            return (y, f);
+        }
         let h = dt / n as f64;
         let mut y = *x;
         for step in 0..n {
             let k1 = if step == 0 {
-                self.derivative_with(&y, speed, tau)
+                k1
             } else {
                 self.derivative(&y, u)
             };
@@ -312,6 +337,35 @@ impl<const N: usize> FilterModel<'_, N> {
         (y, f)
     }
 }
+
+impl<const N: usize> FilterModel<'_, N> {
+    /// Whether every wheel's torque is linear in its speed (to 1e-7 of the
+    /// Stribeck excess, the smooth sign saturated to 4e-18) over all the
+    /// speeds this sample can reach, `W ± 1.5 |dW/dt| dt`, below the speed
+    /// limit: outside `max(3 ws, 20 W_eps)` of rest the friction is
+    /// viscous plus a constant, and the motor torque is the held command.
+    fn linear_over<const SS: usize>(
+        &self,
+        speed: &SVector<f64, N>,
+        rate: &SVector<f64, SS>,
+        dt: f64,
+    ) -> bool {
+        let eps = self.sc.sign_eps();
+        self.sc.wheels().iter().enumerate().all(|(i, p)| {
+            let reach = 1.5 * libm::fabs(rate[3 + i]) * dt;
+            let w = libm::fabs(speed[i]);
+            let region = (LINEAR_STRIBECK * p.stribeck_speed).max(LINEAR_SIGN * eps);
+            w - reach > region && w + reach < p.max_speed
+        })
+    }
+}
+
+/// Stribeck speeds beyond which the Stribeck term's curvature no longer
+/// matters over a sample (`exp(-9)`: its second-order effect below 1e-6 N m
+/// for a speed change of 3 rad/s on the reference wheel).
+const LINEAR_STRIBECK: f64 = 3.0;
+/// Sign widths beyond which the smooth sign is saturated (`tanh(20)`).
+const LINEAR_SIGN: f64 = 20.0;
 
 /// A state's wheel speeds, the wheel torques there and their derivatives
 /// by speed and by the augmented parameter.
@@ -584,5 +638,128 @@ mod tests {
             assert_eq!(f[3 + i], d.dwheel[i]);
         }
         assert_eq!(f[6], 0.0);
+    }
+}
+
+#[cfg(test)]
+mod linearized {
+    use super::*;
+
+    /// 1000 plain RK4 steps over `dt`, independent of `propagate`.
+    fn fine<const N: usize, const SS: usize>(
+        m: &FilterModel<'_, N>,
+        x: &SVector<f64, SS>,
+        u: &SVector<f64, N>,
+        dt: f64,
+    ) -> SVector<f64, SS> {
+        let (n, mut y) = (1000, *x);
+        let h = dt / n as f64;
+        for _ in 0..n {
+            let k1 = m.derivative(&y, u);
+            let k2 = m.derivative(&(y + k1 * (h / 2.0)), u);
+            let k3 = m.derivative(&(y + k2 * (h / 2.0)), u);
+            let k4 = m.derivative(&(y + k3 * h), u);
+            y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        y
+    }
+
+    fn hypotheses() -> [Hypothesis; 4] {
+        [
+            Hypothesis::NoFault,
+            Hypothesis::Cause {
+                wheel: 1,
+                cause: Cause::Viscous,
+            },
+            Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::MotorConstant,
+            },
+            Hypothesis::DeliveredTorque { wheel: 2 },
+        ]
+    }
+
+    #[test]
+    fn away_from_rest_the_linearized_step_matches_a_fine_integration() {
+        // wheels spinning beyond the friction's curved region, a fast slew
+        // (0.03 rad/s) and large commands: the step must agree with 1000
+        // RK4 steps to far below the sensors' noise (gyro 1e-5 rad/s,
+        // tachometer 1e-2 rad/s; the largest errors, 1.3e-8 and 1e-7, come
+        // from the gyroscopic coupling at 400 rad/s)
+        let sc = Spacecraft::reference();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        for hypothesis in hypotheses() {
+            let m = FilterModel {
+                sc: &sc,
+                base: &base,
+                hypothesis,
+            };
+            for (w, u) in [
+                ([0.01, -0.02, 0.03, 50.0, -60.0, 45.0], [0.05, -0.02, 0.1]),
+                (
+                    [1e-3, -2e-3, 3e-3, 100.0, 200.0, -150.0],
+                    [0.01, 0.02, -0.03],
+                ),
+                ([0.0, 0.0, 0.0, -300.0, 400.0, 35.0], [-0.2, 0.2, 0.2]),
+            ] {
+                let mut x = SVector::<f64, 7>::zeros();
+                x.fixed_rows_mut::<6>(0).copy_from_slice(&w);
+                x[6] = hypothesis.nominal_parameter(&sc);
+                let u = SVector::from(u);
+                let speed = SVector::<f64, 3>::from_fn(|i, _| x[3 + i]);
+                let (tau, _, _) = m.torques(&speed, x[6], &u);
+                assert!(
+                    m.linear_over(&speed, &m.derivative_with(&x, &speed, &tau), 0.1),
+                    "{w:?} should take the linearized step"
+                );
+                let (y, _) = m.propagate(&x, &u, 0.1, 0);
+                let reference = fine(&m, &x, &u, 0.1);
+                let err = y - reference;
+                let body = err.fixed_rows::<3>(0).abs().max();
+                let wheels = err.fixed_rows::<3>(3).abs().max();
+                assert!(
+                    body < 5e-8,
+                    "{hypothesis:?} {w:?}: body rate off by {body:e}"
+                );
+                assert!(
+                    wheels < 1e-6,
+                    "{hypothesis:?} {w:?}: wheel speed off by {wheels:e}"
+                );
+                assert_eq!(y[6], x[6], "the parameter is constant");
+                // and F is the same as RK4's path computes
+                assert_eq!(m.propagate(&x, &u, 0.1, 0).1, m.propagate(&x, &u, 0.1, 1).1);
+            }
+        }
+    }
+
+    #[test]
+    fn near_rest_or_the_speed_limit_the_sample_is_rk4s() {
+        // a wheel in the Stribeck region, one about to cross zero speed, and
+        // one at the speed limit: the sample is RK4's, bit for bit
+        let sc = Spacecraft::reference();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let top = sc.wheels()[1].max_speed;
+        for hypothesis in hypotheses() {
+            let m = FilterModel {
+                sc: &sc,
+                base: &base,
+                hypothesis,
+            };
+            for (w, u) in [
+                ([0.0, 0.0, 0.0, 10.0, 100.0, 100.0], [0.0, 0.0, 0.0]),
+                ([0.0, 0.0, 0.0, 100.0, 17.0, 100.0], [0.0, -0.2, 0.0]),
+                ([0.0, 0.0, 0.0, 100.0, top - 1.0, 100.0], [0.0, 0.2, 0.0]),
+            ] {
+                let mut x = SVector::<f64, 7>::zeros();
+                x.fixed_rows_mut::<6>(0).copy_from_slice(&w);
+                x[6] = hypothesis.nominal_parameter(&sc);
+                let u = SVector::from(u);
+                assert_eq!(
+                    m.propagate(&x, &u, 0.1, 0),
+                    m.propagate(&x, &u, 0.1, 1),
+                    "{hypothesis:?} {w:?}"
+                );
+            }
+        }
     }
 }

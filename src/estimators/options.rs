@@ -89,6 +89,7 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("detection_probability", Table::Diagnoser, false, true, "", "probability at which EMMAE declares a hypothesis, in (0, 1)"),
     opt("body_torque_noise", Table::Diagnoser, true, true, "N m/sqrt(s)", "unmodelled body torque density of the filters"),
     opt("wheel_torque_noise", Table::Diagnoser, true, true, "N m/sqrt(s)", "unmodelled wheel torque density of the filters"),
+    opt("substeps", Table::Diagnoser, true, true, "", "how the filters predict over a sample: 0, one step of the linearized model (phi_1 of the Jacobian, to the order of the covariance's transition); 1 to 100, RK4 in that many sub-steps"),
     opt("torque_random_walk", Table::Diagnoser, false, true, "N m/sqrt(s)", "random walk of EMMAE's unknown wheel torque"),
     opt("dt", Table::Sensors, true, true, "s", "sample time"),
     opt("gyro_noise", Table::Sensors, true, true, "rad/s", "gyro noise standard deviation"),
@@ -123,6 +124,19 @@ fn count_or_off(v: f64, name: &'static str) -> Result<u32> {
             wheel: 0,
             reason: "must be 0 (off) or a whole number from 2 to 1000000",
         }),
+    }
+}
+
+/// The prediction's sub-steps: 0 (the linearized step) or 1 to 100 (RK4).
+fn substeps(v: f64) -> Result<u32> {
+    if (0.0..=100.0).contains(&v) && libm::trunc(v) == v {
+        Ok(v as u32)
+    } else {
+        Err(Error::InvalidParameter {
+            name: "substeps",
+            wheel: 0,
+            reason: "must be 0 (the linearized step) or a whole number from 1 to 100 (RK4)",
+        })
     }
 }
 
@@ -166,6 +180,7 @@ impl MemmaeConfig {
             "size_prior_bias" => self.size_prior[3],
             "body_torque_noise" => b.body_torque_noise,
             "wheel_torque_noise" => b.wheel_torque_noise,
+            "substeps" => f64::from(b.substeps),
             "dt" => self.dt,
             "gyro_noise" => self.gyro_noise,
             "wheel_speed_noise" => self.wheel_speed_noise,
@@ -213,6 +228,7 @@ impl MemmaeConfig {
             "size_prior_bias" => self.size_prior[3] = v,
             "body_torque_noise" => b.body_torque_noise = v,
             "wheel_torque_noise" => b.wheel_torque_noise = v,
+            "substeps" => b.substeps = substeps(v)?,
             "dt" => self.dt = v,
             "gyro_noise" => self.gyro_noise = v,
             "wheel_speed_noise" => self.wheel_speed_noise = v,
@@ -234,6 +250,7 @@ impl EmmaeConfig {
             "detection_probability" => self.detection_probability,
             "body_torque_noise" => b.body_torque_noise,
             "wheel_torque_noise" => b.wheel_torque_noise,
+            "substeps" => f64::from(b.substeps),
             "torque_random_walk" => b.parameter_noise.delivered_torque,
             "dt" => self.dt,
             "gyro_noise" => self.gyro_noise,
@@ -253,6 +270,7 @@ impl EmmaeConfig {
             "detection_probability" => self.detection_probability = v,
             "body_torque_noise" => b.body_torque_noise = v,
             "wheel_torque_noise" => b.wheel_torque_noise = v,
+            "substeps" => b.substeps = substeps(v)?,
             "torque_random_walk" => b.parameter_noise.delivered_torque = v,
             "dt" => self.dt = v,
             "gyro_noise" => self.gyro_noise = v,
@@ -290,5 +308,12 @@ mod tests {
         assert!(m.set("confirm_samples", 2.5).is_err());
         assert!(m.set("confirm_samples", -1.0).is_err());
         assert!(m.set("nonsense", 1.0).is_err());
+        for bad in [101.0, 0.5, -1.0, f64::NAN] {
+            assert!(m.set("substeps", bad).is_err(), "{bad}");
+            assert!(e.set("substeps", bad).is_err(), "{bad}");
+        }
+        m.set("substeps", 4.0).unwrap();
+        e.set("substeps", 0.0).unwrap();
+        assert_eq!((m.bank.substeps, e.bank.substeps), (4, 0));
     }
 }
