@@ -227,3 +227,58 @@ fn detect_only_gives_the_same_flags_without_any_bank() {
         }
     }
 }
+
+#[test]
+fn the_calibration_finds_a_fault_the_stated_friction_error_hides() {
+    // the model's friction is 1/0.65 = 1.54 times the plant's (inside the
+    // +-50 % the allowance states); the spacecraft holds an attitude with
+    // the wheels at 215-270 rad/s. From
+    // 300 s a viscous fault on RW1 adds about half the model's friction: the
+    // uncalibrated test must tolerate that (the model's own error plus the
+    // allowance come to 0.85 of it), the calibrated one, after 300 s of
+    // healthy flight, need not
+    let model = model([-0.35; 3]);
+    let w0 = [250.0, -250.0, 250.0];
+    let tau = 4e-6 * 250.0 + 2e-3;
+    let extra = 0.5 * tau / 0.65 / 250.0;
+    let f = fault(0, FaultKind::Viscous(4e-6 + extra), 300.0, None);
+    let hold = Maneuver::Target {
+        euler_deg: [10.0, -10.0, 5.0],
+    };
+    let s = support::reference_from(hold, vec![f], 400.0, 4, w0);
+    for i in 0..3 {
+        let (lo, hi) = s.iter().fold((f64::MAX, f64::MIN), |(a, b), x| {
+            let w = x.measurement.wheel_speed[i];
+            (a.min(w), b.max(w))
+        });
+        println!("RW{}: {lo:.1} to {hi:.1} rad/s", i + 1);
+    }
+    assert!(
+        s.iter()
+            .all(|x| x.measurement.wheel_speed.iter().all(|w| w.abs() > 100.0)),
+        "the wheels stay away from rest"
+    );
+    let calibrated = run(model.clone(), &s);
+    let mut off = MemmaeConfig::default();
+    off.detector.calibration_memory = 0.0;
+    let mut m = Memmae3::new(model, off).unwrap();
+    let plain = support::run(&mut m, &s);
+    for (label, out) in [("calibrated", &calibrated), ("uncalibrated", &plain)] {
+        let before = out.iter().filter(|o| o.t < 300.0).all(|o| o.mode == 0);
+        assert!(before, "{label}: no alarm before the fault");
+        for wheel in 1..3 {
+            assert!(
+                first_flag(out, wheel, 0.0).is_none(),
+                "{label}: RW{}",
+                wheel + 1
+            );
+        }
+    }
+    let d = first_flag(&calibrated, 0, 300.0).expect("the calibrated test flags RW1");
+    println!("viscous fault of half the friction under a 35 % model error: flagged after {d:.1} s");
+    assert!(d < 20.0, "{d}");
+    assert!(
+        first_flag(&plain, 0, 300.0).is_none(),
+        "hidden from the uncalibrated test"
+    );
+}

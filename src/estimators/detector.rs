@@ -73,10 +73,10 @@
 //! wheel whose fault has not shown for a second is *held* (still flagged).
 //! Any new evidence restarts the ruling-out.
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::error::{ensure, Result};
-use crate::models::wheel::{friction_and_sign, motor_torque};
+use crate::models::wheel::{friction_terms, motor_torque};
 use crate::models::{Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
 use super::report::CauseSet;
@@ -105,6 +105,12 @@ pub struct DetectorConfig {
     pub plausible_ratio: f64,
     /// Forgetting factor of the reported `κ`, `β` estimate.
     pub forgetting_factor: f64,
+    /// Memory of the on-board friction calibration, s (0: off).
+    pub calibration_memory: f64,
+    /// Friction-model error the calibrated test still allows, as a fraction
+    /// of the nominal friction (what the calibration's three parameters
+    /// cannot describe).
+    pub calibrated_allowance: f64,
 }
 
 impl Default for DetectorConfig {
@@ -118,6 +124,8 @@ impl Default for DetectorConfig {
             clear_margin: 2.0,
             plausible_ratio: 0.5,
             forgetting_factor: 0.9,
+            calibration_memory: 600.0,
+            calibrated_allowance: 0.1,
         }
     }
 }
@@ -176,7 +184,26 @@ impl DetectorConfig {
             "forgetting_factor",
             0,
             "must be in (0, 1)",
+        )?;
+        ensure(
+            self.calibration_memory == 0.0
+                || (self.calibration_memory.is_finite()
+                    && self.calibration_memory >= 10.0 * CALIBRATION_WINDOW_S),
+            "calibration_memory",
+            0,
+            "must be 0 (off) or at least 50 s",
+        )?;
+        ensure(
+            finite_nonneg(self.calibrated_allowance),
+            "calibrated_allowance",
+            0,
+            "must be non-negative (a fraction of the nominal friction)",
         )
+    }
+
+    /// Whether the friction calibration (and its second test) is on.
+    pub fn calibrates(&self) -> bool {
+        self.calibration_memory > 0.0
     }
 
     /// Per-sample false-alarm probability the rate implies at sample time `dt`.
@@ -184,9 +211,12 @@ impl DetectorConfig {
         (self.false_alarm_rate * dt / 3600.0).min(0.5)
     }
 
-    /// The threshold `h`, in noise floors, at sample time `dt`.
+    /// The threshold `h`, in noise floors, at sample time `dt`. With the
+    /// calibration on, two tests share the false-alarm probability (the
+    /// nominal and the calibrated one, each at half of it).
     pub fn threshold(&self, dt: f64) -> f64 {
-        threshold_for(self.sample_probability(dt), self.drift * dt)
+        let tests = if self.calibrates() { 2.0 } else { 1.0 };
+        threshold_for(self.sample_probability(dt) / tests, self.drift * dt)
     }
 }
 
@@ -286,6 +316,107 @@ pub const SIGN_SPREAD: f64 = 0.5;
 /// Memory of the cause fits (per evidence sample).
 const FIT_FORGETTING: f64 = 0.99;
 
+/// Length of one window of the friction calibration, s.
+pub const CALIBRATION_WINDOW_S: f64 = 5.0;
+/// Standard deviations of the calibrated friction the calibrated test
+/// allows on top of `calibrated_allowance`.
+pub const CALIBRATION_SIGMAS: f64 = 5.0;
+/// The calibration learns only where the wheel is this many rest widths
+/// from zero speed (the smooth sign saturated, no sign blur).
+const CALIBRATION_REST: f64 = 10.0;
+
+/// The on-board friction calibration of one wheel: least squares of the
+/// friction-model error `δτ = δb W + δc s(W) + δd s(W) exp(-(W/ws)²)` on
+/// the residual summed over windows of [`CALIBRATION_WINDOW_S`] (a window's
+/// sum telescopes, so its noise is one noise floor however long it is),
+/// forgetting old windows with the configured memory and pulled toward no
+/// error by a prior of `ε` times each nominal parameter. It learns only on
+/// healthy-looking samples (not flagged, both statistics below half the
+/// threshold, away from rest) and is frozen while the wheel is flagged.
+#[derive(Debug, Clone, PartialEq)]
+struct Calibration {
+    /// `Σ λ^age φ_w φ_wᵀ / σ_D²` over closed windows.
+    info: Matrix3<f64>,
+    /// `Σ λ^age φ_w y_w / σ_D²`.
+    moment: Vector3<f64>,
+    /// Prior information, `1 / (ε θ_nom)²` per parameter.
+    prior: Vector3<f64>,
+    /// Covariance and estimate of `[δb, δc, δd]` after the last window.
+    cov: Matrix3<f64>,
+    theta: Vector3<f64>,
+    /// The open window: `Σ y`, `Σ φ`, samples.
+    window_y: f64,
+    window_phi: Vector3<f64>,
+    window_samples: u32,
+    window_len: u32,
+    /// Forgetting per window.
+    lambda: f64,
+}
+
+impl Calibration {
+    fn new(cfg: &DetectorConfig, p: &WheelParams, dt: f64) -> Self {
+        let spread = |nominal: f64| (cfg.friction_allowance * nominal).max(1e-15);
+        let prior = Vector3::new(spread(p.viscous), spread(p.coulomb), spread(p.stribeck))
+            .map(|s| 1.0 / (s * s));
+        let window_len = libm::round(CALIBRATION_WINDOW_S / dt).max(1.0) as u32;
+        let lambda = if cfg.calibrates() {
+            1.0 - f64::from(window_len) * dt / cfg.calibration_memory
+        } else {
+            1.0
+        };
+        Self {
+            info: Matrix3::zeros(),
+            moment: Vector3::zeros(),
+            prior,
+            cov: Matrix3::from_diagonal(&prior.map(|v| 1.0 / v)),
+            theta: Vector3::zeros(),
+            window_y: 0.0,
+            window_phi: Vector3::zeros(),
+            window_samples: 0,
+            window_len,
+            lambda,
+        }
+    }
+
+    /// Drops the open window (a sample that does not qualify, a gap).
+    fn discard_window(&mut self) {
+        self.window_y = 0.0;
+        self.window_phi = Vector3::zeros();
+        self.window_samples = 0;
+    }
+
+    /// Adds one qualifying sample: `y` the friction excess over the sample
+    /// (N m s, `−e`), `phi` the parameter directions over it.
+    fn learn(&mut self, y: f64, phi: &Vector3<f64>, floor: f64) {
+        self.window_y += y;
+        self.window_phi += phi;
+        self.window_samples += 1;
+        if self.window_samples < self.window_len {
+            return;
+        }
+        let w = 1.0 / (floor * floor);
+        let phi = self.window_phi;
+        self.info = self.info * self.lambda + phi * phi.transpose() * w;
+        self.moment = self.moment * self.lambda + phi * (self.window_y * w);
+        self.discard_window();
+        let total = self.info + Matrix3::from_diagonal(&self.prior);
+        if let Some(cov) = total
+            .try_inverse()
+            .filter(|c| c.iter().all(|v| v.is_finite()))
+        {
+            self.cov = (cov + cov.transpose()) * 0.5;
+            self.theta = self.cov * self.moment;
+        }
+    }
+
+    /// The learned friction excess over a sample with directions `phi`,
+    /// and its standard deviation, N m s.
+    fn correction(&self, phi: &Vector3<f64>) -> (f64, f64) {
+        let var = phi.dot(&(self.cov * phi));
+        (phi.dot(&self.theta), libm::sqrt(var.max(0.0)))
+    }
+}
+
 /// The detector of one wheel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WheelDetector {
@@ -312,6 +443,10 @@ pub struct WheelDetector {
     info: [f64; 3],
     moment: Vector2<f64>,
     prev: Option<(f64, f64)>,
+    /// The calibrated test's CUSUMs, N m s, and the calibration.
+    up_cal: f64,
+    down_cal: f64,
+    calibration: Calibration,
 }
 
 impl WheelDetector {
@@ -351,6 +486,9 @@ impl WheelDetector {
             info: [0.0; 3],
             moment: Vector2::zeros(),
             prev: None,
+            up_cal: 0.0,
+            down_cal: 0.0,
+            calibration: Calibration::new(cfg, p, dt),
         })
     }
 
@@ -426,6 +564,7 @@ impl WheelDetector {
     /// Forgets the previous sample (after a missing measurement).
     pub fn break_sequence(&mut self) {
         self.prev = None;
+        self.calibration.discard_window();
     }
 
     /// `seconds` passed without a residual (a missing or rejected sample, a
@@ -436,7 +575,22 @@ impl WheelDetector {
         let nu = cfg.drift * self.floor * seconds.max(0.0);
         self.up = (self.up - nu).max(0.0);
         self.down = (self.down - nu).max(0.0);
-        self.statistic = self.up.max(self.down) / self.floor;
+        self.up_cal = (self.up_cal - nu).max(0.0);
+        self.down_cal = (self.down_cal - nu).max(0.0);
+        self.statistic = self.combined();
+    }
+
+    /// The statistic of both tests, noise floors.
+    fn combined(&self) -> f64 {
+        self.up.max(self.down).max(self.up_cal).max(self.down_cal) / self.floor
+    }
+
+    /// The calibration's estimate of the friction-model error `[δb, δc,
+    /// δd]` (N m s/rad, N m, N m) and its standard deviations.
+    pub fn calibration(&self) -> ([f64; 3], [f64; 3]) {
+        let c = &self.calibration;
+        let sd = |i: usize| libm::sqrt(c.cov[(i, i)].max(0.0));
+        ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
     fn plausible(&self, cfg: &DetectorConfig) -> CauseSet {
@@ -478,14 +632,17 @@ impl WheelDetector {
         let p = &sc.wheels()[i];
         let eps = self.sign_width;
         let mid = 0.5 * (speed + speed0);
-        let (tau_f, sign) = friction_and_sign(p, p.viscous, p.coulomb, mid, eps);
+        let (tau_f, sign, stribeck) = friction_terms(p, p.viscous, p.coulomb, mid, eps);
         let u = motor_torque(p, &WheelHealth::nominal(p), cmd_prev, speed0);
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
         self.up = (self.up + e - allowance - nu).max(0.0);
         self.down = (self.down - e - allowance - nu).max(0.0);
-        self.statistic = self.up.max(self.down) / self.floor;
+        if cfg.calibrates() {
+            self.calibrated_test(cfg, p, (speed0, speed), e, (tau_f, sign, stribeck), dt);
+        }
+        self.statistic = self.combined();
         self.update_estimate(cfg, u, e / dt + u);
 
         let evidence = self.statistic > self.threshold;
@@ -537,6 +694,8 @@ impl WheelDetector {
             self.above = 0;
             self.up = 0.0;
             self.down = 0.0;
+            self.up_cal = 0.0;
+            self.down_cal = 0.0;
             return Ok(Transition::Cleared(plausible));
         }
         if !self.held && self.quiet >= self.hold_after {
@@ -546,12 +705,65 @@ impl WheelDetector {
         Ok(Transition::None)
     }
 
+    /// The second test, on the residual less the calibrated friction error,
+    /// with the allowance `calibrated_allowance |τ_f| +`
+    /// [`CALIBRATION_SIGMAS`] standard deviations of the calibration (and
+    /// the same near-rest terms as the nominal test). It counts only while
+    /// the learned correction is within the friction error the
+    /// configuration allows; then it learns from the sample if the sample
+    /// looks healthy.
+    fn calibrated_test(
+        &mut self,
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        (speed0, speed1): (f64, f64),
+        e: f64,
+        (tau_f, sign, stribeck): (f64, f64, f64),
+        dt: f64,
+    ) {
+        let mid = 0.5 * (speed0 + speed1);
+        let shape = if p.stribeck > 0.0 {
+            stribeck / p.stribeck
+        } else {
+            0.0
+        };
+        let phi = Vector3::new(mid, sign, sign * shape) * dt;
+        let nu = cfg.drift * self.floor * dt;
+        let (correction, sd) = self.calibration.correction(&phi);
+        let stated = cfg.friction_allowance * libm::fabs(tau_f) * dt;
+        if libm::fabs(correction) <= stated {
+            // the nominal allowance less its friction share, plus the
+            // calibrated one
+            let rest = self.allowance(cfg, p, speed0, speed1, tau_f, sign) * dt - stated;
+            let allowance =
+                rest + cfg.calibrated_allowance * libm::fabs(tau_f) * dt + CALIBRATION_SIGMAS * sd;
+            let e_cal = e + correction;
+            self.up_cal = (self.up_cal + e_cal - allowance - nu).max(0.0);
+            self.down_cal = (self.down_cal - e_cal - allowance - nu).max(0.0);
+        } else {
+            self.up_cal = 0.0;
+            self.down_cal = 0.0;
+        }
+        let away = CALIBRATION_REST * self.rest_width;
+        let quiet = !self.flagged
+            && self.up.max(self.down).max(self.up_cal).max(self.down_cal)
+                < 0.5 * self.threshold * self.floor;
+        if quiet && libm::fabs(speed0) > away && libm::fabs(speed1) > away && speed0 * speed1 > 0.0
+        {
+            self.calibration.learn(-e, &phi, self.floor);
+        } else {
+            self.calibration.discard_window();
+        }
+    }
+
     /// While flagged the statistic is kept at the threshold, so that it
     /// falls below it within a few samples of the fault going away.
     fn cap(&mut self) {
         let cap = self.threshold * self.floor;
         self.up = self.up.min(cap);
         self.down = self.down.min(cap);
+        self.up_cal = self.up_cal.min(cap);
+        self.down_cal = self.down_cal.min(cap);
     }
 
     /// Each cause's fault signature per unit parameter over one sample,
@@ -637,7 +849,15 @@ mod tests {
         let h = cfg.threshold(0.1);
         let p = cfg.sample_probability(0.1);
         assert!((p - 1e-4 * 0.1 / 3600.0).abs() < 1e-20);
-        assert!((false_alarm_bound(h, 0.01) - p).abs() < 1e-6 * p);
+        // two tests (nominal and calibrated), each at half the probability
+        assert!((false_alarm_bound(h, 0.01) - p / 2.0).abs() < 1e-6 * p);
+        let single = DetectorConfig {
+            calibration_memory: 0.0,
+            ..cfg
+        };
+        let h1 = single.threshold(0.1);
+        assert!((false_alarm_bound(h1, 0.01) - p).abs() < 1e-6 * p);
+        assert!(h1 < h);
         // a higher rate gives a lower threshold
         let loose = DetectorConfig {
             false_alarm_rate: 1.0,
@@ -668,5 +888,73 @@ mod tests {
             let msg = format!("{}", c.validate().unwrap_err());
             assert!(msg.contains(key), "{msg}");
         }
+    }
+
+    /// RW1 of the reference spacecraft and a healthy run of it with its
+    /// friction `scale` times the model's: noise-free speeds from a fine
+    /// integration, a command varying its speed by about ±40 rad/s.
+    fn healthy_run(scale: f64, seconds: f64) -> (Spacecraft<3>, Vec<(f64, f64)>) {
+        let sc = Spacecraft::reference();
+        let model = sc.wheels()[0];
+        let mut plant = model;
+        plant.viscous *= scale;
+        plant.coulomb *= scale;
+        plant.stribeck *= scale;
+        let (dt, sub) = (0.1, 100);
+        let mut w = 150.0;
+        let mut out = vec![];
+        for k in 0..(seconds / dt) as usize {
+            let u = 0.02 * libm::sin(0.05 * k as f64 * dt) + 0.002;
+            out.push((w, u));
+            for _ in 0..sub {
+                let tau = u - crate::models::wheel::friction_torque(
+                    &plant,
+                    plant.viscous,
+                    plant.coulomb,
+                    w,
+                    sc.sign_eps(),
+                );
+                w += tau / plant.inertia * (dt / sub as f64);
+            }
+        }
+        (sc, out)
+    }
+
+    #[test]
+    fn the_calibration_learns_the_friction_error_of_a_healthy_wheel() {
+        // the model's friction is 1/0.65 of the plant's: the calibration's
+        // correction at the wheel's speed must approach the true error
+        // (-0.35 of the model's friction) to 1 % of the friction (the data
+        // are noise-free; the detector assumes the default sensors' noise)
+        let cfg = DetectorConfig::default();
+        let (sc, run) = healthy_run(0.65, 600.0);
+        let p = sc.wheels()[0];
+        let mut det = WheelDetector::new(&cfg, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
+        let mut prev_u = 0.0;
+        for &(w, u) in &run {
+            let tr = det.update(&cfg, &sc, 0, w, 0.0, prev_u, 0.1).unwrap();
+            assert_eq!(tr, Transition::None, "a healthy wheel");
+            prev_u = u;
+        }
+        let ([db, dc, _], [sb, sc_, _]) = det.calibration();
+        let w = run.last().unwrap().0;
+        let (f, s, _) = friction_terms(&p, p.viscous, p.coulomb, w, det.sign_width);
+        let learned = db * w + dc * s;
+        let truth = -0.35 * f;
+        assert!(
+            (learned - truth).abs() < 0.01 * f.abs(),
+            "learned {learned:e} vs {truth:e} N m at {w:.1} rad/s"
+        );
+        assert!(sb > 0.0 && sc_ > 0.0);
+        // off: nothing is learned
+        let off = DetectorConfig {
+            calibration_memory: 0.0,
+            ..cfg
+        };
+        let mut det = WheelDetector::new(&off, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
+        for &(w, u) in &run[..1000] {
+            det.update(&off, &sc, 0, w, 0.0, u, 0.1).unwrap();
+        }
+        assert_eq!(det.calibration().0, [0.0; 3]);
     }
 }

@@ -76,6 +76,8 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("clear_margin", Table::Detector, true, false, "", "noise floors beyond the threshold a cause's predicted fault must reach on nominal data to be ruled out"),
     opt("plausible_ratio", Table::Detector, true, false, "", "a cause fit explaining this fraction of the best fit must be ruled out before clearing, in (0, 1]"),
     opt("forgetting_factor", Table::Detector, true, false, "", "forgetting factor of the reported kappa, beta estimate, in (0, 1)"),
+    opt("calibration_memory", Table::Detector, true, false, "s", "memory of the on-board friction calibration that a second step-1 test uses (0: off, else at least 50 s)"),
+    opt("calibrated_allowance", Table::Detector, true, false, "", "friction-model error the calibrated test still tolerates, as a fraction of the nominal friction"),
     opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the same flags, no cause banks, no diagnosis); 0: both steps"),
     opt("probability_floor", Table::Diagnoser, true, true, "", "lower bound of every hypothesis probability"),
     opt("ambiguity_ratio", Table::Diagnoser, true, false, "", "causes within this ratio of the best stay plausible"),
@@ -168,6 +170,8 @@ impl MemmaeConfig {
             "clear_margin" => d.clear_margin,
             "plausible_ratio" => d.plausible_ratio,
             "forgetting_factor" => d.forgetting_factor,
+            "calibration_memory" => d.calibration_memory,
+            "calibrated_allowance" => d.calibrated_allowance,
             "detect_only" => f64::from(u8::from(self.detect_only)),
             "probability_floor" => b.probability_floor,
             "ambiguity_ratio" => self.ambiguity_ratio,
@@ -204,6 +208,8 @@ impl MemmaeConfig {
             "clear_margin" => d.clear_margin = v,
             "plausible_ratio" => d.plausible_ratio = v,
             "forgetting_factor" => d.forgetting_factor = v,
+            "calibration_memory" => d.calibration_memory = v,
+            "calibrated_allowance" => d.calibrated_allowance = v,
             "detect_only" => {
                 self.detect_only = match v {
                     0.0 => false,

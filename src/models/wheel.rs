@@ -51,6 +51,18 @@ fn friction_sign_stribeck(
     (viscous * speed + s * (coulomb + stribeck), s, stribeck)
 }
 
+/// Friction torque, the smooth sign `s(W)` and the Stribeck excess
+/// `d exp(-(W/ws)^2)` it used (the detector's residual and calibration).
+pub fn friction_terms(
+    p: &WheelParams,
+    viscous: f64,
+    coulomb: f64,
+    speed: f64,
+    sign_eps: f64,
+) -> (f64, f64, f64) {
+    friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps)
+}
+
 /// Friction torque and the smooth sign `s(W)` it used, without the
 /// derivative (the detector's residual needs only these).
 pub fn friction_and_sign(
