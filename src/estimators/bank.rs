@@ -132,7 +132,11 @@ const RESTART_FACTOR: f64 = 2.0;
 pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
     hypotheses: [Hypothesis; H],
     filters: [Ekf<SS, OS>; H],
-    q: [SVector<f64, SS>; H],
+    /// Process noise per sample: the body and wheel entries, common to
+    /// every filter, and each filter's parameter entry (kept apart: a
+    /// small processor holds a bank per wheel).
+    q_common: SVector<f64, SS>,
+    q_parameter: [f64; H],
     prob: [f64; H],
     log_likelihood: [f64; H],
     floor: f64,
@@ -161,7 +165,8 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Self {
             hypotheses: [Hypothesis::NoFault; H],
             filters: core::array::from_fn(|_| Ekf::new(SVector::zeros(), SMatrix::zeros())),
-            q: [SVector::zeros(); H],
+            q_common: SVector::zeros(),
+            q_parameter: [0.0; H],
             prob: [1.0 / H as f64; H],
             log_likelihood: [0.0; H],
             floor: 0.0,
@@ -207,12 +212,12 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 let s = cfg.parameter_prior.get(h);
                 f.p[(SS - 1, SS - 1)] = s * s;
             }
-            self.q[k].copy_from(&q_common);
             let s = cfg.parameter_noise.get(h);
-            self.q[k][SS - 1] = s * s * dt;
+            self.q_parameter[k] = s * s * dt;
             self.prob[k] = 1.0 / H as f64;
             self.log_likelihood[k] = 0.0;
         }
+        self.q_common = q_common;
         self.floor = cfg.probability_floor;
         self.substeps = cfg.substeps;
     }
@@ -238,7 +243,9 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             };
             let f = &mut self.filters[k];
             let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
-            f.predict_augmented(xn, &fm, &self.q[k]);
+            let mut q = self.q_common;
+            q[SS - 1] = self.q_parameter[k];
+            f.predict_augmented(xn, &fm, &q);
             if let Some(z) = z {
                 let inn = f.update_leading(z, &r_diag)?;
                 self.log_likelihood[k] = inn.log_likelihood;

@@ -54,6 +54,18 @@
 //! Both bounds are conservative (samples are correlated), so the realized
 //! rate is below the setting (measured in the campaign).
 //!
+//! # Friction calibration
+//!
+//! The stated allowance `ε` is what the friction may be, not what it is.
+//! While the wheel looks healthy the detector learns its friction-model
+//! error (see [`CALIBRATION_WINDOW_S`] and the `Calibration` type), and each
+//! sample's increment is the larger of the nominal one above and the
+//! calibrated one, `±(e + δτ̂ dt) − m_cal`, `m_cal` the allowance
+//! `calibrated_allowance |τ_f|` plus [`CALIBRATION_SIGMAS`] standard
+//! deviations of the calibration (near-rest terms kept). Both bound the
+//! healthy residual, so their maximum does and the threshold below holds
+//! unchanged; the calibrated one counts only while `|δτ̂| ≤ ε |τ_f|`.
+//!
 //! # Holding and clearing on positive evidence of health
 //!
 //! While flagged, the detector fits each cause's fault signature (`K`: the
@@ -201,7 +213,7 @@ impl DetectorConfig {
         )
     }
 
-    /// Whether the friction calibration (and its second test) is on.
+    /// Whether the friction calibration is on.
     pub fn calibrates(&self) -> bool {
         self.calibration_memory > 0.0
     }
@@ -211,12 +223,9 @@ impl DetectorConfig {
         (self.false_alarm_rate * dt / 3600.0).min(0.5)
     }
 
-    /// The threshold `h`, in noise floors, at sample time `dt`. With the
-    /// calibration on, two tests share the false-alarm probability (the
-    /// nominal and the calibrated one, each at half of it).
+    /// The threshold `h`, in noise floors, at sample time `dt`.
     pub fn threshold(&self, dt: f64) -> f64 {
-        let tests = if self.calibrates() { 2.0 } else { 1.0 };
-        threshold_for(self.sample_probability(dt) / tests, self.drift * dt)
+        threshold_for(self.sample_probability(dt), self.drift * dt)
     }
 }
 
@@ -331,50 +340,67 @@ const CALIBRATION_REST: f64 = 10.0;
 /// sum telescopes, so its noise is one noise floor however long it is),
 /// forgetting old windows with the configured memory and pulled toward no
 /// error by a prior of `ε` times each nominal parameter. It learns only on
-/// healthy-looking samples (not flagged, both statistics below half the
+/// healthy-looking samples (not flagged, the statistic below half the
 /// threshold, away from rest) and is frozen while the wheel is flagged.
+/// Symmetric matrices are kept as their upper triangles (`00 01 02 11 12
+/// 22`): a small processor holds one of these per wheel.
 #[derive(Debug, Clone, PartialEq)]
 struct Calibration {
     /// `Σ λ^age φ_w φ_wᵀ / σ_D²` over closed windows.
-    info: Matrix3<f64>,
+    info: [f64; 6],
     /// `Σ λ^age φ_w y_w / σ_D²`.
     moment: Vector3<f64>,
-    /// Prior information, `1 / (ε θ_nom)²` per parameter.
-    prior: Vector3<f64>,
     /// Covariance and estimate of `[δb, δc, δd]` after the last window.
-    cov: Matrix3<f64>,
+    cov: [f64; 6],
     theta: Vector3<f64>,
-    /// The open window: `Σ y`, `Σ φ`, samples.
+    /// The open window: `Σ y`, `Σ φ`, samples, and its length.
     window_y: f64,
     window_phi: Vector3<f64>,
     window_samples: u32,
     window_len: u32,
-    /// Forgetting per window.
-    lambda: f64,
+}
+
+fn unpack(m: &[f64; 6]) -> Matrix3<f64> {
+    Matrix3::new(m[0], m[1], m[2], m[1], m[3], m[4], m[2], m[4], m[5])
+}
+
+fn pack(m: &Matrix3<f64>) -> [f64; 6] {
+    [
+        m[(0, 0)],
+        m[(0, 1)],
+        m[(0, 2)],
+        m[(1, 1)],
+        m[(1, 2)],
+        m[(2, 2)],
+    ]
 }
 
 impl Calibration {
-    fn new(cfg: &DetectorConfig, p: &WheelParams, dt: f64) -> Self {
+    /// Prior information `1 / (ε θ_nom)²` per parameter.
+    fn prior(cfg: &DetectorConfig, p: &WheelParams) -> Vector3<f64> {
         let spread = |nominal: f64| (cfg.friction_allowance * nominal).max(1e-15);
-        let prior = Vector3::new(spread(p.viscous), spread(p.coulomb), spread(p.stribeck))
-            .map(|s| 1.0 / (s * s));
-        let window_len = libm::round(CALIBRATION_WINDOW_S / dt).max(1.0) as u32;
-        let lambda = if cfg.calibrates() {
-            1.0 - f64::from(window_len) * dt / cfg.calibration_memory
-        } else {
-            1.0
-        };
+        Vector3::new(spread(p.viscous), spread(p.coulomb), spread(p.stribeck))
+            .map(|s| 1.0 / (s * s))
+    }
+
+    fn new(cfg: &DetectorConfig, p: &WheelParams, dt: f64) -> Self {
+        let prior = Self::prior(cfg, p);
         Self {
-            info: Matrix3::zeros(),
+            info: [0.0; 6],
             moment: Vector3::zeros(),
-            prior,
-            cov: Matrix3::from_diagonal(&prior.map(|v| 1.0 / v)),
+            cov: [
+                1.0 / prior[0],
+                0.0,
+                0.0,
+                1.0 / prior[1],
+                0.0,
+                1.0 / prior[2],
+            ],
             theta: Vector3::zeros(),
             window_y: 0.0,
             window_phi: Vector3::zeros(),
             window_samples: 0,
-            window_len,
-            lambda,
+            window_len: libm::round(CALIBRATION_WINDOW_S / dt).max(1.0) as u32,
         }
     }
 
@@ -386,34 +412,52 @@ impl Calibration {
     }
 
     /// Adds one qualifying sample: `y` the friction excess over the sample
-    /// (N m s, `−e`), `phi` the parameter directions over it.
-    fn learn(&mut self, y: f64, phi: &Vector3<f64>, floor: f64) {
+    /// (N m s, `−e`), `phi` the parameter directions over it. Its own frame:
+    /// the window's solve is off the per-sample path.
+    #[inline(never)]
+    fn learn(
+        &mut self,
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        y: f64,
+        phi: &Vector3<f64>,
+        floor: f64,
+        dt: f64,
+    ) {
         self.window_y += y;
         self.window_phi += phi;
         self.window_samples += 1;
         if self.window_samples < self.window_len {
             return;
         }
+        let lambda = 1.0 - f64::from(self.window_len) * dt / cfg.calibration_memory;
         let w = 1.0 / (floor * floor);
         let phi = self.window_phi;
-        self.info = self.info * self.lambda + phi * phi.transpose() * w;
-        self.moment = self.moment * self.lambda + phi * (self.window_y * w);
+        let info = unpack(&self.info) * lambda + phi * phi.transpose() * w;
+        self.info = pack(&info);
+        self.moment = self.moment * lambda + phi * (self.window_y * w);
         self.discard_window();
-        let total = self.info + Matrix3::from_diagonal(&self.prior);
+        let total = info + Matrix3::from_diagonal(&Self::prior(cfg, p));
         if let Some(cov) = total
             .try_inverse()
             .filter(|c| c.iter().all(|v| v.is_finite()))
         {
-            self.cov = (cov + cov.transpose()) * 0.5;
-            self.theta = self.cov * self.moment;
+            let cov = (cov + cov.transpose()) * 0.5;
+            self.theta = cov * self.moment;
+            self.cov = pack(&cov);
         }
     }
 
     /// The learned friction excess over a sample with directions `phi`,
-    /// and its standard deviation, N m s.
+    /// N m s, and its variance.
     fn correction(&self, phi: &Vector3<f64>) -> (f64, f64) {
-        let var = phi.dot(&(self.cov * phi));
-        (phi.dot(&self.theta), libm::sqrt(var.max(0.0)))
+        let c = &self.cov;
+        let (a, b, d) = (phi[0], phi[1], phi[2]);
+        let var = c[0] * a * a
+            + c[3] * b * b
+            + c[5] * d * d
+            + 2.0 * (c[1] * a * b + c[2] * a * d + c[4] * b * d);
+        (phi.dot(&self.theta), var.max(0.0))
     }
 }
 
@@ -443,9 +487,7 @@ pub struct WheelDetector {
     info: [f64; 3],
     moment: Vector2<f64>,
     prev: Option<(f64, f64)>,
-    /// The calibrated test's CUSUMs, N m s, and the calibration.
-    up_cal: f64,
-    down_cal: f64,
+    /// The friction calibration.
     calibration: Calibration,
 }
 
@@ -486,8 +528,6 @@ impl WheelDetector {
             info: [0.0; 3],
             moment: Vector2::zeros(),
             prev: None,
-            up_cal: 0.0,
-            down_cal: 0.0,
             calibration: Calibration::new(cfg, p, dt),
         })
     }
@@ -575,21 +615,14 @@ impl WheelDetector {
         let nu = cfg.drift * self.floor * seconds.max(0.0);
         self.up = (self.up - nu).max(0.0);
         self.down = (self.down - nu).max(0.0);
-        self.up_cal = (self.up_cal - nu).max(0.0);
-        self.down_cal = (self.down_cal - nu).max(0.0);
-        self.statistic = self.combined();
-    }
-
-    /// The statistic of both tests, noise floors.
-    fn combined(&self) -> f64 {
-        self.up.max(self.down).max(self.up_cal).max(self.down_cal) / self.floor
+        self.statistic = self.up.max(self.down) / self.floor;
     }
 
     /// The calibration's estimate of the friction-model error `[δb, δc,
     /// δd]` (N m s/rad, N m, N m) and its standard deviations.
     pub fn calibration(&self) -> ([f64; 3], [f64; 3]) {
         let c = &self.calibration;
-        let sd = |i: usize| libm::sqrt(c.cov[(i, i)].max(0.0));
+        let sd = |i: usize| libm::sqrt(c.cov[[0, 3, 5][i]].max(0.0));
         ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
@@ -637,12 +670,15 @@ impl WheelDetector {
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
-        self.up = (self.up + e - allowance - nu).max(0.0);
-        self.down = (self.down - e - allowance - nu).max(0.0);
+        let (mut rise, mut fall) = (e - allowance, -e - allowance);
         if cfg.calibrates() {
-            self.calibrated_test(cfg, p, (speed0, speed), e, (tau_f, sign, stribeck), dt);
+            let terms = (tau_f, sign, stribeck);
+            let (r, f) = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
+            (rise, fall) = (rise.max(r), fall.max(f));
         }
-        self.statistic = self.combined();
+        self.up = (self.up + rise - nu).max(0.0);
+        self.down = (self.down + fall - nu).max(0.0);
+        self.statistic = self.up.max(self.down) / self.floor;
         self.update_estimate(cfg, u, e / dt + u);
 
         let evidence = self.statistic > self.threshold;
@@ -694,8 +730,6 @@ impl WheelDetector {
             self.above = 0;
             self.up = 0.0;
             self.down = 0.0;
-            self.up_cal = 0.0;
-            self.down_cal = 0.0;
             return Ok(Transition::Cleared(plausible));
         }
         if !self.held && self.quiet >= self.hold_after {
@@ -705,22 +739,27 @@ impl WheelDetector {
         Ok(Transition::None)
     }
 
-    /// The second test, on the residual less the calibrated friction error,
-    /// with the allowance `calibrated_allowance |τ_f| +`
+    /// The calibrated increments of the CUSUM, `(e + δτ̂ dt) − m_cal` and
+    /// `−(e + δτ̂ dt) − m_cal`, with `m_cal = calibrated_allowance |τ_f| +`
     /// [`CALIBRATION_SIGMAS`] standard deviations of the calibration (and
-    /// the same near-rest terms as the nominal test). It counts only while
-    /// the learned correction is within the friction error the
-    /// configuration allows; then it learns from the sample if the sample
-    /// looks healthy.
-    fn calibrated_test(
+    /// the nominal allowance's near-rest and torque terms). Either bound on
+    /// the healthy residual is a valid one, so the CUSUM takes the larger
+    /// increment of the nominal and the calibrated test on each sample:
+    /// one test, one threshold. The calibrated one counts only while the
+    /// learned correction is within the friction error the configuration
+    /// allows (else `-inf`, the nominal increment stands). Then the
+    /// calibration learns from the sample if it looks healthy.
+    #[allow(clippy::too_many_arguments)]
+    fn calibrated(
         &mut self,
         cfg: &DetectorConfig,
         p: &WheelParams,
         (speed0, speed1): (f64, f64),
         e: f64,
         (tau_f, sign, stribeck): (f64, f64, f64),
+        allowance: f64,
         dt: f64,
-    ) {
+    ) -> (f64, f64) {
         let mid = 0.5 * (speed0 + speed1);
         let shape = if p.stribeck > 0.0 {
             stribeck / p.stribeck
@@ -728,32 +767,31 @@ impl WheelDetector {
             0.0
         };
         let phi = Vector3::new(mid, sign, sign * shape) * dt;
-        let nu = cfg.drift * self.floor * dt;
-        let (correction, sd) = self.calibration.correction(&phi);
+        let (correction, var) = self.calibration.correction(&phi);
         let stated = cfg.friction_allowance * libm::fabs(tau_f) * dt;
-        if libm::fabs(correction) <= stated {
-            // the nominal allowance less its friction share, plus the
-            // calibrated one
-            let rest = self.allowance(cfg, p, speed0, speed1, tau_f, sign) * dt - stated;
-            let allowance =
-                rest + cfg.calibrated_allowance * libm::fabs(tau_f) * dt + CALIBRATION_SIGMAS * sd;
+        // the calibrated increment beats the nominal one on one side only
+        // where k σ < |correction| + (ε − ε_cal) |τ_f|: else no square root
+        let gain =
+            libm::fabs(correction) + stated - cfg.calibrated_allowance * libm::fabs(tau_f) * dt;
+        let k2 = CALIBRATION_SIGMAS * CALIBRATION_SIGMAS;
+        let out = if libm::fabs(correction) <= stated && gain > 0.0 && k2 * var < gain * gain {
+            let m = allowance - stated
+                + cfg.calibrated_allowance * libm::fabs(tau_f) * dt
+                + CALIBRATION_SIGMAS * libm::sqrt(var);
             let e_cal = e + correction;
-            self.up_cal = (self.up_cal + e_cal - allowance - nu).max(0.0);
-            self.down_cal = (self.down_cal - e_cal - allowance - nu).max(0.0);
+            (e_cal - m, -e_cal - m)
         } else {
-            self.up_cal = 0.0;
-            self.down_cal = 0.0;
-        }
+            (f64::NEG_INFINITY, f64::NEG_INFINITY)
+        };
         let away = CALIBRATION_REST * self.rest_width;
-        let quiet = !self.flagged
-            && self.up.max(self.down).max(self.up_cal).max(self.down_cal)
-                < 0.5 * self.threshold * self.floor;
+        let quiet = !self.flagged && self.up.max(self.down) < 0.5 * self.threshold * self.floor;
         if quiet && libm::fabs(speed0) > away && libm::fabs(speed1) > away && speed0 * speed1 > 0.0
         {
-            self.calibration.learn(-e, &phi, self.floor);
+            self.calibration.learn(cfg, p, -e, &phi, self.floor, dt);
         } else {
             self.calibration.discard_window();
         }
+        out
     }
 
     /// While flagged the statistic is kept at the threshold, so that it
@@ -762,8 +800,6 @@ impl WheelDetector {
         let cap = self.threshold * self.floor;
         self.up = self.up.min(cap);
         self.down = self.down.min(cap);
-        self.up_cal = self.up_cal.min(cap);
-        self.down_cal = self.down_cal.min(cap);
     }
 
     /// Each cause's fault signature per unit parameter over one sample,
@@ -849,15 +885,7 @@ mod tests {
         let h = cfg.threshold(0.1);
         let p = cfg.sample_probability(0.1);
         assert!((p - 1e-4 * 0.1 / 3600.0).abs() < 1e-20);
-        // two tests (nominal and calibrated), each at half the probability
-        assert!((false_alarm_bound(h, 0.01) - p / 2.0).abs() < 1e-6 * p);
-        let single = DetectorConfig {
-            calibration_memory: 0.0,
-            ..cfg
-        };
-        let h1 = single.threshold(0.1);
-        assert!((false_alarm_bound(h1, 0.01) - p).abs() < 1e-6 * p);
-        assert!(h1 < h);
+        assert!((false_alarm_bound(h, 0.01) - p).abs() < 1e-6 * p);
         // a higher rate gives a lower threshold
         let loose = DetectorConfig {
             false_alarm_rate: 1.0,
