@@ -122,7 +122,19 @@ def test_resume_after_interruption_recomputes_nothing_done(
 
 
 def test_summary_matches_hand_computation() -> None:
-    def fault(wheel, kind, delay, true, decided, score, persistent=False, clears=0, reflags=0, m=0):
+    def fault(
+        wheel,
+        kind,
+        delay,
+        true,
+        decided,
+        score,
+        persistent=False,
+        clears=0,
+        reflags=0,
+        m=0,
+        ideal=None,
+    ):
         cls = "observable" if score >= 10 else "marginal" if score >= 3 else "unobservable"
         lit = "observable" if kind == "gain" and delay is None else cls  # held at rest
         return {
@@ -138,15 +150,16 @@ def test_summary_matches_hand_computation() -> None:
             "persistent": persistent,
             "clears_while_active": clears,
             "reflags": reflags,
+            "ideal_delay": ideal,
         }
 
     f1 = [
-        fault(1, "dead", 0.2, "K", "K", 50.0, persistent=True, clears=1, reflags=1),
+        fault(1, "dead", 0.2, "K", "K", 50.0, persistent=True, clears=1, reflags=1, ideal=0.1),
         fault(2, "bias", None, "bias", None, 2.0, m=-0.004),
-        dict(fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5), rest_share=0.9),
+        dict(fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5, ideal=0.3), rest_share=0.9),
     ]
     f2 = [
-        fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True),
+        fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True, ideal=0.5),
         dict(
             fault(1, "bias", 1.0, "bias", "bias", 30.0, m=0.02),
             flagged_at_end=True,
@@ -203,11 +216,17 @@ def test_summary_matches_hand_computation() -> None:
     obs = s["by_observability"]
     assert obs["observable"]["faults"] == 3 and obs["observable"]["detection_rate"] == 1.0
     assert obs["observable"]["median_delay"] == pytest.approx(0.4)
+    # the ideal delays of the detected observable faults the ideal step 1
+    # reaches (the bias at 1.0 s has none): 0.1 and 0.3
+    assert obs["observable"]["ideal_median_delay"] == pytest.approx(0.2)
+    assert obs["observable"]["ideal_p95_delay"] == pytest.approx(0.1 + 0.95 * 0.2)
     assert obs["marginal"] == {
         "faults": 1,
         "detection_rate": 1.0,
         "median_delay": 0.6,
         "p95_delay": 0.6,
+        "ideal_median_delay": 0.5,
+        "ideal_p95_delay": 0.5,
     }
     assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
     assert s["ended"] == {

@@ -16,6 +16,7 @@ from memmae.cli import main
 from memmae.metrics import (
     clear_delay,
     episode_counts,
+    ideal_delay,
     observability,
     observability_class,
     rest_share,
@@ -82,6 +83,29 @@ def test_a_fault_friction_could_hold_at_rest_is_unobservable_by_hand() -> None:
     assert observability(t, dead, WHEEL, 0.05, 0.05, fast, big, 0.5) == observability(
         t, dead, WHEEL, 0.05, 0.05, fast, big, 0.5, stiction=False
     )
+
+
+def test_ideal_delay_by_hand() -> None:
+    # a 5 mN m bias from 10 s at 100 rad/s: 5e-4 N m s per sample against
+    # h noise floors; the m-th interval after the onset is seen at 10 + m dt
+    t = np.round(np.arange(0.0, 30.0, 0.1), 10)
+    speed = np.full_like(t, 100.0)
+    cmd = np.zeros_like(t)
+    h = 6.37
+    m = math.ceil(h * FLOOR / (5e-3 * 0.1))
+    bias = FaultSpec(1, "bias", 10.0, 20.0, 5e-3)
+    d = ideal_delay(t, bias, WHEEL, 0.05, 0.05, speed, cmd, h)
+    assert d == pytest.approx(m * 0.1, abs=1e-9)
+    # the sign does not matter; a fault too small for its window is never seen
+    neg = FaultSpec(1, "bias", 10.0, 20.0, -5e-3)
+    assert ideal_delay(t, neg, WHEEL, 0.05, 0.05, speed, cmd, h) == pytest.approx(d)
+    tiny = FaultSpec(1, "bias", 10.0, 11.0, 5e-3)
+    assert ideal_delay(t, tiny, WHEEL, 0.05, 0.05, speed, cmd, h) is None
+    # a viscous fault on a wheel decelerating through zero waits for speed
+    slow = np.interp(t, [10.0, 12.0, 16.0], [4.0, 0.0, -8.0])
+    visc = FaultSpec(1, "viscous", 10.0, None, 8e-4)
+    late = ideal_delay(t, visc, WHEEL, 0.05, 0.05, slow, cmd, h)
+    assert late is not None and late > 2.0
 
 
 def test_rest_share_by_hand() -> None:

@@ -253,6 +253,44 @@ def observability(
     return best / (math.sqrt(2.0) * wheel.inertia * speed_noise)
 
 
+def ideal_delay(
+    t: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    sign_eps: float,
+    speed_noise: float,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    threshold: float,
+) -> float | None:
+    """The delay of an ideal step 1: a detector that knew the wheel's
+    friction exactly (no allowance), saw no noise and flagged when the
+    fault's integrated torque since its onset, ``max_a |int_a^t f dt|``
+    with ``a >= onset``, reaches ``threshold`` noise floors (the metrics
+    docs). Measured like the campaign's delays (the first sample at or
+    after onset where it holds, minus the onset); ``None`` if never inside
+    the fault. No real detector at that threshold flags much earlier: only
+    noise that happens to point the fault's way can make one earlier."""
+    t = np.asarray(t, dtype=float)
+    inside = _window(t, fault)
+    if not inside.any():
+        return None
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    w = np.asarray(speed, dtype=float)[inside]
+    f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
+    floor = math.sqrt(2.0) * wheel.inertia * speed_noise
+    times = t[inside]
+    # the fault acts over the sample interval ending at the next sample, so
+    # the m-th interval's impulse is first seen at the sample times[m]
+    first = None
+    for sign in (1.0, -1.0):
+        s = np.concatenate(([0.0], np.cumsum(sign * f[:-1])))
+        hit = np.flatnonzero((s - np.minimum.accumulate(s))[1:] >= threshold * floor)
+        if len(hit) and (first is None or hit[0] + 1 < first):
+            first = int(hit[0]) + 1
+    return None if first is None else float(times[first] - fault.onset)
+
+
 def rest_share(
     t: np.ndarray,
     fault: FaultSpec,

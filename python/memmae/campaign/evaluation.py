@@ -21,6 +21,7 @@ from ..metrics import (
     detection_metrics,
     episode_counts,
     final_diagnosis,
+    ideal_delay,
     observability,
     observability_class,
     rest_share,
@@ -36,9 +37,10 @@ __all__ = ["CAUSE_OF_KIND", "ROC_RATES", "evaluate", "run_chunk"]
 ROC_RATES = (10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 
 
-def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
+def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
     """What the simulator's truth says of fault ``f``, whatever the method:
-    observability score and class, rest share, separable cause pairs."""
+    observability score and class, rest share, separable cause pairs, and
+    the delay of an ideal step 1 at ``threshold`` noise floors."""
     wheel = plant.wheels[f.wheel - 1]
     speed = run_.wheel_speed_true[:, f.wheel - 1]
     cmd = run_.cmd[:, f.wheel - 1]
@@ -68,6 +70,7 @@ def _truth(run_: Any, plant: Any, f: Any) -> dict[str, Any]:
         "observability_literal_class": observability_class(literal),
         "excited_after_end": excited,
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
+        "ideal_delay": ideal_delay(*args[:7], threshold),
         "persistent": f.end is None,
     }
 
@@ -110,7 +113,10 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
     args = (run_.t, run_.gyro, run_.wheel_speed, run_.cmd)
     rows = []
     faults = spec.scenario.faults
-    truths = [_truth(run_, plant, f) for f in faults]
+    # the step-1 threshold of the default detector on this spacecraft
+    first = make_estimator(model, "memmae").step(*(a[0] for a in args))
+    threshold = float(first.threshold[0])
+    truths = [_truth(run_, plant, f, threshold) for f in faults]
     for method in methods:
         t1 = time.process_time()
         r = make_estimator(model, method).run(*args)

@@ -21,11 +21,17 @@ def _percentile(values: list[float], q: float) -> float | None:
 
 def _detection(fs: list[dict[str, Any]]) -> dict[str, Any]:
     delays = [f["delay"] for f in fs if f["delay"] is not None]
+    # the ideal step 1's delays on the faults this method detected (the
+    # same faults as its own delays; runs.parquet of older versions lack them)
+    ideal = [f.get("ideal_delay") for f in fs if f["delay"] is not None]
+    ideal = [v for v in ideal if v is not None]
     return {
         "faults": len(fs),
         "detection_rate": len(delays) / len(fs) if fs else None,
         "median_delay": _percentile(delays, 50),
         "p95_delay": _percentile(delays, 95),
+        "ideal_median_delay": _percentile(ideal, 50),
+        "ideal_p95_delay": _percentile(ideal, 95),
     }
 
 
