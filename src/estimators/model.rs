@@ -20,7 +20,9 @@
 //! Continuous dynamics (the method docs: Plant, `M_ext` unknown and left to process noise):
 //! `dω/dt = J_b⁻¹ (−ω × H − A τ)`, `dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt`,
 //! `dθ/dt = 0`. The Jacobian is analytic; the discrete transition over one
-//! sample is RK4 for the state and `F = I + A_c dt + (A_c dt)² / 2` for the
+//! sample is, for the state, one step of the linearized model where the
+//! wheels' torques are linear over the sample and RK4 elsewhere (see
+//! [`FilterModel::propagate`]), and `F = I + A_c dt + (A_c dt)² / 2` for the
 //! covariance.
 
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -243,9 +245,13 @@ impl<const N: usize> FilterModel<'_, N> {
         a
     }
 
-    /// State after one sample `dt` (RK4 in `substeps` steps, `u` held) and the
-    /// discrete transition Jacobian for the covariance. The wheel torques at
-    /// `x` are evaluated once, for the Jacobian and the first RK4 stage.
+    /// State after one sample `dt` (`u` held) and the discrete transition
+    /// Jacobian for the covariance. `substeps = 0`: one step of the
+    /// linearized model where every wheel's torque is linear in its speed
+    /// over the sample, else one RK4 step; `1` to `100`: RK4 in that many
+    /// steps; a stiff sample is linearly implicit either way. The wheel
+    /// torques at `x` are evaluated once, for the Jacobian, the linearized
+    /// step and the first RK4 stage.
     pub fn propagate<const SS: usize>(
         &self,
         x: &SVector<f64, SS>,
