@@ -221,6 +221,14 @@ def test_validation_is_the_cores_and_names_the_key() -> None:
             Memmae(SpacecraftConfig.reference(), confirm_samples=bad)
     with pytest.raises(memmae.ConfigError, match="detector.confirm_samples"):
         Memmae(SpacecraftConfig(detector={"confirm_samples": 2.5}))
+    # the friction calibration: off, or a memory of at least ten windows
+    with pytest.raises(
+        memmae.ConfigError, match="calibration_memory: must be 0 .off. or at least 50 s"
+    ):
+        Memmae(SpacecraftConfig.reference(), calibration_memory=10.0)
+    Memmae(SpacecraftConfig(detector={"calibration_memory": 0.0, "calibrated_allowance": 0.2}))
+    with pytest.raises(memmae.ConfigError, match="substeps"):
+        memmae.Emmae(SpacecraftConfig.reference(), substeps=0.5)
     with pytest.raises(memmae.ConfigError, match="not an option"):
         memmae.Emmae(SpacecraftConfig.reference(), false_alarm_rate=1e-3)
     # the same failure gives the same class from step() and run()
