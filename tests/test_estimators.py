@@ -243,3 +243,18 @@ def test_validation_is_the_cores_and_names_the_key() -> None:
     with pytest.raises(InputError) as batch:
         Memmae(big).run(run.t, run.gyro, run.wheel_speed, cmd)
     assert "row 6 (t = 0.5 s)" in str(batch.value) and str(streamed.value) in str(batch.value)
+
+
+@pytest.mark.parametrize("method", ["memmae", "emmae"])
+def test_flags_only_gives_the_same_flags(method: str) -> None:
+    # the campaign's ROC collects only the flags: the same ones
+    cfg = SpacecraftConfig.reference()
+    run = memmae.simulate(get_scenario("detection"), cfg, seed=2, duration=60)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    est = memmae.Memmae if method == "memmae" else memmae.Emmae
+    full = est(cfg).run(*args)
+    lean = est(cfg).run(*args, flags_only=True)
+    assert sorted(lean) == ["flagged", "t"]
+    assert np.array_equal(lean["t"], full["t"])
+    assert np.array_equal(lean["flagged"], full["flagged"])
+    assert full["flagged"].any()  # a fault was flagged: not a trivial match

@@ -201,7 +201,14 @@ class Diagnoser:
             events of this sample.
         """
     def run(
-        self, t: Any, gyro: Any, wheel_speeds: Any, wheel_cmds: Any, *, first_row: int = 1
+        self,
+        t: Any,
+        gyro: Any,
+        wheel_speeds: Any,
+        wheel_cmds: Any,
+        *,
+        first_row: int = 1,
+        flags_only: bool = False,
     ) -> dict[str, Any]:
         """Every sample at once, in Rust with the GIL released; the same
         numbers as :meth:`step` row by row.
@@ -213,9 +220,12 @@ class Diagnoser:
             wheel_cmds: torque commands (n, N), N m, each held over the next sample.
             first_row: the 1-based row number of the first sample, for
                 error messages about a chunk of a longer file.
+            flags_only: collect only ``t`` and ``flagged`` (the same flags;
+                the other columns are most of a nominal run's cost).
 
         Returns:
-            The dict of arrays described in the class docstring.
+            The dict of arrays described in the class docstring (only
+            ``t`` and ``flagged`` with ``flags_only``).
         """
 
 @final

@@ -314,8 +314,12 @@ impl PyDiagnoser {
     /// released; same numbers as stepping, and a later call continues
     /// where the last one ended (a file in chunks). Returns a dict of
     /// arrays and the list of events. `first_row` numbers the rows in
-    /// error messages (the chunk's first row in its file).
-    #[pyo3(signature = (t, gyro, wheel_speeds, wheel_cmds, *, first_row = 1))]
+    /// error messages (the chunk's first row in its file). `flags_only`
+    /// collects only `t` and `flagged` (the same flags; a campaign's ROC
+    /// needs no more, and the other columns are most of a nominal run's
+    /// cost).
+    #[pyo3(signature = (t, gyro, wheel_speeds, wheel_cmds, *, first_row = 1, flags_only = false))]
+    #[allow(clippy::too_many_arguments)]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
@@ -324,6 +328,7 @@ impl PyDiagnoser {
         wheel_speeds: &Bound<'py, PyAny>,
         wheel_cmds: &Bound<'py, PyAny>,
         first_row: usize,
+        flags_only: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let t = as_f64(py, t, "t", 1)?;
         let t: PyReadonlyArray1<'py, f64> = t.extract()?;
@@ -334,20 +339,36 @@ impl PyDiagnoser {
         let w = matrix(py, wheel_speeds, "wheel_speeds", rows, n)?;
         let c = matrix(py, wheel_cmds, "wheel_cmds", rows, n)?;
         let (inner, times) = (&mut self.inner, &t);
-        let cols = py.detach(move || {
-            let mut cols = Columns::new(rows, n, inner.hypotheses().len());
+        let out = py.detach(move || {
+            let hypotheses = inner.hypotheses().len();
+            let mut cols = Columns::new(if flags_only { 0 } else { rows }, n, hypotheses);
+            let mut flags = Vec::with_capacity(if flags_only { rows * n } else { 0 });
             for k in 0..rows {
                 let gk = [g[[k, 0]], g[[k, 1]], g[[k, 2]]];
-                let (wk, ck) = (w.row(k).to_vec(), c.row(k).to_vec());
+                let (wr, cr) = (w.row(k), c.row(k));
+                // the rows of an owned standard-layout array are contiguous
+                let (wk, ck) = (wr.as_slice().unwrap_or(&[]), cr.as_slice().unwrap_or(&[]));
                 let r = inner
-                    .step_slices(times[k], &gk, &wk, &ck)
+                    .step_slices(times[k], &gk, wk, ck)
                     .map_err(|e| (k, e))?;
-                cols.push(r);
+                if flags_only {
+                    flags.extend(r.wheels().iter().map(|x| x.flagged));
+                } else {
+                    cols.push(r);
+                }
             }
-            Ok::<_, (usize, crate::Error)>(cols)
+            Ok::<_, (usize, crate::Error)>((cols, flags))
         });
-        cols.map_err(|e| row_error(py, &t, first_row, e))?
-            .into_dict(py)
+        let (cols, flags) = out.map_err(|e| row_error(py, &t, first_row, e))?;
+        if !flags_only {
+            return cols.into_dict(py);
+        }
+        let d = PyDict::new(py);
+        let flagged =
+            Array2::from_shape_vec((rows, n), flags).map_err(|e| input_error(e.to_string()))?;
+        d.set_item("t", Array1::from(t).into_pyarray(py))?;
+        d.set_item("flagged", flagged.into_pyarray(py))?;
+        Ok(d)
     }
 }
 

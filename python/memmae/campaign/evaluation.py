@@ -172,7 +172,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
             # step 1 only: the same flags as the full method, no bank cost
             for rate in ROC_RATES:
                 est = make_estimator(model, method, false_alarm_rate=rate, detect_only=1)
-                ra = est.run(*args)
+                ra = est.run(*args, flags_only=True)
                 ma = detection_metrics(run_.t, ra["flagged"], run_.faulty, faults)
                 roc.append(
                     {
