@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 #[path = "../tests/support/mod.rs"]
 mod support;
-use support::{samples, spacecraft};
+use support::{samples, simulate_with, spacecraft};
 
 const WARM: usize = 50;
 
@@ -56,61 +56,73 @@ macro_rules! bench_wheels {
         let nominal = samples::<$n>(&[], 600);
         let one = samples::<$n>(&[0], 600);
         let two = samples::<$n>(&[0, 1], 600);
+        // the wheels biased to +-150 rad/s, as flight wheels are: the
+        // prediction's linearized path (from rest: RK4 and the stiff path)
+        let spinning = simulate_with(
+            spacecraft::<$n>(),
+            Maneuver::sinusoidal_default(),
+            vec![],
+            600,
+            0,
+            core::array::from_fn(|i| if i % 2 == 0 { 150.0 } else { -150.0 }),
+        );
 
         // one augmented EKF predict + update (the viscous hypothesis on RW1)
-        c.bench_with_input(
-            BenchmarkId::new(
-                "ekf predict+update",
-                format!("N={} state={} obs={}", $n, $ss, $os),
-            ),
-            &$n,
-            |b, _| {
-                let base: [WheelHealth; $n] =
-                    core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
-                let model = FilterModel {
-                    sc: &sc,
-                    base: &base,
-                    hypothesis: Hypothesis::Cause {
-                        wheel: 0,
-                        cause: Cause::Viscous,
-                    },
-                };
-                let q = SVector::<f64, $ss>::from_element(1e-8);
-                let r = SVector::<f64, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
-                let substeps = BankConfig::default().substeps;
-                // the filter starts where the first sample says (a filter
-                // tracks the measured state; starting it at rest would time
-                // the stiff path of friction at zero speed instead)
-                let start = || {
-                    let m = &nominal[0].measurement;
-                    let mut x = SVector::<f64, $ss>::zeros();
-                    for (i, v) in m.gyro.iter().chain(m.wheel_speed.iter()).enumerate() {
-                        x[i] = *v;
-                    }
-                    x[$ss - 1] = sc.wheels()[0].viscous;
-                    Ekf::<$ss, $os>::new(x, SMatrix::identity() * 1e-3)
-                };
-                let mut k = 0usize;
-                let mut ekf = start();
-                b.iter(|| {
-                    let s = &nominal[k % nominal.len()];
-                    k += 1;
-                    if k % nominal.len() == 0 {
-                        ekf = start();
-                    }
-                    let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, substeps);
-                    ekf.predict_diagonal(xn, &f, &q);
-                    let z = SVector::<f64, $os>::from_iterator(
-                        s.measurement
-                            .gyro
-                            .iter()
-                            .chain(s.measurement.wheel_speed.iter())
-                            .copied(),
-                    );
-                    black_box(ekf.update_leading(&z, &r).unwrap());
-                })
-            },
-        );
+        for (label, data) in [("from rest", &nominal), ("spinning", &spinning)] {
+            c.bench_with_input(
+                BenchmarkId::new(
+                    "ekf predict+update",
+                    format!("N={} state={} obs={} {label}", $n, $ss, $os),
+                ),
+                &$n,
+                |b, _| {
+                    let base: [WheelHealth; $n] =
+                        core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+                    let model = FilterModel {
+                        sc: &sc,
+                        base: &base,
+                        hypothesis: Hypothesis::Cause {
+                            wheel: 0,
+                            cause: Cause::Viscous,
+                        },
+                    };
+                    let q = SVector::<f64, $ss>::from_element(1e-8);
+                    let r = SVector::<f64, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
+                    let substeps = BankConfig::default().substeps;
+                    // the filter starts where the first sample says (a filter
+                    // tracks the measured state; starting it at rest would time
+                    // the stiff path of friction at zero speed instead)
+                    let start = || {
+                        let m = &data[0].measurement;
+                        let mut x = SVector::<f64, $ss>::zeros();
+                        for (i, v) in m.gyro.iter().chain(m.wheel_speed.iter()).enumerate() {
+                            x[i] = *v;
+                        }
+                        x[$ss - 1] = sc.wheels()[0].viscous;
+                        Ekf::<$ss, $os>::new(x, SMatrix::identity() * 1e-3)
+                    };
+                    let mut k = 0usize;
+                    let mut ekf = start();
+                    b.iter(|| {
+                        let s = &data[k % data.len()];
+                        k += 1;
+                        if k % data.len() == 0 {
+                            ekf = start();
+                        }
+                        let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, substeps);
+                        ekf.predict_diagonal(xn, &f, &q);
+                        let z = SVector::<f64, $os>::from_iterator(
+                            s.measurement
+                                .gyro
+                                .iter()
+                                .chain(s.measurement.wheel_speed.iter())
+                                .copied(),
+                        );
+                        black_box(ekf.update_leading(&z, &r).unwrap());
+                    })
+                },
+            );
+        }
         let cfg = MemmaeConfig::default();
         for (label, data) in [
             ("nominal", &nominal),
