@@ -346,7 +346,7 @@ impl PyDiagnoser {
             for k in 0..rows {
                 let gk = [g[[k, 0]], g[[k, 1]], g[[k, 2]]];
                 let (wr, cr) = (w.row(k), c.row(k));
-                // the rows of an owned standard-layout array are contiguous
+                // `matrix` returns standard layout: its rows are contiguous
                 let (wk, ck) = (wr.as_slice().unwrap_or(&[]), cr.as_slice().unwrap_or(&[]));
                 let r = inner
                     .step_slices(times[k], &gk, wk, ck)
@@ -408,7 +408,8 @@ fn matrix(
             v.shape()
         )));
     }
-    Ok(v.to_owned())
+    // rows contiguous whatever the input's order (a DataFrame is column-major)
+    Ok(v.as_standard_layout().into_owned())
 }
 
 /// A batch run's outputs, filled row by row from the reports.
