@@ -223,3 +223,31 @@ def test_false_alarm_rate_sets_the_threshold_and_bad_values_name_the_key(
     assert main(args + ["--false-alarm-rate", "1e-3"]) == 0
     assert main(args + ["--method", "emmae", "--false-alarm-rate", "1e-3"]) == 2
     assert "not an option of --method emmae" in capsys.readouterr().err
+
+
+def test_friction_drifting_within_the_allowance_raises_no_alarm() -> None:
+    # RW1's Coulomb friction climbs by 45 % of the model's over 5 minutes
+    # (a thermal transient; inside the stated +-50 %) and then stays: the
+    # friction calibration must track it without calling it a fault, and
+    # the nominal test alone must not either
+    cfg = SpacecraftConfig.reference()
+    c0 = cfg.wheels[0].coulomb
+    steps, start, span = 60, 600.0, 300.0
+    faults = tuple(
+        FaultSpec(
+            1,
+            "coulomb",
+            start + span * k / steps,
+            start + span * (k + 1) / steps if k < steps - 1 else None,
+            c0 * (1.0 + 0.45 * (k + 1) / steps),
+        )
+        for k in range(steps)
+    )
+    scenario = Scenario("drift", Maneuver(), faults, duration=start + span + 600.0)
+    for seed in (1, 2):
+        run = memmae.simulate(scenario, cfg, seed=seed)
+        args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+        for memory in (None, 0.0):
+            opts = {} if memory is None else {"calibration_memory": memory}
+            out = memmae.Memmae(cfg, detect_only=1, **opts).run(*args, flags_only=True)
+            assert not out["flagged"].any(), f"seed {seed}, calibration_memory {memory}"

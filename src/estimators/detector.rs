@@ -136,7 +136,7 @@ impl Default for DetectorConfig {
             clear_margin: 2.0,
             plausible_ratio: 0.5,
             forgetting_factor: 0.9,
-            calibration_memory: 600.0,
+            calibration_memory: 120.0,
             calibrated_allowance: 0.1,
         }
     }
