@@ -3,6 +3,7 @@
 //! Run: `cargo bench --bench estimators` (see BENCHMARKS.md).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use memmae::estimators::real::{real, Real};
 use memmae::estimators::{
     BankConfig, Cause, Ekf, Emmae, EmmaeConfig, FilterModel, Hypothesis, Memmae, MemmaeConfig, Rls,
 };
@@ -86,19 +87,21 @@ macro_rules! bench_wheels {
                             cause: Cause::Viscous,
                         },
                     };
-                    let q = SVector::<f64, $ss>::from_element(1e-8);
-                    let r = SVector::<f64, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
+                    // in the filters' scalar (f64, or f32 with `f32-filters`)
+                    let q = SVector::<Real, $ss>::from_element(1e-8);
+                    let r =
+                        SVector::<Real, $os>::from_fn(|i, _| if i < 3 { 1e-10 } else { 2.5e-3 });
                     let substeps = BankConfig::default().substeps;
                     // the filter starts where the first sample says (a filter
                     // tracks the measured state; starting it at rest would time
                     // the stiff path of friction at zero speed instead)
                     let start = || {
                         let m = &data[0].measurement;
-                        let mut x = SVector::<f64, $ss>::zeros();
+                        let mut x = SVector::<Real, $ss>::zeros();
                         for (i, v) in m.gyro.iter().chain(m.wheel_speed.iter()).enumerate() {
-                            x[i] = *v;
+                            x[i] = real(*v);
                         }
-                        x[$ss - 1] = sc.wheels()[0].viscous;
+                        x[$ss - 1] = real(sc.wheels()[0].viscous);
                         Ekf::<$ss, $os>::new(x, SMatrix::identity() * 1e-3)
                     };
                     let mut k = 0usize;
@@ -109,14 +112,14 @@ macro_rules! bench_wheels {
                         if k % data.len() == 0 {
                             ekf = start();
                         }
-                        let (xn, f) = model.propagate(&ekf.x, &s.cmd, 0.1, substeps);
+                        let (xn, f) = model.propagate(&ekf.x, &s.cmd.cast(), 0.1, substeps);
                         ekf.predict_diagonal(xn, &f, &q);
-                        let z = SVector::<f64, $os>::from_iterator(
+                        let z = SVector::<Real, $os>::from_iterator(
                             s.measurement
                                 .gyro
                                 .iter()
                                 .chain(s.measurement.wheel_speed.iter())
-                                .copied(),
+                                .map(|v| real(*v)),
                         );
                         black_box(ekf.update_leading(&z, &r).unwrap());
                     })

@@ -60,8 +60,9 @@ pub fn quat_to_dcm(q: &Quat) -> Matrix3<f64> {
 }
 
 /// Skew-symmetric cross-product matrix: `skew(a) b = a × b`.
-pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+pub fn skew<T: nalgebra::RealField + Copy>(a: &Vector3<T>) -> Matrix3<T> {
+    let o = T::zero();
+    Matrix3::new(o, -a.z, a.y, a.z, o, -a.x, -a.y, a.x, o)
 }
 
 /// Quaternion of a rotation by the vector `theta` (axis × angle, rad): the

@@ -46,7 +46,7 @@ fn check_contract<const N: usize>(name: &str, d: &mut dyn Diagnoser, s: &[Sample
                     .filter(|v| !v.is_nan())
                     .collect();
                 assert!(
-                    p.iter().all(|v| (0.0..=1.0 + 1e-12).contains(v)),
+                    p.iter().all(|v| (0.0..=1.0 + 1e-6).contains(v)),
                     "{name}: {p:?}"
                 );
             }
@@ -54,7 +54,9 @@ fn check_contract<const N: usize>(name: &str, d: &mut dyn Diagnoser, s: &[Sample
         assert_eq!(r.mode, mode, "{name}");
         let hp = r.hypothesis_probabilities();
         if !hp.is_empty() {
-            assert!((hp.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{name}");
+            // to the rounding of the filters' scalar (f64, or f32 with `f32-filters`)
+            let tol = 1e-12_f64.max(16.0 * memmae::estimators::real::EPSILON);
+            assert!((hp.iter().sum::<f64>() - 1.0).abs() < tol, "{name}");
         }
         for e in r.events() {
             let w = &r.wheels()[e.wheel];

@@ -320,21 +320,25 @@ fn bank_covariances_stay_symmetric_positive_definite_over_a_million_steps() {
         ]);
         bank.step(&sc, &base, &u, 0.1, Some(&z), &r).unwrap();
         if k % 10_000 == 0 || k == 999_999 {
+            // relative to the rounding of the filters' scalar (f64, or f32
+            // with `f32-filters`)
+            let tol = 1e-12_f64.max(16.0 * memmae::estimators::real::EPSILON);
             for f in bank.filters() {
-                assert_eq!(f.p, f.p.transpose(), "step {k}: asymmetric");
-                let eig = f.p.symmetric_eigenvalues();
+                let p = f.p.map(memmae::estimators::real::wide);
+                assert_eq!(p, p.transpose(), "step {k}: asymmetric");
+                let eig = p.symmetric_eigenvalues();
                 assert!(
-                    eig.min() >= -1e-12 * eig.max().max(1e-300),
+                    eig.min() >= -tol * eig.max().max(1e-300),
                     "step {k}: eigenvalue {}",
                     eig.min()
                 );
                 assert!(
-                    f.p.diagonal().iter().take(6).all(|d| *d > 0.0),
+                    p.diagonal().iter().take(6).all(|d| *d > 0.0),
                     "step {k}: state variance not positive"
                 );
             }
             let sum: f64 = bank.probabilities().iter().sum();
-            assert!((sum - 1.0).abs() < 1e-12);
+            assert!((sum - 1.0).abs() < tol);
         }
     }
 }

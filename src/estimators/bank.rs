@@ -17,6 +17,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
+use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
 use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
 
@@ -125,7 +126,7 @@ impl BankConfig {
 }
 
 /// Filters at or below this multiple of the floor restart from the best one.
-const RESTART_FACTOR: f64 = 2.0;
+const RESTART_FACTOR: Real = 2.0;
 
 /// `H` filters over state size `SS` and observation size `OS`.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,11 +136,11 @@ pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
     /// Process noise per sample: the body and wheel entries, common to
     /// every filter, and each filter's parameter entry (kept apart: a
     /// small processor holds a bank per wheel).
-    q_common: SVector<f64, SS>,
-    q_parameter: [f64; H],
-    prob: [f64; H],
-    log_likelihood: [f64; H],
-    floor: f64,
+    q_common: SVector<Real, SS>,
+    q_parameter: [Real; H],
+    prob: [Real; H],
+    log_likelihood: [Real; H],
+    floor: Real,
     substeps: u32,
 }
 
@@ -167,7 +168,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             filters: core::array::from_fn(|_| Ekf::new(SVector::zeros(), SMatrix::zeros())),
             q_common: SVector::zeros(),
             q_parameter: [0.0; H],
-            prob: [1.0 / H as f64; H],
+            prob: [1.0 / H as Real; H],
             log_likelihood: [0.0; H],
             floor: 0.0,
             substeps: 0,
@@ -188,37 +189,38 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     ) {
         assert_sizes::<N, SS>();
         assert_obs::<N, OS>();
-        let mut q_common = SVector::<f64, SS>::zeros();
+        let mut q_common = SVector::<Real, SS>::zeros();
         let j = sc.inertia().diagonal();
         for i in 0..3 {
-            q_common[i] = cfg.body_torque_noise * cfg.body_torque_noise * dt / (j[i] * j[i]);
+            q_common[i] = real(cfg.body_torque_noise * cfg.body_torque_noise * dt / (j[i] * j[i]));
         }
         for (i, p) in sc.wheels().iter().enumerate() {
-            q_common[3 + i] =
-                cfg.wheel_torque_noise * cfg.wheel_torque_noise * dt / (p.inertia * p.inertia);
+            q_common[3 + i] = real(
+                cfg.wheel_torque_noise * cfg.wheel_torque_noise * dt / (p.inertia * p.inertia),
+            );
         }
         self.hypotheses = hypotheses;
         for k in 0..H {
             let h = &hypotheses[k];
             let f = &mut self.filters[k];
             f.x.fill(0.0);
-            f.x.fixed_rows_mut::<OS>(0).copy_from(z0);
-            f.x[SS - 1] = h.nominal_parameter(sc);
+            f.x.fixed_rows_mut::<OS>(0).copy_from(&z0.cast());
+            f.x[SS - 1] = real(h.nominal_parameter(sc));
             f.p.fill(0.0);
             for i in 0..OS {
-                f.p[(i, i)] = r[(i, i)];
+                f.p[(i, i)] = real(r[(i, i)]);
             }
             if !matches!(h, Hypothesis::NoFault) {
                 let s = cfg.parameter_prior.get(h);
-                f.p[(SS - 1, SS - 1)] = s * s;
+                f.p[(SS - 1, SS - 1)] = real(s * s);
             }
             let s = cfg.parameter_noise.get(h);
-            self.q_parameter[k] = s * s * dt;
-            self.prob[k] = 1.0 / H as f64;
+            self.q_parameter[k] = real(s * s * dt);
+            self.prob[k] = 1.0 / H as Real;
             self.log_likelihood[k] = 0.0;
         }
         self.q_common = q_common;
-        self.floor = cfg.probability_floor;
+        self.floor = real(cfg.probability_floor);
         self.substeps = cfg.substeps;
     }
 
@@ -234,7 +236,10 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         z: Option<&SVector<f64, OS>>,
         r: &SMatrix<f64, OS, OS>,
     ) -> Result<()> {
-        let r_diag = r.diagonal();
+        let r_diag: SVector<Real, OS> = r.diagonal().cast();
+        let u: SVector<Real, N> = u.cast();
+        let z: Option<SVector<Real, OS>> = z.map(|z| z.cast());
+        let dt = real(dt);
         for k in 0..H {
             let model = FilterModel {
                 sc,
@@ -242,15 +247,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 hypothesis: self.hypotheses[k],
             };
             let f = &mut self.filters[k];
-            let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
+            let (xn, fm) = model.propagate(&f.x, &u, dt, self.substeps);
             let mut q = self.q_common;
             q[SS - 1] = self.q_parameter[k];
             f.predict_augmented(xn, &fm, &q);
-            if let Some(z) = z {
+            if let Some(z) = &z {
                 let inn = f.update_leading(z, &r_diag)?;
                 self.log_likelihood[k] = inn.log_likelihood;
             }
-            f.x[SS - 1] = self.hypotheses[k].clamp_parameter(f.x[SS - 1]);
+            let theta = self.hypotheses[k].clamp_parameter(wide(f.x[SS - 1]));
+            f.x[SS - 1] = real(theta);
         }
         if z.is_some() {
             self.reweigh();
@@ -265,11 +271,11 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// variance, and the hypothesis probabilities.
     pub fn restart_at(&mut self, z: &SVector<f64, OS>, r: &SMatrix<f64, OS, OS>) {
         for f in &mut self.filters {
-            f.x.fixed_rows_mut::<OS>(0).copy_from(z);
+            f.x.fixed_rows_mut::<OS>(0).copy_from(&z.cast());
             let var = f.p[(SS - 1, SS - 1)];
             f.p = SMatrix::zeros();
             for i in 0..OS {
-                f.p[(i, i)] = r[(i, i)];
+                f.p[(i, i)] = real(r[(i, i)]);
             }
             f.p[(SS - 1, SS - 1)] = var;
         }
@@ -299,16 +305,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     }
 
     fn reweigh(&mut self) {
-        let mut lp = [0.0; H];
-        let mut max = f64::NEG_INFINITY;
+        let mut lp: [Real; H] = [0.0; H];
+        let mut max = Real::NEG_INFINITY;
         for k in 0..H {
-            lp[k] = libm::log(self.prob[k]) + self.log_likelihood[k];
+            lp[k] = real::ln(self.prob[k]) + self.log_likelihood[k];
             max = max.max(lp[k]);
         }
-        let sum: f64 = lp.iter().map(|v| libm::exp(v - max)).sum();
-        let scale = 1.0 - H as f64 * self.floor;
+        let sum: Real = lp.iter().map(|v| real::exp(v - max)).sum();
+        let scale = 1.0 - H as Real * self.floor;
         for k in 0..H {
-            self.prob[k] = self.floor + scale * libm::exp(lp[k] - max) / sum;
+            self.prob[k] = self.floor + scale * real::exp(lp[k] - max) / sum;
         }
     }
 
@@ -317,12 +323,12 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         &self.hypotheses
     }
     /// Posterior probabilities, in filter order (sum to 1).
-    pub fn probabilities(&self) -> &[f64; H] {
-        &self.prob
+    pub fn probabilities(&self) -> [f64; H] {
+        self.prob.map(wide)
     }
     /// Log-likelihood of each filter's last measurement.
-    pub fn log_likelihoods(&self) -> &[f64; H] {
-        &self.log_likelihood
+    pub fn log_likelihoods(&self) -> [f64; H] {
+        self.log_likelihood.map(wide)
     }
     /// The filters.
     pub fn filters(&self) -> &[Ekf<SS, OS>; H] {
@@ -336,23 +342,23 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 best = k;
             }
         }
-        (best, self.prob[best])
+        (best, wide(self.prob[best]))
     }
     /// Augmented parameter of filter `k` (internal units).
     pub fn parameter(&self, k: usize) -> f64 {
-        self.filters[k].x[SS - 1]
+        wide(self.filters[k].x[SS - 1])
     }
     /// Standard deviation of filter `k`'s parameter.
     pub fn parameter_std(&self, k: usize) -> f64 {
-        libm::sqrt(self.filters[k].p[(SS - 1, SS - 1)].max(0.0))
+        wide(real::sqrt(self.filters[k].p[(SS - 1, SS - 1)].max(0.0)))
     }
     /// Probability-weighted state `[ω, W]` (eq. 18).
     pub fn fused_state(&self) -> SVector<f64, OS> {
-        let mut x = SVector::<f64, OS>::zeros();
+        let mut x = SVector::<Real, OS>::zeros();
         for k in 0..H {
             x += self.filters[k].x.fixed_rows::<OS>(0) * self.prob[k];
         }
-        x
+        x.cast()
     }
 }
 
@@ -420,11 +426,13 @@ mod tests {
             let s = lp.step(None);
             bank.step(&sc, &base, &u, 0.1, Some(&z(&s)), &r3()).unwrap();
             let sum: f64 = bank.probabilities().iter().sum();
-            assert!((sum - 1.0).abs() < 1e-12, "probabilities sum to {sum}");
+            // to the rounding of the filters' scalar (f64, or f32)
+            let tol = 1e-12_f64.max(16.0 * real::EPSILON);
+            assert!((sum - 1.0).abs() < tol, "probabilities sum to {sum}");
             assert!(bank
                 .probabilities()
                 .iter()
-                .all(|p| *p >= cfg.probability_floor * (1.0 - 1e-12)));
+                .all(|p| *p >= cfg.probability_floor * (1.0 - tol)));
             u = s.cmd;
         }
         bank

@@ -18,43 +18,41 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use super::real::{self, Real, LN_2PI};
 use crate::error::{Error, Result};
-
-/// `ln(2π)`.
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
 /// State estimate and covariance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ekf<const SS: usize, const OS: usize> {
     /// State estimate.
-    pub x: SVector<f64, SS>,
+    pub x: SVector<Real, SS>,
     /// State covariance.
-    pub p: SMatrix<f64, SS, SS>,
+    pub p: SMatrix<Real, SS, SS>,
 }
 
 /// What one measurement update saw.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Innovation<const OS: usize> {
     /// `z − h(x⁻)`.
-    pub residual: SVector<f64, OS>,
+    pub residual: SVector<Real, OS>,
     /// `H P⁻ Hᵀ + R`.
-    pub covariance: SMatrix<f64, OS, OS>,
+    pub covariance: SMatrix<Real, OS, OS>,
     /// `ln N(r; 0, S)`.
-    pub log_likelihood: f64,
+    pub log_likelihood: Real,
 }
 
 impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// A filter at `x` with covariance `p`.
-    pub fn new(x: SVector<f64, SS>, p: SMatrix<f64, SS, SS>) -> Self {
+    pub fn new(x: SVector<Real, SS>, p: SMatrix<Real, SS, SS>) -> Self {
         Self { x, p }
     }
 
     /// Time update: `x ← x_next`, `P ← F P Fᵀ + Q` (eq. 8), symmetrized.
     pub fn predict(
         &mut self,
-        x_next: SVector<f64, SS>,
-        f: &SMatrix<f64, SS, SS>,
-        q: &SMatrix<f64, SS, SS>,
+        x_next: SVector<Real, SS>,
+        f: &SMatrix<Real, SS, SS>,
+        q: &SMatrix<Real, SS, SS>,
     ) {
         self.x = x_next;
         let p = f * self.p * f.transpose() + q;
@@ -64,9 +62,9 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// Time update with a diagonal process noise `Q = diag(q)`.
     pub fn predict_diagonal(
         &mut self,
-        x_next: SVector<f64, SS>,
-        f: &SMatrix<f64, SS, SS>,
-        q: &SVector<f64, SS>,
+        x_next: SVector<Real, SS>,
+        f: &SMatrix<Real, SS, SS>,
+        q: &SVector<Real, SS>,
     ) {
         self.x = x_next;
         let fp = f * self.p;
@@ -79,13 +77,13 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// is `F P`'s.
     pub fn predict_augmented(
         &mut self,
-        x_next: SVector<f64, SS>,
-        f: &SMatrix<f64, SS, SS>,
-        q: &SVector<f64, SS>,
+        x_next: SVector<Real, SS>,
+        f: &SMatrix<Real, SS, SS>,
+        q: &SVector<Real, SS>,
     ) {
         debug_assert!((0..SS).all(|j| f[(SS - 1, j)] == if j == SS - 1 { 1.0 } else { 0.0 }));
         self.x = x_next;
-        let mut fp = SMatrix::<f64, SS, SS>::zeros();
+        let mut fp = SMatrix::<Real, SS, SS>::zeros();
         for j in 0..SS {
             for i in 0..SS - 1 {
                 let mut v = 0.0;
@@ -104,9 +102,9 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// row is `e_last`, so the last column is `fp`'s.
     fn set_fpft(
         &mut self,
-        fp: &SMatrix<f64, SS, SS>,
-        f: &SMatrix<f64, SS, SS>,
-        q: &SVector<f64, SS>,
+        fp: &SMatrix<Real, SS, SS>,
+        f: &SMatrix<Real, SS, SS>,
+        q: &SVector<Real, SS>,
         last_row_unit: bool,
     ) {
         for i in 0..SS {
@@ -142,8 +140,8 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// product of the scalar variances.
     pub fn update_leading(
         &mut self,
-        z: &SVector<f64, OS>,
-        r: &SVector<f64, OS>,
+        z: &SVector<Real, OS>,
+        r: &SVector<Real, OS>,
     ) -> Result<Innovation<OS>> {
         let residual = z - self.x.fixed_rows::<OS>(0);
         let mut covariance = self.p.fixed_view::<OS, OS>(0, 0).into_owned();
@@ -151,7 +149,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
             covariance[(i, i)] += r[i];
         }
         let mut quadratic = 0.0;
-        let mut det = 1.0;
+        let mut det = LogDet::default();
         for i in 0..OS {
             let nu = z[i] - self.x[i];
             let s = self.p[(i, i)] + r[i];
@@ -161,7 +159,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
                 });
             }
             let inv = 1.0 / s;
-            let col: SVector<f64, SS> = self.p.column(i).into_owned();
+            let col: SVector<Real, SS> = self.p.column(i).into_owned();
             let gain = col * inv;
             self.x += gain * nu;
             for a in 0..SS {
@@ -172,13 +170,13 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
                 }
             }
             quadratic += nu * nu * inv;
-            det *= s;
+            det = det.push(s);
         }
         self.check_finite()?;
         Ok(Innovation {
             residual,
             covariance,
-            log_likelihood: -0.5 * (quadratic + libm::log(det) + OS as f64 * LN_2PI),
+            log_likelihood: -0.5 * (quadratic + det.ln() + OS as Real * LN_2PI),
         })
     }
 
@@ -199,9 +197,9 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
 
     fn finish(
         &self,
-        residual: SVector<f64, OS>,
-        s: SMatrix<f64, OS, OS>,
-        chol: &nalgebra::Cholesky<f64, nalgebra::Const<OS>>,
+        residual: SVector<Real, OS>,
+        s: SMatrix<Real, OS, OS>,
+        chol: &nalgebra::Cholesky<Real, nalgebra::Const<OS>>,
     ) -> Result<Innovation<OS>> {
         self.check_finite()?;
         let l = chol.l();
@@ -217,10 +215,10 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     /// observation Jacobian `h` (eq. 9, Joseph form).
     pub fn update(
         &mut self,
-        z: &SVector<f64, OS>,
-        z_pred: &SVector<f64, OS>,
-        h: &SMatrix<f64, OS, SS>,
-        r: &SMatrix<f64, OS, OS>,
+        z: &SVector<Real, OS>,
+        z_pred: &SVector<Real, OS>,
+        h: &SMatrix<Real, OS, SS>,
+        r: &SMatrix<Real, OS, OS>,
     ) -> Result<Innovation<OS>> {
         let residual = z - z_pred;
         let hp = h * self.p;
@@ -232,25 +230,57 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         // L = P Hᵀ S⁻¹  <=>  Lᵀ = S⁻¹ (H P)
         let gain = chol.solve(&hp).transpose();
         self.x += gain * residual;
-        let i_lh = SMatrix::<f64, SS, SS>::identity() - gain * h;
+        let i_lh = SMatrix::<Real, SS, SS>::identity() - gain * h;
         let p = i_lh * self.p * i_lh.transpose() + gain * r * gain.transpose();
         self.p = (p + p.transpose()) * 0.5;
         self.finish(residual, s, &chol)
     }
 }
 
+/// `ln Π sᵢ` of the scalar updates' variances: in `f64` one `log` of the
+/// product; in `f32` the product of a gyro triad's variances (1e-10 each)
+/// and a few tachometers' would leave the normal range, so each is logged.
+#[derive(Clone, Copy)]
+struct LogDet(Real);
+
+impl Default for LogDet {
+    fn default() -> Self {
+        #[cfg(not(feature = "f32-filters"))]
+        return Self(1.0);
+        #[cfg(feature = "f32-filters")]
+        return Self(0.0);
+    }
+}
+
+impl LogDet {
+    #[inline]
+    fn push(self, s: Real) -> Self {
+        #[cfg(not(feature = "f32-filters"))]
+        return Self(self.0 * s);
+        #[cfg(feature = "f32-filters")]
+        return Self(self.0 + real::ln(s));
+    }
+    #[inline]
+    fn ln(self) -> Real {
+        #[cfg(not(feature = "f32-filters"))]
+        return real::ln(self.0);
+        #[cfg(feature = "f32-filters")]
+        return self.0;
+    }
+}
+
 /// `ln N(r; 0, S)` from the lower Cholesky factor `L` of `S` and the
 /// whitened residual `L⁻¹ r`: one `log` of the product of `L`'s diagonal.
-fn log_likelihood<const OS: usize>(l: &SMatrix<f64, OS, OS>, white: &SVector<f64, OS>) -> f64 {
+fn log_likelihood<const OS: usize>(l: &SMatrix<Real, OS, OS>, white: &SVector<Real, OS>) -> Real {
     let mut det = 1.0;
     for i in 0..OS {
         det *= l[(i, i)];
     }
-    let log_det = 2.0 * libm::log(det);
-    -0.5 * (white.norm_squared() + log_det + OS as f64 * LN_2PI)
+    let log_det = 2.0 * real::ln(det);
+    -0.5 * (white.norm_squared() + log_det + OS as Real * LN_2PI)
 }
 
-#[cfg(test)]
+#[cfg(all(test, not(feature = "f32-filters")))]
 mod tests {
     use super::*;
     use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};

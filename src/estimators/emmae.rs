@@ -305,7 +305,7 @@ fn report_bank<const N: usize, const SS: usize, const OS: usize, const H: usize>
     report: &mut Report,
 ) -> Option<(usize, Option<Cause>)> {
     let p = bank.probabilities();
-    report.set_hypothesis_probabilities(p);
+    report.set_hypothesis_probabilities(&p);
     let (best, p_best) = bank.best();
     let hyp = hypotheses[best];
     let declared = p_best >= detection_probability;

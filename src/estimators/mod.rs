@@ -10,6 +10,7 @@ pub mod emmae;
 pub mod memmae;
 pub mod model;
 pub mod options;
+pub mod real;
 pub mod report;
 pub mod rls;
 pub mod screen;

@@ -25,11 +25,11 @@
 //! [`FilterModel::propagate`]), and `F = I + A_c dt + (A_c dt)² / 2` for the
 //! covariance.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
-use crate::models::dynamics::body_acceleration;
 use crate::models::wheel::{friction_parts, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
@@ -118,16 +118,16 @@ impl<const N: usize> FilterModel<'_, N> {
     /// speed, and with respect to `θ`.
     fn torques(
         &self,
-        speed: &SVector<f64, N>,
-        theta: f64,
-        u: &SVector<f64, N>,
-    ) -> (SVector<f64, N>, SVector<f64, N>, SVector<f64, N>) {
+        speed: &SVector<Real, N>,
+        theta: Real,
+        u: &SVector<Real, N>,
+    ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
         let sc = self.sc;
         let eps = sc.sign_eps();
         let target = self.hypothesis.wheel();
-        let mut tau = SVector::<f64, N>::zeros();
-        let mut d_speed = SVector::<f64, N>::zeros();
-        let mut d_theta = SVector::<f64, N>::zeros();
+        let mut tau = SVector::<Real, N>::zeros();
+        let mut d_speed = SVector::<Real, N>::zeros();
+        let mut d_theta = SVector::<Real, N>::zeros();
         for i in 0..N {
             let p = &sc.wheels()[i];
             let w = speed[i];
@@ -138,22 +138,25 @@ impl<const N: usize> FilterModel<'_, N> {
             if target == Some(i) {
                 h = WheelHealth::nominal(p);
                 match self.hypothesis {
-                    Hypothesis::DeliveredTorque { .. } => delivered = Some(theta),
+                    Hypothesis::DeliveredTorque { .. } => delivered = Some(wide(theta)),
                     Hypothesis::Cause { cause: c, .. } => {
-                        c.apply(&mut h, theta);
+                        c.apply(&mut h, wide(theta));
                         cause = Some(c);
                     }
                     Hypothesis::NoFault => {}
                 }
             }
+            // the wheel model is evaluated in f64 (its transcendental
+            // functions are a few per wheel; the filter's algebra is in Real)
+            let (w, ui) = (wide(w), wide(u[i]));
             let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
-            d_theta[i] = match (delivered, cause) {
+            d_theta[i] = real(match (delivered, cause) {
                 (Some(_), _) => 1.0,
-                (None, Some(c)) => c.torque_derivative(p, u[i], w, sign),
+                (None, Some(c)) => c.torque_derivative(p, ui, w, sign),
                 (None, None) => 0.0,
-            };
-            tau[i] = delivered.unwrap_or_else(|| motor_torque(p, &h, u[i], w)) - f;
-            d_speed[i] = -df;
+            });
+            tau[i] = real(delivered.unwrap_or_else(|| motor_torque(p, &h, ui, w)) - f);
+            d_speed[i] = real(-df);
         }
         (tau, d_speed, d_theta)
     }
@@ -161,11 +164,11 @@ impl<const N: usize> FilterModel<'_, N> {
     /// `dx/dt` for the augmented state `x = [ω, W, θ]` (length `N + 4`).
     pub fn derivative<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        u: &SVector<f64, N>,
-    ) -> SVector<f64, SS> {
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+    ) -> SVector<Real, SS> {
         assert_sizes::<N, SS>();
-        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+        let speed = SVector::<Real, N>::from_fn(|i, _| x[3 + i]);
         let (tau, _, _) = self.torques(&speed, x[N + 3], u);
         self.derivative_with(x, &speed, &tau)
     }
@@ -173,29 +176,42 @@ impl<const N: usize> FilterModel<'_, N> {
     /// [`Self::derivative`] with the wheel torques already evaluated.
     fn derivative_with<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        speed: &SVector<f64, N>,
-        tau: &SVector<f64, N>,
-    ) -> SVector<f64, SS> {
+        x: &SVector<Real, SS>,
+        speed: &SVector<Real, N>,
+        tau: &SVector<Real, N>,
+    ) -> SVector<Real, SS> {
         let w = Vector3::new(x[0], x[1], x[2]);
-        let dw = body_acceleration(self.sc, &w, speed, tau, &Vector3::zeros());
-        let mut f = SVector::<f64, SS>::zeros();
+        // body_acceleration's operations, in Real
+        let sc = self.sc;
+        let axes: SMatrix<Real, 3, N> = sc.axes().cast();
+        let h = self.momentum(&w, speed);
+        let dw =
+            sc.body_inertia_inv().cast::<Real>() * (Vector3::zeros() - w.cross(&h) - axes * tau);
+        let mut f = SVector::<Real, SS>::zeros();
         f.fixed_rows_mut::<3>(0).copy_from(&dw);
         for i in 0..N {
-            let p = &self.sc.wheels()[i];
-            f[3 + i] = tau[i] / p.inertia - p.axis.dot(&dw);
+            let p = &sc.wheels()[i];
+            f[3 + i] = tau[i] / real(p.inertia) - p.axis.cast::<Real>().dot(&dw);
         }
         f
+    }
+
+    /// `H = J ω + A (Js ∘ W)` ([`Spacecraft::momentum`]'s operations, in Real).
+    fn momentum(&self, w: &Vector3<Real>, speed: &SVector<Real, N>) -> Vector3<Real> {
+        let sc = self.sc;
+        let axes: SMatrix<Real, 3, N> = sc.axes().cast();
+        let js: SVector<Real, N> = sc.wheel_inertias().cast();
+        sc.inertia().cast::<Real>() * w + axes * js.component_mul(speed)
     }
 
     /// Analytic Jacobian `∂f/∂x` of [`Self::derivative`].
     pub fn jacobian<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        u: &SVector<f64, N>,
-    ) -> SMatrix<f64, SS, SS> {
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+    ) -> SMatrix<Real, SS, SS> {
         assert_sizes::<N, SS>();
-        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+        let speed = SVector::<Real, N>::from_fn(|i, _| x[3 + i]);
         let (_, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
         self.jacobian_with(x, &speed, &d_speed, &d_theta)
     }
@@ -203,44 +219,46 @@ impl<const N: usize> FilterModel<'_, N> {
     /// [`Self::jacobian`] with the torques' derivatives already evaluated.
     fn jacobian_with<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        speed: &SVector<f64, N>,
-        d_speed: &SVector<f64, N>,
-        d_theta: &SVector<f64, N>,
-    ) -> SMatrix<f64, SS, SS> {
+        x: &SVector<Real, SS>,
+        speed: &SVector<Real, N>,
+        d_speed: &SVector<Real, N>,
+        d_theta: &SVector<Real, N>,
+    ) -> SMatrix<Real, SS, SS> {
         let sc = self.sc;
         let w = Vector3::new(x[0], x[1], x[2]);
-        let h = sc.momentum(&w, speed);
-        let jbi = sc.body_inertia_inv();
+        let h = self.momentum(&w, speed);
+        let jbi: Matrix3<Real> = sc.body_inertia_inv().cast();
         let wx = skew(&w);
         // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
-        let dw_dw = jbi * (skew(&h) - wx * sc.inertia());
-        let mut a = SMatrix::<f64, SS, SS>::zeros();
+        let dw_dw = jbi * (skew(&h) - wx * sc.inertia().cast::<Real>());
+        let mut a = SMatrix::<Real, SS, SS>::zeros();
         a.fixed_view_mut::<3, 3>(0, 0).copy_from(&dw_dw);
         // ∂(dω)/∂W_i = J_b⁻¹ (−[ω×] a_i Js_i − a_i ∂τ_i/∂W_i)
         let mut dw_dspeed = [Vector3::zeros(); N];
         for (i, col) in dw_dspeed.iter_mut().enumerate() {
             let p = &sc.wheels()[i];
-            *col = jbi * (-(wx * p.axis) * p.inertia - p.axis * d_speed[i]);
+            let axis: Vector3<Real> = p.axis.cast();
+            *col = jbi * (-(wx * axis) * real(p.inertia) - axis * d_speed[i]);
             a.fixed_view_mut::<3, 1>(0, 3 + i).copy_from(col);
         }
         // ∂(dω)/∂θ = −J_b⁻¹ a_j ∂τ_j/∂θ
         let mut dw_dtheta = Vector3::zeros();
         for i in 0..N {
-            dw_dtheta -= jbi * sc.wheels()[i].axis * d_theta[i];
+            dw_dtheta -= jbi * sc.wheels()[i].axis.cast::<Real>() * d_theta[i];
         }
         a.fixed_view_mut::<3, 1>(0, N + 3).copy_from(&dw_dtheta);
         // dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt
         for i in 0..N {
             let p = &sc.wheels()[i];
+            let (axis, js) = (p.axis.cast::<Real>(), real(p.inertia));
             for c in 0..3 {
-                a[(3 + i, c)] = -p.axis.dot(&dw_dw.column(c).into_owned());
+                a[(3 + i, c)] = -axis.dot(&dw_dw.column(c).into_owned());
             }
             for k in 0..N {
-                let own = if i == k { d_speed[i] / p.inertia } else { 0.0 };
-                a[(3 + i, 3 + k)] = own - p.axis.dot(&dw_dspeed[k]);
+                let own = if i == k { d_speed[i] / js } else { 0.0 };
+                a[(3 + i, 3 + k)] = own - axis.dot(&dw_dspeed[k]);
             }
-            a[(3 + i, N + 3)] = d_theta[i] / p.inertia - p.axis.dot(&dw_dtheta);
+            a[(3 + i, N + 3)] = d_theta[i] / js - axis.dot(&dw_dtheta);
         }
         a
     }
@@ -254,20 +272,20 @@ impl<const N: usize> FilterModel<'_, N> {
     /// step and the first RK4 stage.
     pub fn propagate<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        u: &SVector<f64, N>,
-        dt: f64,
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+        dt: Real,
         substeps: u32,
-    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
-        let speed = SVector::<f64, N>::from_fn(|i, _| x[3 + i]);
+    ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+        let speed = SVector::<Real, N>::from_fn(|i, _| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
         // friction near rest is stiff: with a large Coulomb level the
         // wheel's own pole |∂τ/∂W| / Js reaches hundreds per second, beyond
         // what one RK4 step (and the second-order F) of a 0.1 s sample can
         // follow; such a sample is integrated linearly implicitly
-        let mut pole = 0.0_f64;
+        let mut pole: Real = 0.0;
         for (i, p) in self.sc.wheels().iter().enumerate() {
-            pole = pole.max(libm::fabs(d_speed[i]) / p.inertia);
+            pole = pole.max(real::abs(d_speed[i]) / real(p.inertia));
         }
         if pole * dt > STIFF_STEP {
             return self.propagate_stiff(x, u, dt);
@@ -282,17 +300,17 @@ impl<const N: usize> FilterModel<'_, N> {
     #[inline(never)]
     fn propagate_explicit<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        u: &SVector<f64, N>,
-        dt: f64,
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+        dt: Real,
         substeps: u32,
         (speed, tau, d_speed, d_theta): Torques<'_, N>,
-    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
+    ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
         let n = substeps.max(1);
         let ac = self.jacobian_with(x, speed, d_speed, d_theta) * dt;
         // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
         // zero and the product skips it
-        let mut f = SMatrix::<f64, SS, SS>::identity() + ac;
+        let mut f = SMatrix::<Real, SS, SS>::identity() + ac;
         for j in 0..SS {
             for i in 0..SS - 1 {
                 let mut v = 0.0;
@@ -309,7 +327,7 @@ impl<const N: usize> FilterModel<'_, N> {
             // order of F: x + φ₁(Ac) f dt, φ₁(Z) = I + Z/2 + Z²/6 (Ac's last
             // row and f's last entry are zero)
             let g = k1 * dt;
-            let mut ag = SVector::<f64, SS>::zeros();
+            let mut ag = SVector::<Real, SS>::zeros();
             for i in 0..SS - 1 {
                 let mut v = 0.0;
                 for m in 0..SS - 1 {
@@ -327,7 +345,7 @@ impl<const N: usize> FilterModel<'_, N> {
             }
             return (y, f);
         }
-        let h = dt / n as f64;
+        let h = dt / n as Real;
         let mut y = *x;
         for step in 0..n {
             let k1 = if step == 0 {
@@ -352,16 +370,16 @@ impl<const N: usize> FilterModel<'_, N> {
     /// viscous plus a constant, and the motor torque is the held command.
     fn linear_over<const SS: usize>(
         &self,
-        speed: &SVector<f64, N>,
-        rate: &SVector<f64, SS>,
-        dt: f64,
+        speed: &SVector<Real, N>,
+        rate: &SVector<Real, SS>,
+        dt: Real,
     ) -> bool {
         let eps = self.sc.sign_eps();
         self.sc.wheels().iter().enumerate().all(|(i, p)| {
-            let reach = 1.5 * libm::fabs(rate[3 + i]) * dt;
-            let w = libm::fabs(speed[i]);
-            let region = (LINEAR_STRIBECK * p.stribeck_speed).max(LINEAR_SIGN * eps);
-            w - reach > region && w + reach < p.max_speed
+            let reach = 1.5 * real::abs(rate[3 + i]) * dt;
+            let w = real::abs(speed[i]);
+            let region = real((LINEAR_STRIBECK * p.stribeck_speed).max(LINEAR_SIGN * eps));
+            w - reach > region && w + reach < real(p.max_speed)
         })
     }
 }
@@ -376,16 +394,16 @@ const LINEAR_SIGN: f64 = 20.0;
 /// A state's wheel speeds, the wheel torques there and their derivatives
 /// by speed and by the augmented parameter.
 type Torques<'a, const N: usize> = (
-    &'a SVector<f64, N>,
-    &'a SVector<f64, N>,
-    &'a SVector<f64, N>,
-    &'a SVector<f64, N>,
+    &'a SVector<Real, N>,
+    &'a SVector<Real, N>,
+    &'a SVector<Real, N>,
+    &'a SVector<Real, N>,
 );
 
 /// Largest `|pole| dt` a sample is propagated explicitly with (see
 /// [`FilterModel::propagate`]): the second-order transition `1 + z + z²/2`
 /// decays like `exp(z)` only to about 1 (at 2 it no longer decays at all).
-const STIFF_STEP: f64 = 1.0;
+const STIFF_STEP: Real = 1.0;
 /// Linearly implicit steps of a stiff sample (see `propagate_stiff`).
 const STIFF_IMPLICIT_STEPS: u32 = 4;
 
@@ -403,20 +421,20 @@ impl<const N: usize> FilterModel<'_, N> {
     #[inline(never)]
     fn propagate_stiff<const SS: usize>(
         &self,
-        x: &SVector<f64, SS>,
-        u: &SVector<f64, N>,
-        dt: f64,
-    ) -> (SVector<f64, SS>, SMatrix<f64, SS, SS>) {
-        let h = dt / STIFF_IMPLICIT_STEPS as f64;
-        let eye = SMatrix::<f64, SS, SS>::identity();
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+        dt: Real,
+    ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+        let h = dt / STIFF_IMPLICIT_STEPS as Real;
+        let eye = SMatrix::<Real, SS, SS>::identity();
         let mut y = *x;
         let mut f = eye;
         // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
         // λ ≤ 0); should it not be, that step is explicit Euler's (I + hA).
         // The matrix at a step's end is the next step's start: one inverse
         // per step
-        let at = |y: &SVector<f64, SS>| {
-            let speed = SVector::<f64, N>::from_fn(|i, _| y[3 + i]);
+        let at = |y: &SVector<Real, SS>| {
+            let speed = SVector::<Real, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
             let a = self.jacobian_with(y, &speed, &d_speed, &d_theta) * h;
             let m = (eye - a).try_inverse().unwrap_or(eye + a);
@@ -445,7 +463,9 @@ pub(crate) const fn assert_obs<const N: usize, const OS: usize>() {
     const { assert!(OS == N + 3, "observation size must be N + 3") }
 }
 
-#[cfg(test)]
+// double-precision checks of the model (finite differences to 1e-6, a fine
+// integration to 1e-9): the `f32-filters` build is checked by its campaign
+#[cfg(all(test, not(feature = "f32-filters")))]
 mod tests {
     use super::*;
 
@@ -647,7 +667,7 @@ mod tests {
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, not(feature = "f32-filters")))]
 mod linearized {
     use super::*;
 
