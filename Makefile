@@ -37,6 +37,9 @@ demo: install
 
 rust-test:
 	cargo test --release --locked
+	# the single-precision banks (feature f32-filters): the filter, bank and
+	# estimator tests with tolerances scaled to f32's rounding
+	cargo test --release --locked --features f32-filters --lib --test estimation --test diagnosers
 
 nostd:
 	cargo build --no-default-features --lib --locked
@@ -52,6 +55,7 @@ cross:
 # with apt-get when it is missing and that is possible)
 embedded: cross
 	embedded/check.sh
+	embedded/check.sh f32-filters
 
 python-test: dev
 	$(PY) -m pytest -q
@@ -60,6 +64,7 @@ lint: dev
 	cargo fmt --all --check
 	cargo clippy --locked --all-targets -- -D warnings
 	cargo clippy --locked --lib --features python -- -D warnings
+	cargo clippy --locked --lib --features f32-filters -- -D warnings
 	cd embedded && cargo fmt --check && cargo clippy --locked --release -- -D warnings
 	$(VENV)/bin/ruff check python tests tests_basilisk docs
 	$(VENV)/bin/ruff format --check python tests tests_basilisk docs

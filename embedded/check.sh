@@ -3,10 +3,13 @@
 # the same replay on the host, and compares their event lines and checksums
 # bit for bit; then prints the target's per-step cost and the sizes of the
 # MEMMAE-only image. Writes everything under out/embedded/.
+# `embedded/check.sh f32-filters` does the same for the single-precision
+# banks (both sides built with that feature), under out/embedded-f32-filters/.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(dirname "$here")
-out="$root/out/embedded"
+features=${1:-}
+out="$root/out/embedded${features:+-$features}"
 elf="$here/target/thumbv7em-none-eabihf/release"
 mkdir -p "$out"
 
@@ -25,12 +28,12 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
     fi
 fi
 
-(cd "$here" && cargo build --release --locked --quiet)
+(cd "$here" && cargo build --release --locked --quiet ${features:+--features "$features"})
 timeout 300 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic \
     -semihosting-config enable=on,target=native -icount shift=0 \
     -kernel "$elf/replay" >"$out/target.txt" ||
     { echo "embedded: the firmware failed on QEMU:" >&2; cat "$out/target.txt" >&2; exit 1; }
-(cd "$root" && cargo run --release --locked --quiet --example replay) >"$out/host.txt"
+(cd "$root" && cargo run --release --locked --quiet --example replay ${features:+--features "$features"}) >"$out/host.txt"
 grep -E '^(replay|event|steps|checksum) ' "$out/target.txt" >"$out/target-replay.txt"
 if ! cmp -s "$out/target-replay.txt" "$out/host.txt"; then
     echo "embedded: the Cortex-M4F and the host differ:" >&2

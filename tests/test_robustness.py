@@ -235,6 +235,17 @@ def test_resume_refuses_other_parameters(tmp_path: Path) -> None:
         on_chunk=seen.append,
     )
     assert seen == []
+    # chunks computed by a build with the other filter scalar are not mixed in
+    import json
+
+    import memmae
+
+    params = json.loads((tmp_path / "campaign.json").read_text())
+    other = "f32" if memmae.FILTER_SCALAR == "f64" else "f64"
+    params["filter_scalar"] = other
+    (tmp_path / "campaign.json").write_text(json.dumps(params))
+    with pytest.raises(InputError, match=f"filter_scalar = {other}, not {memmae.FILTER_SCALAR}"):
+        campaign.run(3, seed=3, methods=("memmae",), workers=1, out=tmp_path, chunk=2, resume=True)
     (tmp_path / "campaign.json").unlink()
     with pytest.raises(InputError, match="no campaign.json"):
         campaign.run(3, seed=3, methods=("memmae",), workers=1, out=tmp_path, chunk=2, resume=True)

@@ -18,8 +18,12 @@ from .simulation import SimRun, Simulator, simulate
 from .telemetry import Telemetry, iter_telemetry, read_telemetry
 
 __version__: str = _core.__version__
+#: The cause banks' scalar: "f64", or "f32" in a build with the Rust
+#: feature ``f32-filters`` (see the embedded docs).
+FILTER_SCALAR: str = _core.FILTER_SCALAR
 
 __all__ = [
+    "FILTER_SCALAR",
     "SCENARIOS",
     "ColumnMap",
     "ConfigError",

@@ -7,6 +7,7 @@ import numpy.typing as npt
 from typing_extensions import disjoint_base
 
 __version__: str
+FILTER_SCALAR: str
 
 @final
 class Spacecraft:

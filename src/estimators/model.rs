@@ -30,7 +30,8 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
-use crate::models::wheel::{friction_parts, motor_torque};
+#[cfg(not(feature = "f32-filters"))]
+use crate::models::wheel::{commanded_current, friction_parts, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -146,17 +147,26 @@ impl<const N: usize> FilterModel<'_, N> {
                     Hypothesis::NoFault => {}
                 }
             }
-            // the wheel model is evaluated in f64 (its transcendental
-            // functions are a few per wheel; the filter's algebra is in Real)
-            let (w, ui) = (wide(w), wide(u[i]));
+            #[cfg(not(feature = "f32-filters"))]
             let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
-            d_theta[i] = real(match (delivered, cause) {
+            #[cfg(not(feature = "f32-filters"))]
+            let (motor, gain) = (motor_torque(p, &h, u[i], w), commanded_current(p, u[i]));
+            // in single precision the wheel law is evaluated in f32 too
+            // (tanhf, expf): in f64 it was most of a flagged step's cost
+            #[cfg(feature = "f32-filters")]
+            let (f, df, sign) = real::friction_parts(p, h.viscous, h.coulomb, w, eps);
+            #[cfg(feature = "f32-filters")]
+            let (motor, gain) = real::motor_torque(p, &h, u[i], w);
+            d_theta[i] = match (delivered, cause) {
                 (Some(_), _) => 1.0,
-                (None, Some(c)) => c.torque_derivative(p, ui, w, sign),
+                (None, Some(Cause::MotorConstant)) => real(p.motor_constant) * gain,
+                (None, Some(Cause::Viscous)) => -w,
+                (None, Some(Cause::Coulomb)) => -sign,
+                (None, Some(Cause::Bias)) => 1.0,
                 (None, None) => 0.0,
-            });
-            tau[i] = real(delivered.unwrap_or_else(|| motor_torque(p, &h, ui, w)) - f);
-            d_speed[i] = real(-df);
+            };
+            tau[i] = delivered.map_or(motor, real) - f;
+            d_speed[i] = -df;
         }
         (tau, d_speed, d_theta)
     }

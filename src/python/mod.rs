@@ -98,6 +98,15 @@ fn quaternions(q: &numpy::PyReadonlyArray2<'_, f64>) -> PyResult<Vec<crate::math
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // the cause banks' scalar this extension was built with (`f32-filters`)
+    m.add(
+        "FILTER_SCALAR",
+        if cfg!(feature = "f32-filters") {
+            "f32"
+        } else {
+            "f64"
+        },
+    )?;
     m.add_function(wrap_pyfunction!(euler321_deg, m)?)?;
     m.add_function(wrap_pyfunction!(quat_from_euler_deg, m)?)?;
     m.add_function(wrap_pyfunction!(angle_between_deg, m)?)?;

@@ -89,7 +89,7 @@ PARAMETERS = "campaign.json"
 def _parameters(
     runs: int, seed: int, methods: tuple[str, ...], chunk: int, fdir: bool
 ) -> dict[str, Any]:
-    from .. import __version__
+    from .. import FILTER_SCALAR, __version__
 
     return {
         "runs": runs,
@@ -98,6 +98,7 @@ def _parameters(
         "chunk": chunk,
         "fdir": fdir,
         "memmae_version": __version__,
+        "filter_scalar": FILTER_SCALAR,
     }
 
 
@@ -118,9 +119,10 @@ def _check_resume(out: Path, params: dict[str, Any]) -> None:
     except (OSError, ValueError) as e:
         raise InputError(f"--resume: {path} cannot be read ({e})") from None
     for key, value in params.items():
-        if recorded.get(key) != value:
+        # campaigns recorded before the key existed were all f64
+        was = recorded.get(key, "f64" if key == "filter_scalar" else None)
+        if was != value:
             shown = ",".join(value) if isinstance(value, list) else value
-            was = recorded.get(key)
             was = ",".join(was) if isinstance(was, list) else was
             raise InputError(
                 f"--resume: {out} holds a campaign with {key} = {was}, not {shown}; "
