@@ -689,14 +689,14 @@ impl WheelDetector {
                 self.held = false;
                 self.quiet = 0;
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
-                self.fit(mid, u, e, dt, eps);
+                self.fit(mid, u, e, dt, sign);
                 self.cap();
                 return Ok(Transition::Flagged);
             }
             return Ok(Transition::None);
         }
         if evidence {
-            self.fit(mid, u, e, dt, eps);
+            self.fit(mid, u, e, dt, sign);
             self.cap();
             self.quiet = 0;
             for f in &mut self.fits {
@@ -713,7 +713,7 @@ impl WheelDetector {
         self.quiet = self.quiet.saturating_add(1);
         let plausible = self.plausible(cfg);
         let bound = (self.threshold + cfg.clear_margin) * self.floor;
-        let basis = Self::basis(mid, u, dt, eps);
+        let basis = Self::basis(mid, u, dt, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
             if !plausible.contains_index(k) || f.ruled_out {
                 continue;
@@ -803,18 +803,14 @@ impl WheelDetector {
     }
 
     /// Each cause's fault signature per unit parameter over one sample,
-    /// N m s (in `Cause::ALL` order: `K`, `b`, `c`, bias).
-    fn basis(mid: f64, u: f64, dt: f64, eps: f64) -> [f64; CAUSE_COUNT] {
-        [
-            u * dt,
-            mid * dt,
-            crate::math::smooth_sign(mid, eps) * dt,
-            dt,
-        ]
+    /// N m s (in `Cause::ALL` order: `K`, `b`, `c`, bias); `sign` is the
+    /// residual's smooth sign of the mid-sample speed (already evaluated).
+    fn basis(mid: f64, u: f64, dt: f64, sign: f64) -> [f64; CAUSE_COUNT] {
+        [u * dt, mid * dt, sign * dt, dt]
     }
 
-    fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, eps: f64) {
-        let basis = Self::basis(mid, u, dt, eps);
+    fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, sign: f64) {
+        let basis = Self::basis(mid, u, dt, sign);
         for (f, phi) in self.fits.iter_mut().zip(basis) {
             f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
             f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;

@@ -333,6 +333,9 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     /// the filter's measurement log-likelihoods since the flag, discounted
     /// with memory `evidence_memory` (see [`Self::weighed`]).
     evidence: [[f64; BANK_SIZE]; N],
+    /// The evidence discount `exp(-dt / evidence_memory)` for the last `dt`
+    /// (`[dt, discount]`; an `exp` per step saved at a steady rate).
+    discount: [f64; 2],
     screen: Screen<OS>,
     last_t: Option<f64>,
     last_cmd: SVector<f64, N>,
@@ -380,6 +383,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             episode: [Excitation::default(); N],
             challenger: [None; N],
             evidence: [[0.0; BANK_SIZE]; N],
+            discount: [f64::NAN; 2],
             last_t: None,
             last_cmd: SVector::zeros(),
             excitation: [[0.0; 2]; N],
@@ -478,12 +482,14 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let mut p = [0.0; BANK_SIZE];
         let mut sum = 0.0;
         for k in 0..BANK_SIZE {
-            p[k] = libm::exp(ev[k] - max);
+            // the evidence and the size prior in one exp
+            let mut lp = ev[k] - max;
             if let Hypothesis::Cause { wheel, cause } = bank.hypotheses()[k] {
                 let d = (bank.parameter(k) - cause.nominal(&self.sc.wheels()[wheel]))
                     / self.cfg.size_prior[cause.index()];
-                p[k] *= libm::exp(-0.5 * d * d);
+                lp -= 0.5 * d * d;
             }
+            p[k] = libm::exp(lp);
             sum += p[k];
         }
         for v in &mut p {
@@ -666,7 +672,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let believed = self.believed_health();
         let u = self.last_cmd;
         let mut ekf_steps = 0;
-        let keep = libm::exp(-dt / self.cfg.evidence_memory);
+        if self.discount[0] != dt {
+            self.discount = [dt, libm::exp(-dt / self.cfg.evidence_memory)];
+        }
+        let keep = self.discount[1];
         for (i, (bank, &on)) in self.banks.iter_mut().zip(&self.running).enumerate() {
             if !on {
                 continue;

@@ -124,6 +124,7 @@ impl<const N: usize> FilterModel<'_, N> {
         u: &SVector<Real, N>,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
         let sc = self.sc;
+        #[cfg(not(feature = "f32-filters"))]
         let eps = sc.sign_eps();
         let target = self.hypothesis.wheel();
         let mut tau = SVector::<Real, N>::zeros();
@@ -154,12 +155,18 @@ impl<const N: usize> FilterModel<'_, N> {
             // in single precision the wheel law is evaluated in f32 too
             // (tanhf, expf): in f64 it was most of a flagged step's cost
             #[cfg(feature = "f32-filters")]
-            let (f, df, sign) = real::friction_parts(p, h.viscous, h.coulomb, w, eps);
+            let fc = sc.filter_constants();
             #[cfg(feature = "f32-filters")]
-            let (motor, gain) = real::motor_torque(p, &h, u[i], w);
+            let (f, df, sign) =
+                real::friction_parts(&fc.wheels[i], h.viscous, h.coulomb, w, fc.sign_eps);
+            #[cfg(feature = "f32-filters")]
+            let (motor, gain) = real::motor_torque(&fc.wheels[i], &h, u[i], w);
             d_theta[i] = match (delivered, cause) {
                 (Some(_), _) => 1.0,
+                #[cfg(not(feature = "f32-filters"))]
                 (None, Some(Cause::MotorConstant)) => real(p.motor_constant) * gain,
+                #[cfg(feature = "f32-filters")]
+                (None, Some(Cause::MotorConstant)) => fc.wheels[i][2] * gain,
                 (None, Some(Cause::Viscous)) => -w,
                 (None, Some(Cause::Coulomb)) => -sign,
                 (None, Some(Cause::Bias)) => 1.0,
@@ -192,26 +199,45 @@ impl<const N: usize> FilterModel<'_, N> {
     ) -> SVector<Real, SS> {
         let w = Vector3::new(x[0], x[1], x[2]);
         // body_acceleration's operations, in Real
-        let sc = self.sc;
-        let axes: SMatrix<Real, 3, N> = sc.axes().cast();
+        let c = self.constants();
         let h = self.momentum(&w, speed);
-        let dw =
-            sc.body_inertia_inv().cast::<Real>() * (Vector3::zeros() - w.cross(&h) - axes * tau);
+        let dw = c.body_inertia_inv * (Vector3::zeros() - w.cross(&h) - c.axes * tau);
         let mut f = SVector::<Real, SS>::zeros();
         f.fixed_rows_mut::<3>(0).copy_from(&dw);
         for i in 0..N {
-            let p = &sc.wheels()[i];
-            f[3 + i] = tau[i] / real(p.inertia) - p.axis.cast::<Real>().dot(&dw);
+            f[3 + i] = tau[i] / c.wheel_inertias[i] - c.axes.column(i).dot(&dw);
         }
         f
     }
 
     /// `H = J ω + A (Js ∘ W)` ([`Spacecraft::momentum`]'s operations, in Real).
     fn momentum(&self, w: &Vector3<Real>, speed: &SVector<Real, N>) -> Vector3<Real> {
+        let c = self.constants();
+        c.inertia * w + c.axes * c.wheel_inertias.component_mul(speed)
+    }
+
+    /// The spacecraft constants in the filters' scalar: the spacecraft's
+    /// own in `f64`, its copy rounded once in `f32` builds.
+    #[inline]
+    fn constants(&self) -> Constants<'_, N> {
         let sc = self.sc;
-        let axes: SMatrix<Real, 3, N> = sc.axes().cast();
-        let js: SVector<Real, N> = sc.wheel_inertias().cast();
-        sc.inertia().cast::<Real>() * w + axes * js.component_mul(speed)
+        #[cfg(not(feature = "f32-filters"))]
+        return Constants {
+            inertia: sc.inertia(),
+            body_inertia_inv: sc.body_inertia_inv(),
+            axes: sc.axes(),
+            wheel_inertias: sc.wheel_inertias(),
+        };
+        #[cfg(feature = "f32-filters")]
+        {
+            let c = sc.filter_constants();
+            Constants {
+                inertia: &c.inertia,
+                body_inertia_inv: &c.body_inertia_inv,
+                axes: &c.axes,
+                wheel_inertias: c.wheel_inertias,
+            }
+        }
     }
 
     /// Analytic Jacobian `∂f/∂x` of [`Self::derivative`].
@@ -234,33 +260,31 @@ impl<const N: usize> FilterModel<'_, N> {
         d_speed: &SVector<Real, N>,
         d_theta: &SVector<Real, N>,
     ) -> SMatrix<Real, SS, SS> {
-        let sc = self.sc;
         let w = Vector3::new(x[0], x[1], x[2]);
         let h = self.momentum(&w, speed);
-        let jbi: Matrix3<Real> = sc.body_inertia_inv().cast();
+        let c = self.constants();
+        let jbi = c.body_inertia_inv;
         let wx = skew(&w);
         // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
-        let dw_dw = jbi * (skew(&h) - wx * sc.inertia().cast::<Real>());
+        let dw_dw = jbi * (skew(&h) - wx * c.inertia);
         let mut a = SMatrix::<Real, SS, SS>::zeros();
         a.fixed_view_mut::<3, 3>(0, 0).copy_from(&dw_dw);
         // ∂(dω)/∂W_i = J_b⁻¹ (−[ω×] a_i Js_i − a_i ∂τ_i/∂W_i)
         let mut dw_dspeed = [Vector3::zeros(); N];
         for (i, col) in dw_dspeed.iter_mut().enumerate() {
-            let p = &sc.wheels()[i];
-            let axis: Vector3<Real> = p.axis.cast();
-            *col = jbi * (-(wx * axis) * real(p.inertia) - axis * d_speed[i]);
+            let axis = c.axes.column(i);
+            *col = jbi * (-(wx * axis) * c.wheel_inertias[i] - axis * d_speed[i]);
             a.fixed_view_mut::<3, 1>(0, 3 + i).copy_from(col);
         }
         // ∂(dω)/∂θ = −J_b⁻¹ a_j ∂τ_j/∂θ
         let mut dw_dtheta = Vector3::zeros();
         for i in 0..N {
-            dw_dtheta -= jbi * sc.wheels()[i].axis.cast::<Real>() * d_theta[i];
+            dw_dtheta -= jbi * c.axes.column(i) * d_theta[i];
         }
         a.fixed_view_mut::<3, 1>(0, N + 3).copy_from(&dw_dtheta);
         // dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt
         for i in 0..N {
-            let p = &sc.wheels()[i];
-            let (axis, js) = (p.axis.cast::<Real>(), real(p.inertia));
+            let (axis, js) = (c.axes.column(i), c.wheel_inertias[i]);
             for c in 0..3 {
                 a[(3 + i, c)] = -axis.dot(&dw_dw.column(c).into_owned());
             }
@@ -294,8 +318,9 @@ impl<const N: usize> FilterModel<'_, N> {
         // what one RK4 step (and the second-order F) of a 0.1 s sample can
         // follow; such a sample is integrated linearly implicitly
         let mut pole: Real = 0.0;
-        for (i, p) in self.sc.wheels().iter().enumerate() {
-            pole = pole.max(real::abs(d_speed[i]) / real(p.inertia));
+        let js = self.constants().wheel_inertias;
+        for i in 0..N {
+            pole = pole.max(real::abs(d_speed[i]) / js[i]);
         }
         if pole * dt > STIFF_STEP {
             return self.propagate_stiff(x, u, dt);
@@ -400,6 +425,14 @@ impl<const N: usize> FilterModel<'_, N> {
 const LINEAR_STRIBECK: f64 = 3.0;
 /// Sign widths beyond which the smooth sign is saturated (`tanh(20)`).
 const LINEAR_SIGN: f64 = 20.0;
+
+/// See [`FilterModel::constants`].
+struct Constants<'a, const N: usize> {
+    inertia: &'a Matrix3<Real>,
+    body_inertia_inv: &'a Matrix3<Real>,
+    axes: &'a SMatrix<Real, 3, N>,
+    wheel_inertias: SVector<Real, N>,
+}
 
 /// A state's wheel speeds, the wheel torques there and their derivatives
 /// by speed and by the augmented parameter.

@@ -79,6 +79,58 @@ pub fn wide(x: Real) -> f64 {
 #[allow(clippy::unnecessary_cast)]
 pub const EPSILON: f64 = Real::EPSILON as f64;
 
+/// The spacecraft constants the filters' model reads, rounded to `f32`
+/// once when the spacecraft is built ([`Spacecraft::filter_constants`](crate::models::Spacecraft::filter_constants))
+/// instead of on every evaluation (a conversion is a software routine on a
+/// processor without a double-precision FPU).
+#[cfg(feature = "f32-filters")]
+#[derive(Debug, Clone, PartialEq)]
+pub struct FilterConstants<const N: usize> {
+    /// `J`.
+    pub inertia: nalgebra::Matrix3<Real>,
+    /// `J_b⁻¹`.
+    pub body_inertia_inv: nalgebra::Matrix3<Real>,
+    /// Spin axes, one column per wheel.
+    pub axes: nalgebra::SMatrix<Real, 3, N>,
+    /// Rotor inertias `Js`.
+    pub wheel_inertias: nalgebra::SVector<Real, N>,
+    /// Per wheel: `[d, ws, K, i_max, W_max]` (Stribeck excess, Stribeck
+    /// speed, motor constant, current limit, speed limit).
+    pub wheels: [[Real; 5]; N],
+    /// The smooth sign's width `W_eps`.
+    pub sign_eps: Real,
+}
+
+#[cfg(feature = "f32-filters")]
+impl<const N: usize> FilterConstants<N> {
+    /// Rounds the spacecraft's constants.
+    pub fn new(
+        inertia: &nalgebra::Matrix3<f64>,
+        body_inertia_inv: &nalgebra::Matrix3<f64>,
+        wheels: &[crate::models::WheelParams; N],
+        sign_eps: f64,
+    ) -> Self {
+        Self {
+            inertia: inertia.cast(),
+            body_inertia_inv: body_inertia_inv.cast(),
+            axes: nalgebra::SMatrix::from_fn(|r, c| wheels[c].axis[r] as Real),
+            wheel_inertias: nalgebra::SVector::from_fn(|i, _| wheels[i].inertia as Real),
+            wheels: core::array::from_fn(|i| {
+                let p = &wheels[i];
+                [
+                    p.stribeck,
+                    p.stribeck_speed,
+                    p.motor_constant,
+                    p.max_current,
+                    p.max_speed,
+                ]
+                .map(|v| v as Real)
+            }),
+            sign_eps: sign_eps as Real,
+        }
+    }
+}
+
 /// The wheel law of [`crate::models::wheel`] in `f32` (the filters' model
 /// in a single-precision build): the same operations on the parameters
 /// rounded to `f32`. Tested against the `f64` law.
@@ -86,25 +138,25 @@ pub const EPSILON: f64 = Real::EPSILON as f64;
 mod wheel_f32 {
     use super::Real;
     use crate::models::wheel::STRIBECK_CUTOFF;
-    use crate::models::{WheelHealth, WheelParams};
+    use crate::models::WheelHealth;
 
     /// [`crate::models::wheel::friction_parts`]: friction, its derivative
     /// by the speed, and the smooth sign.
     pub fn friction_parts(
-        p: &WheelParams,
+        c: &[Real; 5],
         viscous: f64,
         coulomb: f64,
         speed: Real,
-        sign_eps: f64,
+        eps: Real,
     ) -> (Real, Real, Real) {
-        let (viscous, coulomb, eps) = (viscous as Real, coulomb as Real, sign_eps as Real);
-        let ws = p.stribeck_speed as Real;
+        let (viscous, coulomb) = (viscous as Real, coulomb as Real);
+        let ws = c[1];
         let s = libm::tanhf(speed / eps);
         let x = speed / ws;
         let stribeck = if x * x > STRIBECK_CUTOFF as Real {
             0.0
         } else {
-            p.stribeck as Real * libm::expf(-x * x)
+            c[0] * libm::expf(-x * x)
         };
         let f = viscous * speed + s * (coulomb + stribeck);
         let ds = (1.0 - s * s) / eps;
@@ -115,19 +167,18 @@ mod wheel_f32 {
     /// [`crate::models::wheel::motor_torque`] and the commanded current
     /// (the motor constant's sensitivity, `∂τ/∂K = K_nom i`).
     pub fn motor_torque(
-        p: &WheelParams,
+        c: &[Real; 5],
         h: &WheelHealth,
         torque_cmd: Real,
         speed: Real,
     ) -> (Real, Real) {
-        let k = p.motor_constant as Real;
-        let i_max = p.max_current as Real;
+        let (k, i_max) = (c[2], c[3]);
         let current = (torque_cmd / k).clamp(-i_max, i_max);
         if h.dead {
             return (0.0, current);
         }
         let tau = h.motor_scale as Real * k * current + h.bias as Real;
-        if libm::fabsf(speed) >= p.max_speed as Real && tau * speed > 0.0 {
+        if libm::fabsf(speed) >= c[4] && tau * speed > 0.0 {
             (0.0, current)
         } else {
             (tau, current)
@@ -138,19 +189,31 @@ mod wheel_f32 {
     mod tests {
         use crate::models::wheel as law;
         use crate::models::{WheelHealth, WheelParams};
-        use nalgebra::Vector3;
+        use nalgebra::{Matrix3, Vector3};
 
         #[test]
         fn the_f32_wheel_law_matches_the_f64_one() {
             let p = WheelParams::reference(Vector3::x());
             let eps = 0.05;
+            let fc = super::super::FilterConstants::<1>::new(
+                &Matrix3::identity(),
+                &Matrix3::identity(),
+                &[p],
+                eps,
+            );
+            let c = &fc.wheels[0];
             let scale = p.coulomb + p.stribeck;
             for &w in &[
                 -400.0, -30.0, -4.0, -0.3, -0.02, 0.0, 0.01, 0.07, 2.0, 9.0, 250.0, 600.0,
             ] {
                 let (f, df, s) = law::friction_parts(&p, 2.0 * p.viscous, 0.7 * p.coulomb, w, eps);
-                let (g, dg, t) =
-                    super::friction_parts(&p, 2.0 * p.viscous, 0.7 * p.coulomb, w as f32, eps);
+                let (g, dg, t) = super::friction_parts(
+                    c,
+                    2.0 * p.viscous,
+                    0.7 * p.coulomb,
+                    w as f32,
+                    fc.sign_eps,
+                );
                 let tol = 1e-6 * (scale + 2.0 * p.viscous * f64::abs(w));
                 assert!(
                     (f - f64::from(g)).abs() < tol,
@@ -166,7 +229,7 @@ mod wheel_f32 {
                     h.motor_scale = 0.6;
                     h.bias = 1e-3;
                     let m = law::motor_torque(&p, &h, u, w);
-                    let (n, i) = super::motor_torque(&p, &h, u as f32, w as f32);
+                    let (n, i) = super::motor_torque(c, &h, u as f32, w as f32);
                     assert!(
                         (m - f64::from(n)).abs() < 1e-7 * (1.0 + m.abs()),
                         "motor at {u}, {w}"

@@ -144,6 +144,9 @@ pub struct Spacecraft<const N: usize> {
     axes: SMatrix<f64, 3, N>,
     body_inertia_inv: Matrix3<f64>,
     distribution: SMatrix<f64, N, 3>,
+    /// The filters' copy of the constants in single precision.
+    #[cfg(feature = "f32-filters")]
+    filter: crate::estimators::real::FilterConstants<N>,
 }
 
 impl<const N: usize> Spacecraft<N> {
@@ -216,14 +219,28 @@ impl<const N: usize> Spacecraft<N> {
                 reason: "must exceed the wheels' spin inertia about their axes",
             });
         };
+        let body_inertia_inv = chol.inverse();
         Ok(Self {
+            #[cfg(feature = "f32-filters")]
+            filter: crate::estimators::real::FilterConstants::new(
+                &inertia,
+                &body_inertia_inv,
+                &wheels,
+                sign_eps,
+            ),
             inertia,
             wheels,
             sign_eps,
             axes,
-            body_inertia_inv: chol.inverse(),
+            body_inertia_inv,
             distribution: axes.transpose() * aat_inv,
         })
+    }
+
+    /// The filters' single-precision copy of the constants.
+    #[cfg(feature = "f32-filters")]
+    pub fn filter_constants(&self) -> &crate::estimators::real::FilterConstants<N> {
+        &self.filter
     }
 
     /// Total inertia `J`, kg m².
