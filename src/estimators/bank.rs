@@ -252,8 +252,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             q[SS - 1] = self.q_parameter[k];
             f.predict_augmented(xn, &fm, &q);
             if let Some(z) = &z {
-                let inn = f.update_leading(z, &r_diag)?;
-                self.log_likelihood[k] = inn.log_likelihood;
+                self.log_likelihood[k] = f.update_leading_likelihood(z, &r_diag)?;
             }
             let theta = self.hypotheses[k].clamp_parameter(wide(f.x[SS - 1]));
             f.x[SS - 1] = real(theta);

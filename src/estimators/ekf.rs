@@ -148,6 +148,21 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         for i in 0..OS {
             covariance[(i, i)] += r[i];
         }
+        let log_likelihood = self.update_leading_likelihood(z, r)?;
+        Ok(Innovation {
+            residual,
+            covariance,
+            log_likelihood,
+        })
+    }
+
+    /// [`Self::update_leading`] returning only the log-likelihood (what a
+    /// bank needs): the same update without copying out `r` and `S`.
+    pub fn update_leading_likelihood(
+        &mut self,
+        z: &SVector<Real, OS>,
+        r: &SVector<Real, OS>,
+    ) -> Result<Real> {
         let mut quadratic = 0.0;
         let mut det = LogDet::default();
         for i in 0..OS {
@@ -173,11 +188,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
             det = det.push(s);
         }
         self.check_finite()?;
-        Ok(Innovation {
-            residual,
-            covariance,
-            log_likelihood: -0.5 * (quadratic + det.ln() + OS as Real * LN_2PI),
-        })
+        Ok(-0.5 * (quadratic + det.ln() + OS as Real * LN_2PI))
     }
 
     fn check_finite(&self) -> Result<()> {

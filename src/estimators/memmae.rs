@@ -34,6 +34,7 @@ use nalgebra::{SMatrix, SVector, Vector3};
 use super::bank::{Bank, BankConfig};
 use super::detector::{DetectorConfig, Transition, WheelDetector};
 use super::model::{assert_obs, assert_sizes, Hypothesis};
+use super::real;
 use super::report::{
     typed_inputs, CauseSet, Decision, Diagnoser, Diagnosis, EventKind, Report, WheelState,
     BANK_SIZE, MAX_WHEELS,
@@ -233,6 +234,9 @@ pub const SHOWS_CLEARLY: f64 = 3.0;
 /// neither narrows nor widens (it is adopted on a sample showing the
 /// fault), s.
 pub const CHANGE_CONFIRM_S: f64 = 1.0;
+
+/// `√3` (what `libm::sqrt(3.0)` returns, correctly rounded).
+const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
 /// Default [`MemmaeConfig::evidence_memory`], s.
 pub const EVIDENCE_MEMORY_S: f64 = 30.0;
@@ -489,7 +493,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                     / self.cfg.size_prior[cause.index()];
                 lp -= 0.5 * d * d;
             }
-            p[k] = libm::exp(lp);
+            // in the filters' scalar: a weight needs no more digits than
+            // the filters' likelihoods it weighs (f64 by default)
+            p[k] = real::wide(real::exp(real::real(lp)));
             sum += p[k];
         }
         for v in &mut p {
@@ -516,7 +522,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         if err == 0.0 {
             0.0
         } else if slope > 0.0 {
-            err / slope / libm::sqrt(3.0)
+            err / slope / SQRT_3
         } else {
             f64::INFINITY
         }
@@ -878,7 +884,12 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             n_banks += 1;
         }
         if n_banks > 0 {
-            let f = fused / n_banks as f64;
+            // one bank (the common case): dividing by 1 is the identity
+            let f = if n_banks == 1 {
+                fused
+            } else {
+                fused / n_banks as f64
+            };
             self.report.set_fused(f.iter().copied());
         } else {
             self.report.set_fused(z.iter().copied());
