@@ -235,6 +235,25 @@ pub const SHOWS_CLEARLY: f64 = 3.0;
 /// fault), s.
 pub const CHANGE_CONFIRM_S: f64 = 1.0;
 
+/// Probabilities from log-weights, normalized by the largest (not by a
+/// part of them, such as the evidence alone), so the best weighs 1 and the
+/// sum cannot underflow even when every log-weight is far below zero (every
+/// cause needing an implausible size). The exponentials are in the filters'
+/// scalar: a weight needs no more digits than the likelihoods it weighs.
+fn normalized_weights<const H: usize>(lp: &[f64; H]) -> [f64; H] {
+    let max = lp.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut p = [0.0; H];
+    let mut sum = 0.0;
+    for k in 0..H {
+        p[k] = real::wide(real::exp(real::real(lp[k] - max)));
+        sum += p[k];
+    }
+    for v in &mut p {
+        *v /= sum;
+    }
+    p
+}
+
 /// `√3` (what `libm::sqrt(3.0)` returns, correctly rounded).
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
@@ -482,26 +501,16 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         // and more Coulomb friction while command and speed share a sign)
         // take turns; their evidence summed over the episode tells them apart
         let ev = &self.evidence[wheel];
-        let max = ev.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut p = [0.0; BANK_SIZE];
-        let mut sum = 0.0;
-        for k in 0..BANK_SIZE {
-            // the evidence and the size prior in one exp
-            let mut lp = ev[k] - max;
+        // log-weights: the evidence plus the size prior
+        let mut lp = *ev;
+        for (k, l) in lp.iter_mut().enumerate() {
             if let Hypothesis::Cause { wheel, cause } = bank.hypotheses()[k] {
                 let d = (bank.parameter(k) - cause.nominal(&self.sc.wheels()[wheel]))
                     / self.cfg.size_prior[cause.index()];
-                lp -= 0.5 * d * d;
+                *l -= 0.5 * d * d;
             }
-            // in the filters' scalar: a weight needs no more digits than
-            // the filters' likelihoods it weighs (f64 by default)
-            p[k] = real::wide(real::exp(real::real(lp)));
-            sum += p[k];
         }
-        for v in &mut p {
-            *v /= sum;
-        }
-        p
+        normalized_weights(&lp)
     }
 
     /// The part of a parameter's uncertainty the filter does not know: the
@@ -993,6 +1002,24 @@ mod tests {
             .iter()
             .flatten()
             .all(|v| !v));
+    }
+
+    #[test]
+    fn weights_stay_finite_when_every_hypothesis_is_implausible() {
+        // log-weights all far below zero: normalizing by a part of them
+        // (the evidence without the size prior) left exp(-1000) = 0 for
+        // every one and 0 / 0 probabilities
+        let lp = [-1000.0, -5000.0, -1002.0, -3000.0, -1000.5];
+        let naive: f64 = lp.iter().map(|v| libm::exp(*v)).sum();
+        assert_eq!(naive, 0.0);
+        let p = normalized_weights(&lp);
+        assert!(p.iter().all(|v| v.is_finite() && *v >= 0.0), "{p:?}");
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-6);
+        // the same ratios as exp of the differences
+        let tol = 1e-12_f64.max(8.0 * real::EPSILON);
+        assert!((p[2] / p[0] - libm::exp(-2.0)).abs() < tol);
+        assert!((p[4] / p[0] - libm::exp(-0.5)).abs() < tol);
+        assert_eq!(p[1], 0.0);
     }
 
     #[test]
