@@ -31,7 +31,7 @@ use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
 #[cfg(not(feature = "f32-filters"))]
-use crate::models::wheel::{commanded_current, friction_parts, motor_torque};
+use crate::models::wheel::{friction_parts, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -151,25 +151,24 @@ impl<const N: usize> FilterModel<'_, N> {
             #[cfg(not(feature = "f32-filters"))]
             let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
             #[cfg(not(feature = "f32-filters"))]
-            let (motor, gain) = (motor_torque(p, &h, u[i], w), commanded_current(p, u[i]));
+            let motor = motor_torque(p, &h, u[i], w);
+            #[cfg(not(feature = "f32-filters"))]
+            let d_cause = |c: Cause| c.torque_derivative(p, u[i], w, sign);
             // in single precision the wheel law is evaluated in f32 too
             // (tanhf, expf): in f64 it was most of a flagged step's cost
             #[cfg(feature = "f32-filters")]
-            let fc = sc.filter_constants();
+            let fc = &sc.filter_constants().wheels[i];
             #[cfg(feature = "f32-filters")]
-            let (f, df, sign) =
-                real::friction_parts(&fc.wheels[i], h.viscous, h.coulomb, w, fc.sign_eps);
+            let eps = sc.filter_constants().sign_eps;
             #[cfg(feature = "f32-filters")]
-            let (motor, gain) = real::motor_torque(&fc.wheels[i], &h, u[i], w);
+            let (f, df, sign) = real::friction_parts(fc, h.viscous, h.coulomb, w, eps);
+            #[cfg(feature = "f32-filters")]
+            let motor = real::motor_torque(fc, &h, u[i], w);
+            #[cfg(feature = "f32-filters")]
+            let d_cause = |c: Cause| real::torque_derivative(c, fc, u[i], w, sign);
             d_theta[i] = match (delivered, cause) {
                 (Some(_), _) => 1.0,
-                #[cfg(not(feature = "f32-filters"))]
-                (None, Some(Cause::MotorConstant)) => real(p.motor_constant) * gain,
-                #[cfg(feature = "f32-filters")]
-                (None, Some(Cause::MotorConstant)) => fc.wheels[i][2] * gain,
-                (None, Some(Cause::Viscous)) => -w,
-                (None, Some(Cause::Coulomb)) => -sign,
-                (None, Some(Cause::Bias)) => 1.0,
+                (None, Some(c)) => d_cause(c),
                 (None, None) => 0.0,
             };
             tau[i] = delivered.map_or(motor, real) - f;
@@ -409,12 +408,22 @@ impl<const N: usize> FilterModel<'_, N> {
         rate: &SVector<Real, SS>,
         dt: Real,
     ) -> bool {
+        #[cfg(not(feature = "f32-filters"))]
         let eps = self.sc.sign_eps();
-        self.sc.wheels().iter().enumerate().all(|(i, p)| {
+        (0..N).all(|i| {
             let reach = 1.5 * real::abs(rate[3 + i]) * dt;
             let w = real::abs(speed[i]);
-            let region = real((LINEAR_STRIBECK * p.stribeck_speed).max(LINEAR_SIGN * eps));
-            w - reach > region && w + reach < real(p.max_speed)
+            #[cfg(not(feature = "f32-filters"))]
+            let (region, max_speed) = {
+                let p = &self.sc.wheels()[i];
+                (linear_region(p, eps), p.max_speed)
+            };
+            #[cfg(feature = "f32-filters")]
+            let (region, max_speed) = {
+                let c = self.sc.filter_constants();
+                (c.linear_region[i], c.wheels[i][4])
+            };
+            w - reach > region && w + reach < max_speed
         })
     }
 }
@@ -425,6 +434,12 @@ impl<const N: usize> FilterModel<'_, N> {
 const LINEAR_STRIBECK: f64 = 3.0;
 /// Sign widths beyond which the smooth sign is saturated (`tanh(20)`).
 const LINEAR_SIGN: f64 = 20.0;
+
+/// The speed beyond which wheel `p`'s torque is linear in its speed,
+/// `max(3 ws, 20 W_eps)`, rad/s.
+pub(crate) fn linear_region(p: &crate::models::WheelParams, sign_eps: f64) -> f64 {
+    (LINEAR_STRIBECK * p.stribeck_speed).max(LINEAR_SIGN * sign_eps)
+}
 
 /// See [`FilterModel::constants`].
 struct Constants<'a, const N: usize> {

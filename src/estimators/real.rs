@@ -97,6 +97,8 @@ pub struct FilterConstants<const N: usize> {
     /// Per wheel: `[d, ws, K, i_max, W_max]` (Stribeck excess, Stribeck
     /// speed, motor constant, current limit, speed limit).
     pub wheels: [[Real; 5]; N],
+    /// Per wheel, the speed beyond which its torque is linear in its speed.
+    pub linear_region: [Real; N],
     /// The smooth sign's width `W_eps`.
     pub sign_eps: Real,
 }
@@ -125,6 +127,9 @@ impl<const N: usize> FilterConstants<N> {
                     p.max_speed,
                 ]
                 .map(|v| v as Real)
+            }),
+            linear_region: core::array::from_fn(|i| {
+                super::model::linear_region(&wheels[i], sign_eps) as Real
             }),
             sign_eps: sign_eps as Real,
         }
@@ -164,24 +169,38 @@ mod wheel_f32 {
         (f, df, s)
     }
 
-    /// [`crate::models::wheel::motor_torque`] and the commanded current
-    /// (the motor constant's sensitivity, `∂τ/∂K = K_nom i`).
-    pub fn motor_torque(
+    /// [`crate::models::wheel::commanded_current`].
+    fn commanded_current(c: &[Real; 5], torque_cmd: Real) -> Real {
+        (torque_cmd / c[2]).clamp(-c[3], c[3])
+    }
+
+    /// [`crate::models::wheel::motor_torque`].
+    pub fn motor_torque(c: &[Real; 5], h: &WheelHealth, torque_cmd: Real, speed: Real) -> Real {
+        if h.dead {
+            return 0.0;
+        }
+        let tau = h.motor_scale as Real * c[2] * commanded_current(c, torque_cmd) + h.bias as Real;
+        if libm::fabsf(speed) >= c[4] && tau * speed > 0.0 {
+            0.0
+        } else {
+            tau
+        }
+    }
+
+    /// [`Cause::torque_derivative`](crate::models::Cause::torque_derivative).
+    pub fn torque_derivative(
+        cause: crate::models::Cause,
         c: &[Real; 5],
-        h: &WheelHealth,
         torque_cmd: Real,
         speed: Real,
-    ) -> (Real, Real) {
-        let (k, i_max) = (c[2], c[3]);
-        let current = (torque_cmd / k).clamp(-i_max, i_max);
-        if h.dead {
-            return (0.0, current);
-        }
-        let tau = h.motor_scale as Real * k * current + h.bias as Real;
-        if libm::fabsf(speed) >= c[4] && tau * speed > 0.0 {
-            (0.0, current)
-        } else {
-            (tau, current)
+        sign: Real,
+    ) -> Real {
+        use crate::models::Cause;
+        match cause {
+            Cause::MotorConstant => c[2] * commanded_current(c, torque_cmd),
+            Cause::Viscous => -speed,
+            Cause::Coulomb => -sign,
+            Cause::Bias => 1.0,
         }
     }
 
@@ -229,17 +248,23 @@ mod wheel_f32 {
                     h.motor_scale = 0.6;
                     h.bias = 1e-3;
                     let m = law::motor_torque(&p, &h, u, w);
-                    let (n, i) = super::motor_torque(c, &h, u as f32, w as f32);
+                    let n = super::motor_torque(c, &h, u as f32, w as f32);
                     assert!(
                         (m - f64::from(n)).abs() < 1e-7 * (1.0 + m.abs()),
                         "motor at {u}, {w}"
                     );
-                    let c = law::commanded_current(&p, u);
-                    assert!((c - f64::from(i)).abs() < 1e-6 * (1.0 + c.abs()));
+                    for cause in crate::models::Cause::ALL {
+                        let d = cause.torque_derivative(&p, u, w, s);
+                        let e = super::torque_derivative(cause, c, u as f32, w as f32, t);
+                        assert!(
+                            (d - f64::from(e)).abs() < 1e-6 * (1.0 + d.abs()),
+                            "{cause:?} at {u}, {w}"
+                        );
+                    }
                 }
             }
         }
     }
 }
 #[cfg(feature = "f32-filters")]
-pub use wheel_f32::{friction_parts, motor_torque};
+pub use wheel_f32::{friction_parts, motor_torque, torque_derivative};
