@@ -5,9 +5,10 @@
 //! processor whose FPU is single precision (the Cortex-M4F) every `f64`
 //! operation is a software routine of about a hundred instructions, and a
 //! bank step is some ten thousand of them. Step 1 (the detector) and
-//! everything outside the banks stay `f64` either way: the detector's
-//! residual differences wheel speeds of hundreds of rad/s and its CUSUM
-//! sums over hours. The banks' interfaces take and return `f64`, so the
+//! everything outside the banks stay `f64` either way (but for the
+//! exponentials of MEMMAE's decision weights, which are in this scalar):
+//! the detector's residual differences wheel speeds of hundreds of rad/s
+//! and its CUSUM sums over hours. The banks' interfaces take and return `f64`, so the
 //! feature changes no signature; how the single-precision build compares
 //! is measured in the project's benchmarks.
 
