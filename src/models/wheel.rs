@@ -20,7 +20,7 @@ pub fn friction_parts(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
-    let (f, s, stribeck) = friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps);
+    let (f, s, stribeck) = friction_terms(p, viscous, coulomb, speed, sign_eps);
     let ds = (1.0 - s * s) / sign_eps;
     let df = viscous
         + ds * (coulomb + stribeck)
@@ -28,11 +28,12 @@ pub fn friction_parts(
     (f, df, s)
 }
 
-/// The friction torque, the smooth sign and the Stribeck term, without the
-/// derivative (what [`friction_parts`] adds): the same numbers, fewer
-/// operations where the derivative is not needed.
+/// Friction torque, the smooth sign `s(W)` and the Stribeck excess
+/// `d exp(-(W/ws)^2)` it used, without the derivative (what
+/// [`friction_parts`] adds): the same numbers, fewer operations where the
+/// derivative is not needed (the detector's residual and calibration).
 #[inline]
-fn friction_sign_stribeck(
+pub fn friction_terms(
     p: &WheelParams,
     viscous: f64,
     coulomb: f64,
@@ -51,31 +52,6 @@ fn friction_sign_stribeck(
     (viscous * speed + s * (coulomb + stribeck), s, stribeck)
 }
 
-/// Friction torque, the smooth sign `s(W)` and the Stribeck excess
-/// `d exp(-(W/ws)^2)` it used (the detector's residual and calibration).
-pub fn friction_terms(
-    p: &WheelParams,
-    viscous: f64,
-    coulomb: f64,
-    speed: f64,
-    sign_eps: f64,
-) -> (f64, f64, f64) {
-    friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps)
-}
-
-/// Friction torque and the smooth sign `s(W)` it used, without the
-/// derivative (the detector's residual needs only these).
-pub fn friction_and_sign(
-    p: &WheelParams,
-    viscous: f64,
-    coulomb: f64,
-    speed: f64,
-    sign_eps: f64,
-) -> (f64, f64) {
-    let (f, s, _) = friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps);
-    (f, s)
-}
-
 /// Friction torque opposing the wheel's rotation, N m (paper eq. 5).
 pub fn friction_torque(
     p: &WheelParams,
@@ -84,7 +60,7 @@ pub fn friction_torque(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    friction_sign_stribeck(p, viscous, coulomb, speed, sign_eps).0
+    friction_terms(p, viscous, coulomb, speed, sign_eps).0
 }
 
 /// Derivative of [`friction_torque`] with respect to the wheel speed.
