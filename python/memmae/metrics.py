@@ -169,6 +169,28 @@ def _window(t: np.ndarray, fault: FaultSpec) -> np.ndarray:
     return (t >= fault.onset - 1e-9) & (t < end - 1e-9)
 
 
+def _impulses(
+    t: np.ndarray,
+    inside: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    sign_eps: float,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """On the fault's samples ``inside``: the sample interval, the true
+    speed, and the fault's impulse per sample (N m s)."""
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    w = np.asarray(speed, dtype=float)[inside]
+    f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
+    return dt, w, f
+
+
+def _noise_floor(wheel: Any, speed_noise: float) -> float:
+    """The noise floor ``sqrt(2) Js sigma_W`` of the integrated residual, N m s."""
+    return math.sqrt(2.0) * wheel.inertia * speed_noise
+
+
 def fault_torque(
     fault: FaultSpec, wheel: Any, sign_eps: float, speed: np.ndarray, cmd: np.ndarray
 ) -> np.ndarray:
@@ -235,11 +257,9 @@ def observability(
     everywhere), reported beside it as ``observability_literal``."""
     t = np.asarray(t, dtype=float)
     inside = _window(t, fault)
-    if inside.sum() < 1:
+    if not inside.any():
         return 0.0
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    w = np.asarray(speed, dtype=float)[inside]
-    f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
+    dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd)
     m = friction_error * np.abs(friction(wheel, sign_eps, w))
     if stiction:
         hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
@@ -250,7 +270,7 @@ def observability(
         # max over a < b of (S_b - S_a) with S the running sum of sign*f - m
         s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
         best = max(best, float(np.max(s - np.minimum.accumulate(s))))
-    return best / (math.sqrt(2.0) * wheel.inertia * speed_noise)
+    return best / _noise_floor(wheel, speed_noise)
 
 
 def ideal_delay(
@@ -275,10 +295,8 @@ def ideal_delay(
     inside = _window(t, fault)
     if not inside.any():
         return None
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    w = np.asarray(speed, dtype=float)[inside]
-    f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
-    floor = math.sqrt(2.0) * wheel.inertia * speed_noise
+    _, _, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd)
+    floor = _noise_floor(wheel, speed_noise)
     times = t[inside]
     # the fault acts over the sample interval ending at the next sample, so
     # the m-th interval's impulse is first seen at the sample times[m]
