@@ -199,7 +199,7 @@ impl<const N: usize> FilterModel<'_, N> {
         let w = Vector3::new(x[0], x[1], x[2]);
         // body_acceleration's operations, in Real
         let c = self.constants();
-        let h = self.momentum(&w, speed);
+        let h = c.momentum(&w, speed);
         let dw = c.body_inertia_inv * (Vector3::zeros() - w.cross(&h) - c.axes * tau);
         let mut f = SVector::<Real, SS>::zeros();
         f.fixed_rows_mut::<3>(0).copy_from(&dw);
@@ -207,12 +207,6 @@ impl<const N: usize> FilterModel<'_, N> {
             f[3 + i] = tau[i] / c.wheel_inertias[i] - c.axes.column(i).dot(&dw);
         }
         f
-    }
-
-    /// `H = J ω + A (Js ∘ W)` ([`Spacecraft::momentum`]'s operations, in Real).
-    fn momentum(&self, w: &Vector3<Real>, speed: &SVector<Real, N>) -> Vector3<Real> {
-        let c = self.constants();
-        c.inertia * w + c.axes * c.wheel_inertias.component_mul(speed)
     }
 
     /// The spacecraft constants in the filters' scalar: the spacecraft's
@@ -260,8 +254,8 @@ impl<const N: usize> FilterModel<'_, N> {
         d_theta: &SVector<Real, N>,
     ) -> SMatrix<Real, SS, SS> {
         let w = Vector3::new(x[0], x[1], x[2]);
-        let h = self.momentum(&w, speed);
         let c = self.constants();
+        let h = c.momentum(&w, speed);
         let jbi = c.body_inertia_inv;
         let wx = skew(&w);
         // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
@@ -447,6 +441,13 @@ struct Constants<'a, const N: usize> {
     body_inertia_inv: &'a Matrix3<Real>,
     axes: &'a SMatrix<Real, 3, N>,
     wheel_inertias: SVector<Real, N>,
+}
+
+impl<const N: usize> Constants<'_, N> {
+    /// `H = J ω + A (Js ∘ W)` ([`Spacecraft::momentum`]'s operations, in Real).
+    fn momentum(&self, w: &Vector3<Real>, speed: &SVector<Real, N>) -> Vector3<Real> {
+        self.inertia * w + self.axes * self.wheel_inertias.component_mul(speed)
+    }
 }
 
 /// A state's wheel speeds, the wheel torques there and their derivatives
@@ -748,6 +749,14 @@ mod linearized {
         y
     }
 
+    /// The state `[ω, W]` = `w` with the hypothesis' nominal parameter.
+    fn state(sc: &Spacecraft<3>, hypothesis: Hypothesis, w: [f64; 6]) -> SVector<f64, 7> {
+        let mut x = SVector::<f64, 7>::zeros();
+        x.fixed_rows_mut::<6>(0).copy_from_slice(&w);
+        x[6] = hypothesis.nominal_parameter(sc);
+        x
+    }
+
     fn hypotheses() -> [Hypothesis; 4] {
         [
             Hypothesis::NoFault,
@@ -786,9 +795,7 @@ mod linearized {
                 ),
                 ([0.0, 0.0, 0.0, -300.0, 400.0, 35.0], [-0.2, 0.2, 0.2]),
             ] {
-                let mut x = SVector::<f64, 7>::zeros();
-                x.fixed_rows_mut::<6>(0).copy_from_slice(&w);
-                x[6] = hypothesis.nominal_parameter(&sc);
+                let x = state(&sc, hypothesis, w);
                 let u = SVector::from(u);
                 let speed = SVector::<f64, 3>::from_fn(|i, _| x[3 + i]);
                 let (tau, _, _) = m.torques(&speed, x[6], &u);
@@ -834,9 +841,7 @@ mod linearized {
                 ([0.0, 0.0, 0.0, 100.0, 17.0, 100.0], [0.0, -0.2, 0.0]),
                 ([0.0, 0.0, 0.0, 100.0, top - 1.0, 100.0], [0.0, 0.2, 0.0]),
             ] {
-                let mut x = SVector::<f64, 7>::zeros();
-                x.fixed_rows_mut::<6>(0).copy_from_slice(&w);
-                x[6] = hypothesis.nominal_parameter(&sc);
+                let x = state(&sc, hypothesis, w);
                 let u = SVector::from(u);
                 assert_eq!(
                     m.propagate(&x, &u, 0.1, 0),
