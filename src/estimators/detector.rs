@@ -74,13 +74,10 @@
 //! least squares, one parameter each (its size taken three standard errors
 //! toward zero, so a poorly known fit cannot rule anything out). A cause is
 //! *plausible* when its fit
-//! explains at least `plausible_ratio` of what the best fit explains
-//! (a fit whose shrunk size is outside the cause's domain, [`cause_domain`],
-//! explains nothing). Once
+//! explains at least `plausible_ratio` of what the best fit explains. Once
 //! the fault stops showing, each plausible cause's fitted fault runs
-//! through its own CUSUM (with twice the sample's tightest allowance, the
-//! calibrated one where the calibration holds, since the real friction
-//! error may work against it): the cause is *ruled out* when its
+//! through its own CUSUM (with twice the allowance, since the real
+//! friction error may work against it): the cause is *ruled out* when its
 //! predicted excess clears `h + clear_margin` noise floors while the
 //! measured `T` stayed below `h`, i.e. the wheel was excited enough that
 //! this fault would have shown, and the data agree with the nominal wheel.
@@ -92,7 +89,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::error::{ensure, Result};
 use crate::models::wheel::{friction_terms, motor_torque};
-use crate::models::{Cause, Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
+use crate::models::{Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
 use super::report::CauseSet;
 
@@ -464,25 +461,6 @@ impl Calibration {
     }
 }
 
-/// The range of cause `c`'s fitted size (the residual per unit of its
-/// signature, [`WheelDetector`]'s basis) that is a parameter in the
-/// cause's domain (the cause table): the residual is `(k − 1) u` for a
-/// motor-constant ratio `k` in `[0, 1.5]`, `−Δb W` and `−Δc s(W)` for
-/// friction that stays non-negative whatever the stated friction error
-/// `ε` of the nominal friction, and the bias itself. A motor fit under a
-/// steady command can thus not stand for a bias or friction fault that
-/// would need the delivered torque reversed, and a friction fit not for
-/// friction below zero.
-pub fn cause_domain(c: Cause, p: &WheelParams, eps: f64) -> (f64, f64) {
-    let info = c.info();
-    match c {
-        Cause::MotorConstant => (info.min - 1.0, info.max - 1.0),
-        Cause::Viscous => (f64::NEG_INFINITY, (1.0 + eps) * p.viscous - info.min),
-        Cause::Coulomb => (f64::NEG_INFINITY, (1.0 + eps) * p.coulomb - info.min),
-        Cause::Bias => (info.min, info.max),
-    }
-}
-
 /// The detector of one wheel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WheelDetector {
@@ -593,10 +571,9 @@ impl WheelDetector {
     pub fn floor(&self) -> f64 {
         self.floor
     }
-    /// Causes plausible for the current episode of wheel `p` and not yet
-    /// ruled out.
-    pub fn unresolved(&self, cfg: &DetectorConfig, p: &WheelParams) -> CauseSet {
-        self.unresolved_of(self.plausible(cfg, p))
+    /// Causes plausible for the current episode and not yet ruled out.
+    pub fn unresolved(&self, cfg: &DetectorConfig) -> CauseSet {
+        self.unresolved_of(self.plausible(cfg))
     }
 
     fn unresolved_of(&self, p: CauseSet) -> CauseSet {
@@ -649,30 +626,18 @@ impl WheelDetector {
         ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
-    fn plausible(&self, cfg: &DetectorConfig, p: &WheelParams) -> CauseSet {
-        // what each cause explains, zero for one whose fit, even shrunk
-        // toward no fault, needs a parameter outside the cause's domain
-        let explained = |(k, f): (usize, &CauseFit)| {
-            let (lo, hi) = cause_domain(Cause::ALL[k], p, cfg.friction_allowance);
-            let theta = f.theta_low(self.floor);
-            if theta < lo || theta > hi {
-                0.0
-            } else {
-                f.explained()
-            }
-        };
+    fn plausible(&self, cfg: &DetectorConfig) -> CauseSet {
         let best = self
             .fits
             .iter()
-            .enumerate()
-            .map(explained)
+            .map(CauseFit::explained)
             .fold(0.0, f64::max);
         let mut set = CauseSet::default();
         if best <= 0.0 {
             return set;
         }
         for (k, f) in self.fits.iter().enumerate() {
-            if explained((k, f)) >= cfg.plausible_ratio * best {
+            if f.explained() >= cfg.plausible_ratio * best {
                 set.0 |= 1 << k;
             }
         }
@@ -706,14 +671,10 @@ impl WheelDetector {
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
         let (mut rise, mut fall) = (e - allowance, -e - allowance);
-        // the allowance that bounds the healthy residual on this sample:
-        // the calibrated one where it is valid and the smaller
-        let mut tightest = allowance;
         if cfg.calibrates() {
             let terms = (tau_f, sign, stribeck);
-            let (r, f, m) = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
+            let (r, f) = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
             (rise, fall) = (rise.max(r), fall.max(f));
-            tightest = tightest.min(m);
         }
         self.up = (self.up + rise - nu).max(0.0);
         self.down = (self.down + fall - nu).max(0.0);
@@ -750,7 +711,7 @@ impl WheelDetector {
             return Ok(Transition::None);
         }
         self.quiet = self.quiet.saturating_add(1);
-        let plausible = self.plausible(cfg, p);
+        let plausible = self.plausible(cfg);
         let bound = (self.threshold + cfg.clear_margin) * self.floor;
         let basis = Self::basis(mid, u, dt, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
@@ -758,8 +719,8 @@ impl WheelDetector {
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
-            f.up = (f.up + predicted - 2.0 * tightest - nu).max(0.0);
-            f.down = (f.down - predicted - 2.0 * tightest - nu).max(0.0);
+            f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
+            f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
             f.ruled_out = f.up.max(f.down) >= bound;
         }
         let unresolved = self.unresolved_of(plausible);
@@ -786,9 +747,8 @@ impl WheelDetector {
     /// increment of the nominal and the calibrated test on each sample:
     /// one test, one threshold. The calibrated one counts only while the
     /// learned correction is within the friction error the configuration
-    /// allows (else `-inf`, the nominal increment stands), and `m_cal` is
-    /// returned with them (`+inf` then). Then the calibration learns from
-    /// the sample if it looks healthy.
+    /// allows (else `-inf`, the nominal increment stands). Then the
+    /// calibration learns from the sample if it looks healthy.
     #[allow(clippy::too_many_arguments)]
     fn calibrated(
         &mut self,
@@ -799,7 +759,7 @@ impl WheelDetector {
         (tau_f, sign, stribeck): (f64, f64, f64),
         allowance: f64,
         dt: f64,
-    ) -> (f64, f64, f64) {
+    ) -> (f64, f64) {
         let mid = 0.5 * (speed0 + speed1);
         let shape = if p.stribeck > 0.0 {
             stribeck / p.stribeck
@@ -819,9 +779,9 @@ impl WheelDetector {
                 + cfg.calibrated_allowance * libm::fabs(tau_f) * dt
                 + CALIBRATION_SIGMAS * libm::sqrt(var);
             let e_cal = e + correction;
-            (e_cal - m, -e_cal - m, m)
+            (e_cal - m, -e_cal - m)
         } else {
-            (f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY)
+            (f64::NEG_INFINITY, f64::NEG_INFINITY)
         };
         let away = CALIBRATION_REST * self.rest_width;
         let quiet = !self.flagged && self.up.max(self.down) < 0.5 * self.threshold * self.floor;
@@ -1020,48 +980,5 @@ mod tests {
             det.update(&off, &sc, 0, w, 0.0, u, 0.1).unwrap();
         }
         assert_eq!(det.calibration().0, [0.0; 3]);
-    }
-
-    #[test]
-    fn a_fit_outside_its_cause_domain_explains_nothing() {
-        let cfg = DetectorConfig::default();
-        let sc = Spacecraft::reference();
-        let p = sc.wheels()[0];
-        // the domains by hand: K / K_nom in [0, 1.5]; friction non-negative
-        // however the true friction is off by the stated ±50 %
-        assert_eq!(cause_domain(Cause::MotorConstant, &p, 0.5), (-1.0, 0.5));
-        assert_eq!(
-            cause_domain(Cause::Viscous, &p, 0.5),
-            (f64::NEG_INFINITY, 1.5 * p.viscous)
-        );
-        assert_eq!(
-            cause_domain(Cause::Coulomb, &p, 0.5),
-            (f64::NEG_INFINITY, 1.5 * p.coulomb)
-        );
-        assert_eq!(
-            cause_domain(Cause::Bias, &p, 0.5),
-            (f64::NEG_INFINITY, f64::INFINITY)
-        );
-        // a 0.02 N m bias at a steady speed and command: the K fit
-        // explains it exactly as well and needs K / K_nom - 1 = bias / u
-        let (dt, bias, w) = (0.1, 0.02, 100.0);
-        for (u, k_plausible) in [(0.013, false), (-0.013, false), (-0.04, true), (0.05, true)] {
-            let mut det = WheelDetector::new(&cfg, &p, sc.sign_eps(), dt, 0.05, 1e-5).unwrap();
-            for _ in 0..50 {
-                det.fit(w, u, bias * dt, dt, 1.0);
-            }
-            let set = det.plausible(&cfg, &p);
-            assert!(set.contains_index(Cause::Bias.index()), "u {u}");
-            assert_eq!(
-                set.contains_index(Cause::MotorConstant.index()),
-                k_plausible,
-                "u {u}: K needs {}",
-                bias / u
-            );
-            // Coulomb at positive speed: a fall of friction by 0.02 N m,
-            // below zero for this wheel
-            assert!(bias > 1.5 * p.coulomb);
-            assert!(!set.contains_index(Cause::Coulomb.index()), "u {u}");
-        }
     }
 }
