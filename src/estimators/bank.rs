@@ -310,10 +310,12 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             lp[k] = real::ln(self.prob[k]) + self.log_likelihood[k];
             max = max.max(lp[k]);
         }
-        let sum: Real = lp.iter().map(|v| real::exp(v - max)).sum();
+        // each exponential once: for the sum and for its own share
+        let e: [Real; H] = core::array::from_fn(|k| real::exp(lp[k] - max));
+        let sum: Real = e.iter().sum();
         let scale = 1.0 - H as Real * self.floor;
         for k in 0..H {
-            self.prob[k] = self.floor + scale * real::exp(lp[k] - max) / sum;
+            self.prob[k] = self.floor + scale * e[k] / sum;
         }
     }
 
