@@ -282,3 +282,65 @@ fn the_calibration_finds_a_fault_the_stated_friction_error_hides() {
         "hidden from the uncalibrated test"
     );
 }
+
+#[test]
+fn a_bias_under_a_steady_command_clears_soon_after_it_ends() {
+    // a bias the attitude loop cancels leaves the command steady, where a
+    // motor-constant fit explains the residual as well; it needs the
+    // delivered torque reversed or raised by half (|K / K_nom - 1| beyond
+    // the cause's domain) for a positive bias on RW2 and RW3 here, so it
+    // must not hold the wheel once the bias ends and the wheel moves on
+    // (before the domain rule: cleared after 2.7-4.8 s in two of these)
+    for wheel in [1, 2] {
+        for bias in [0.01, 0.02] {
+            let f = fault(wheel, FaultKind::Bias(bias), 10.0, Some(30.0));
+            let s = support::reference(Maneuver::sinusoidal_default(), vec![f], 45.0, 1);
+            let out = run(model([0.3, -0.3, 0.2]), &s);
+            let flag = first_flag(&out, wheel, 10.0).expect("flagged");
+            let active = out
+                .iter()
+                .any(|o| o.t > 10.0 + flag && o.t < 30.0 && !o.wheels()[wheel].flagged);
+            let clear = out
+                .iter()
+                .find(|o| o.t > 30.0 && !o.wheels()[wheel].flagged)
+                .map(|o| o.t - 30.0);
+            println!(
+                "RW{} bias {bias}: flagged after {flag:.1} s, cleared after {clear:?}",
+                wheel + 1
+            );
+            assert!(flag < 1.0);
+            assert!(!active, "RW{}: cleared while active", wheel + 1);
+            assert!(
+                clear.is_some_and(|c| c <= 3.0),
+                "RW{} bias {bias}",
+                wheel + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn a_dead_wheel_resting_under_a_small_command_is_never_cleared() {
+    // RW1 dies while the spacecraft holds its target, the wheels near rest
+    // and commands of a few mN m that friction alone could hold: the
+    // residual's size there says nothing of the motor's, so the K cause
+    // must stay plausible and the wheel flagged to the end
+    let slew = Maneuver::Target {
+        euler_deg: [20.0, -10.0, 15.0],
+    };
+    for seed in 0..4 {
+        let f = fault(0, FaultKind::Dead, 25.0, None);
+        let s = support::reference(slew, vec![f], 120.0, seed);
+        let out = run(model([0.4, -0.4, 0.2]), &s);
+        let d = first_flag(&out, 0, 25.0).expect("flagged");
+        let cleared = out
+            .iter()
+            .find(|o| o.t > 25.0 + d && !o.wheels()[0].flagged)
+            .map(|o| o.t);
+        println!("seed {seed}: flagged after {d:.1} s, cleared at {cleared:?}");
+        assert!(
+            cleared.is_none(),
+            "seed {seed}: cleared while the wheel is dead"
+        );
+    }
+}

@@ -74,7 +74,10 @@
 //! least squares, one parameter each (its size taken three standard errors
 //! toward zero, so a poorly known fit cannot rule anything out). A cause is
 //! *plausible* when its fit
-//! explains at least `plausible_ratio` of what the best fit explains. Once
+//! explains at least `plausible_ratio` of what the best fit explains
+//! (a fit whose size, shrunk also by the most the friction-model error can
+//! have moved it, is outside the cause's domain, [`cause_domain`], explains
+//! nothing). Once
 //! the fault stops showing, each plausible cause's fitted fault runs
 //! through its own CUSUM (with twice the allowance, since the real
 //! friction error may work against it): the cause is *ruled out* when its
@@ -89,7 +92,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::error::{ensure, Result};
 use crate::models::wheel::{friction_terms, motor_torque};
-use crate::models::{Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
+use crate::models::{Cause, Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
 use super::report::CauseSet;
 
@@ -282,6 +285,9 @@ struct CauseFit {
     /// `Σ w φ²`, `Σ w φ e` of the fit.
     phi2: f64,
     phi_e: f64,
+    /// `Σ w |φ| m`, `m` the most the friction-model error can add to the
+    /// sample's residual: bounds its part of `Σ w φ e`.
+    phi_m: f64,
     /// Predicted-fault CUSUMs, N m s.
     up: f64,
     down: f64,
@@ -299,6 +305,16 @@ impl CauseFit {
         let theta = self.phi_e / self.phi2;
         let margin = 3.0 * floor / libm::sqrt(self.phi2);
         libm::copysign((libm::fabs(theta) - margin).max(0.0), theta)
+    }
+    /// [`Self::theta_low`] shrunk further by the most the friction-model
+    /// error can have moved the fit: the smallest size the data allow
+    /// whatever that error, the one tested against the cause's domain.
+    fn theta_surely(&self, floor: f64) -> f64 {
+        if self.phi2 <= 0.0 {
+            return 0.0;
+        }
+        let low = self.theta_low(floor);
+        libm::copysign((libm::fabs(low) - self.phi_m / self.phi2).max(0.0), low)
     }
     /// Share of the residual this fit explains (`(Σφe)² / Σφ²`).
     fn explained(&self) -> f64 {
@@ -461,6 +477,25 @@ impl Calibration {
     }
 }
 
+/// The range of cause `c`'s fitted size (the residual per unit of its
+/// signature, [`WheelDetector`]'s basis) that is a parameter in the
+/// cause's domain (the cause table): the residual is `(k − 1) u` for a
+/// motor-constant ratio `k` in `[0, 1.5]`, `−Δb W` and `−Δc s(W)` for
+/// friction that stays non-negative whatever the stated friction error
+/// `ε` of the nominal friction, and the bias itself. A motor fit under a
+/// steady command can thus not stand for a bias or friction fault that
+/// would need the delivered torque reversed, and a friction fit not for
+/// friction below zero.
+pub fn cause_domain(c: Cause, p: &WheelParams, eps: f64) -> (f64, f64) {
+    let info = c.info();
+    match c {
+        Cause::MotorConstant => (info.min - 1.0, info.max - 1.0),
+        Cause::Viscous => (f64::NEG_INFINITY, (1.0 + eps) * p.viscous - info.min),
+        Cause::Coulomb => (f64::NEG_INFINITY, (1.0 + eps) * p.coulomb - info.min),
+        Cause::Bias => (info.min, info.max),
+    }
+}
+
 /// The detector of one wheel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WheelDetector {
@@ -571,9 +606,10 @@ impl WheelDetector {
     pub fn floor(&self) -> f64 {
         self.floor
     }
-    /// Causes plausible for the current episode and not yet ruled out.
-    pub fn unresolved(&self, cfg: &DetectorConfig) -> CauseSet {
-        self.unresolved_of(self.plausible(cfg))
+    /// Causes plausible for the current episode of wheel `p` and not yet
+    /// ruled out.
+    pub fn unresolved(&self, cfg: &DetectorConfig, p: &WheelParams) -> CauseSet {
+        self.unresolved_of(self.plausible(cfg, p))
     }
 
     fn unresolved_of(&self, p: CauseSet) -> CauseSet {
@@ -626,18 +662,30 @@ impl WheelDetector {
         ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
-    fn plausible(&self, cfg: &DetectorConfig) -> CauseSet {
+    fn plausible(&self, cfg: &DetectorConfig, p: &WheelParams) -> CauseSet {
+        // what each cause explains, zero for one whose fit, even shrunk
+        // toward no fault, needs a parameter outside the cause's domain
+        let explained = |(k, f): (usize, &CauseFit)| {
+            let (lo, hi) = cause_domain(Cause::ALL[k], p, cfg.friction_allowance);
+            let theta = f.theta_surely(self.floor);
+            if theta < lo || theta > hi {
+                0.0
+            } else {
+                f.explained()
+            }
+        };
         let best = self
             .fits
             .iter()
-            .map(CauseFit::explained)
+            .enumerate()
+            .map(explained)
             .fold(0.0, f64::max);
         let mut set = CauseSet::default();
         if best <= 0.0 {
             return set;
         }
         for (k, f) in self.fits.iter().enumerate() {
-            if f.explained() >= cfg.plausible_ratio * best {
+            if explained((k, f)) >= cfg.plausible_ratio * best {
                 set.0 |= 1 << k;
             }
         }
@@ -689,14 +737,16 @@ impl WheelDetector {
                 self.held = false;
                 self.quiet = 0;
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
-                self.fit(mid, u, e, dt, sign);
+                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+                self.fit(mid, u, e, dt, sign, slack);
                 self.cap();
                 return Ok(Transition::Flagged);
             }
             return Ok(Transition::None);
         }
         if evidence {
-            self.fit(mid, u, e, dt, sign);
+            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+            self.fit(mid, u, e, dt, sign, slack);
             self.cap();
             self.quiet = 0;
             for f in &mut self.fits {
@@ -711,7 +761,7 @@ impl WheelDetector {
             return Ok(Transition::None);
         }
         self.quiet = self.quiet.saturating_add(1);
-        let plausible = self.plausible(cfg);
+        let plausible = self.plausible(cfg, p);
         let bound = (self.threshold + cfg.clear_margin) * self.floor;
         let basis = Self::basis(mid, u, dt, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
@@ -809,11 +859,14 @@ impl WheelDetector {
         [u * dt, mid * dt, sign * dt, dt]
     }
 
-    fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, sign: f64) {
+    /// One evidence sample of the cause fits: residual `e` and the most
+    /// the friction-model error can add to it, `m` (both N m s).
+    fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, sign: f64, m: f64) {
         let basis = Self::basis(mid, u, dt, sign);
         for (f, phi) in self.fits.iter_mut().zip(basis) {
             f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
             f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;
+            f.phi_m = FIT_FORGETTING * f.phi_m + libm::fabs(phi) * m;
         }
     }
 
@@ -832,7 +885,7 @@ impl WheelDetector {
     ) -> f64 {
         let eps_f = cfg.friction_allowance;
         let mut m = eps_f * libm::fabs(tau_f) + cfg.torque_allowance;
-        if sign * sign < 1.0 - 1e-9 || libm::fabs(speed0 + speed1) < 2.0 * self.rest_width {
+        if self.near_rest(speed0, speed1, sign) {
             let wide = libm::tanh(0.5 * (speed0 + speed1) / self.rest_width);
             let near_rest = SIGN_BIAS + SIGN_SPREAD * (1.0 - wide * wide);
             m += (1.0 + eps_f) * (p.coulomb + p.stribeck) * near_rest;
@@ -842,6 +895,33 @@ impl WheelDetector {
             m += (1.0 + eps_f) * (p.coulomb + p.stribeck);
         }
         m
+    }
+
+    /// Whether the sample is near zero speed, where the smooth sign is
+    /// uncertain and friction may hold the wheel.
+    fn near_rest(&self, speed0: f64, speed1: f64, sign: f64) -> bool {
+        sign * sign < 1.0 - 1e-9 || libm::fabs(speed0 + speed1) < 2.0 * self.rest_width
+    }
+
+    /// The most the friction-model error can add to a sample's residual,
+    /// N m s: the allowance, and near rest also the whole static hold
+    /// `(1 + ε)(c + d)` (a wheel that friction holds has a residual of the
+    /// command's size whatever its cause, which is no evidence of the
+    /// cause's size).
+    fn fit_slack(
+        &self,
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        (speed0, speed1): (f64, f64),
+        sign: f64,
+        allowance: f64,
+        dt: f64,
+    ) -> f64 {
+        if self.near_rest(speed0, speed1, sign) {
+            allowance + (1.0 + cfg.friction_allowance) * (p.coulomb + p.stribeck) * dt
+        } else {
+            allowance
+        }
     }
 
     fn update_estimate(&mut self, cfg: &DetectorConfig, u: f64, y: f64) {
@@ -980,5 +1060,57 @@ mod tests {
             det.update(&off, &sc, 0, w, 0.0, u, 0.1).unwrap();
         }
         assert_eq!(det.calibration().0, [0.0; 3]);
+    }
+
+    #[test]
+    fn a_fit_outside_its_cause_domain_explains_nothing() {
+        let cfg = DetectorConfig::default();
+        let sc = Spacecraft::reference();
+        let p = sc.wheels()[0];
+        // the domains by hand: K / K_nom in [0, 1.5]; friction non-negative
+        // however the true friction is off by the stated ±50 %
+        assert_eq!(cause_domain(Cause::MotorConstant, &p, 0.5), (-1.0, 0.5));
+        assert_eq!(
+            cause_domain(Cause::Viscous, &p, 0.5),
+            (f64::NEG_INFINITY, 1.5 * p.viscous)
+        );
+        assert_eq!(
+            cause_domain(Cause::Coulomb, &p, 0.5),
+            (f64::NEG_INFINITY, 1.5 * p.coulomb)
+        );
+        assert_eq!(
+            cause_domain(Cause::Bias, &p, 0.5),
+            (f64::NEG_INFINITY, f64::INFINITY)
+        );
+        // a 0.02 N m bias at a steady speed and command: the K fit
+        // explains it exactly as well and needs K / K_nom - 1 = bias / u
+        let (dt, bias, w) = (0.1, 0.02, 100.0);
+        for (u, k_plausible) in [(0.013, false), (-0.013, false), (-0.04, true), (0.05, true)] {
+            let mut det = WheelDetector::new(&cfg, &p, sc.sign_eps(), dt, 0.05, 1e-5).unwrap();
+            for _ in 0..50 {
+                det.fit(w, u, bias * dt, dt, 1.0, 0.0);
+            }
+            let set = det.plausible(&cfg, &p);
+            assert!(set.contains_index(Cause::Bias.index()), "u {u}");
+            assert_eq!(
+                set.contains_index(Cause::MotorConstant.index()),
+                k_plausible,
+                "u {u}: K needs {}",
+                bias / u
+            );
+            // Coulomb at positive speed: a fall of friction by 0.02 N m,
+            // below zero for this wheel
+            assert!(bias > 1.5 * p.coulomb);
+            assert!(!set.contains_index(Cause::Coulomb.index()), "u {u}");
+        }
+        // the same data where the friction-model error could have added
+        // 0.02 N m to every residual: no size is sure, K stays plausible
+        let mut det = WheelDetector::new(&cfg, &p, sc.sign_eps(), dt, 0.05, 1e-5).unwrap();
+        for _ in 0..50 {
+            det.fit(w, 0.013, bias * dt, dt, 1.0, 0.02 * dt);
+        }
+        assert!(det
+            .plausible(&cfg, &p)
+            .contains_index(Cause::MotorConstant.index()));
     }
 }
