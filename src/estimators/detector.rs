@@ -665,7 +665,8 @@ impl WheelDetector {
     fn plausible(&self, cfg: &DetectorConfig, p: &WheelParams) -> CauseSet {
         // what each cause explains, zero for one whose fit, even shrunk
         // toward no fault, needs a parameter outside the cause's domain
-        let explained = |(k, f): (usize, &CauseFit)| {
+        let explained: [f64; CAUSE_COUNT] = core::array::from_fn(|k| {
+            let f = &self.fits[k];
             let (lo, hi) = cause_domain(Cause::ALL[k], p, cfg.friction_allowance);
             let theta = f.theta_surely(self.floor);
             if theta < lo || theta > hi {
@@ -673,19 +674,14 @@ impl WheelDetector {
             } else {
                 f.explained()
             }
-        };
-        let best = self
-            .fits
-            .iter()
-            .enumerate()
-            .map(explained)
-            .fold(0.0, f64::max);
+        });
+        let best = explained.iter().copied().fold(0.0, f64::max);
         let mut set = CauseSet::default();
         if best <= 0.0 {
             return set;
         }
-        for (k, f) in self.fits.iter().enumerate() {
-            if explained((k, f)) >= cfg.plausible_ratio * best {
+        for (k, &x) in explained.iter().enumerate() {
+            if x >= cfg.plausible_ratio * best {
                 set.0 |= 1 << k;
             }
         }
