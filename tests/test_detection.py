@@ -15,11 +15,13 @@ from memmae import SpacecraftConfig
 from memmae.cli import main
 from memmae.metrics import (
     clear_delay,
+    detection_metrics,
     episode_counts,
     ideal_delay,
     observability,
     observability_class,
     rest_share,
+    roc_counts,
 )
 from memmae.scenarios import FaultSpec, Maneuver, Scenario
 
@@ -251,3 +253,30 @@ def test_friction_drifting_within_the_allowance_raises_no_alarm() -> None:
             opts = {} if memory is None else {"calibration_memory": memory}
             out = memmae.Memmae(cfg, detect_only=1, **opts).run(*args, flags_only=True)
             assert not out["flagged"].any(), f"seed {seed}, calibration_memory {memory}"
+
+
+def test_roc_counts_count_as_detection_metrics_does() -> None:
+    # random flags over windowed, simultaneous and persistent faults: the
+    # sweep's vectorized counts equal the per-setting metrics
+    t = np.arange(0.0, 60.0, 0.1)
+    faults = [
+        FaultSpec(1, "dead", 10.0, 20.0),
+        FaultSpec(2, "bias", 10.0, 20.0, 0.01),
+        FaultSpec(1, "dead", 35.0, 41.0),
+        FaultSpec(3, "viscous", 50.0, None, 1e-3),
+    ]
+    faulty = np.zeros((len(t), 3), dtype=bool)
+    for f in faults:
+        faulty[(t >= f.onset) & (t < (np.inf if f.end is None else f.end)), f.wheel - 1] = True
+    rng = np.random.default_rng(5)
+    flags = (
+        rng.random((8, len(t), 3))
+        < np.array([0.0, 0.002, 0.01, 0.05, 0.2, 0.5, 0.9, 1.0])[:, None, None]
+    )
+    counts = roc_counts(t, flags, faulty, faults)
+    for k in range(len(flags)):
+        m = detection_metrics(t, flags[k], faulty, faults)
+        detected = sum(v is not None for e in m["events"] for v in e["flagged_at"].values())
+        assert counts[k] == (detected, m["false_alarms"])
+    assert counts[0] == (0, 0) and counts[-1] == (4, 3)
+    assert len({c for c in counts}) > 4  # the settings differ

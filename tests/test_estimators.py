@@ -258,3 +258,39 @@ def test_flags_only_gives_the_same_flags(method: str) -> None:
     assert np.array_equal(lean["t"], full["t"])
     assert np.array_equal(lean["flagged"], full["flagged"])
     assert full["flagged"].any()  # a fault was flagged: not a trivial match
+
+
+def test_detection_sweep_gives_each_settings_flags() -> None:
+    # the campaign's ROC: one pass over the data, the same flags as a
+    # detect-only run at each setting, and settings that do differ
+    cfg = SpacecraftConfig.reference()
+    run = memmae.simulate(get_scenario("detection"), cfg, seed=2, duration=60)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    rates = (10.0, 1e-4, 1e-12)
+    sweep = memmae.estimators.detection_sweep(cfg, rates, *args)
+    assert sweep.shape == (3, len(run.t), 3) and sweep.dtype == bool
+    for k, rate in enumerate(rates):
+        alone = Memmae(cfg, false_alarm_rate=rate, detect_only=1).run(*args, flags_only=True)
+        assert np.array_equal(sweep[k], alone["flagged"])
+    assert sweep[0].sum() > sweep[2].sum() > 0  # a lower threshold flags more
+
+
+def test_detection_sweep_names_what_is_wrong() -> None:
+    cfg = SpacecraftConfig.reference()
+    run = memmae.simulate(get_scenario("detection"), cfg, seed=2, duration=2)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    sweep = memmae.estimators.detection_sweep
+    with pytest.raises(InputError, match="false_alarm_rates: expected at least one"):
+        sweep(cfg, [], *args)
+    with pytest.raises(InputError, match="false_alarm_rates: expected a sequence"):
+        sweep(cfg, "fast", *args)
+    with pytest.raises(memmae.ConfigError, match=r"false_alarm_rates\[1\]"):
+        sweep(cfg, [1.0, -1.0], *args)
+    with pytest.raises(memmae.ConfigError, match="detect_only: set by the sweep"):
+        sweep(cfg, [1.0], *args, detect_only=0)
+    with pytest.raises(InputError, match="wheel_speeds: expected shape"):
+        sweep(cfg, [1.0], run.t, run.gyro, run.wheel_speed[:, :2], run.cmd)
+    cmd = run.cmd.copy()
+    cmd[5, 0] = np.inf
+    with pytest.raises(InputError, match="row 6"):
+        sweep(cfg, [1.0], run.t, run.gyro, run.wheel_speed, cmd)

@@ -1,5 +1,6 @@
 """Type stubs of the Rust extension ``memmae._core`` (checked by mypy.stubtest)."""
 
+from collections.abc import Sequence
 from typing import Any, final
 
 import numpy as np
@@ -105,6 +106,22 @@ def validate_sensors(
     attitude_noise: float,
 ) -> None:
     """Checks sensor settings as the simulator does (noise may be zero)."""
+
+def detection_sweep(
+    spacecraft: Any,
+    false_alarm_rates: Sequence[float],
+    t: Any,
+    gyro: Any,
+    wheel_speeds: Any,
+    wheel_cmds: Any,
+    *,
+    first_row: int = 1,
+    **options: Any,
+) -> npt.NDArray[np.bool_]:
+    """MEMMAE's step 1 at each false-alarm setting (per wheel-hour) over
+    the same data in one pass with the GIL released: the flags, shape
+    ``(settings, rows, N)``, that ``Memmae(spacecraft, false_alarm_rate=r,
+    detect_only=1, **options).run(...)["flagged"]`` gives for each ``r``."""
 
 def euler321_deg(q: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """``[roll, pitch, yaw]`` (deg, 3-2-1) of each row quaternion (scalar last)."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import _core
-from ._core import Emmae, Memmae
+from ._core import Emmae, Memmae, detection_sweep
 from .config import SpacecraftConfig
 from .errors import ConfigError
 
@@ -28,6 +28,7 @@ __all__ = [
     "DIAGNOSER_KEYS",
     "METHODS",
     "OPTIONS",
+    "detection_sweep",
     "has_option",
     "make_estimator",
     "names_causes",

@@ -48,6 +48,7 @@ __all__ = [
     "observability",
     "observability_class",
     "rest_share",
+    "roc_counts",
     "separable",
     "size_error",
 ]
@@ -439,8 +440,51 @@ def size_error(
     return err / abs(fault.magnitude), inside
 
 
-def _rising_edges(x: np.ndarray) -> np.ndarray:
-    return np.flatnonzero(x & ~np.concatenate(([False], x[:-1])))
+def _rising(flagged: np.ndarray) -> np.ndarray:
+    """Where a flag rises, along the rows (axis -2) of ``(..., n, N)`` flags."""
+    before = np.zeros_like(flagged)
+    before[..., 1:, :] = flagged[..., :-1, :]
+    return flagged & ~before
+
+
+def _healthy(t: np.ndarray, faulty: np.ndarray, faults: Sequence[FaultSpec]) -> np.ndarray:
+    """``(n, N)``: where a wheel is healthy, outside its faults and the
+    :data:`CLEAR_GRACE_S` after each fault's end (where a flag still up is
+    not a false alarm)."""
+    grace = faulty.copy()
+    for f in faults:
+        if f.end is not None:
+            grace[:, f.wheel - 1] |= (t >= f.end) & (t < f.end + CLEAR_GRACE_S)
+    return ~grace
+
+
+def _event_window(t: np.ndarray, ev: FaultEvent) -> np.ndarray:
+    """The samples of fault event ``ev``: from its onset to its end (or the run's)."""
+    end = (float(t[-1]) if len(t) else 0.0) + 1e-9 if ev.end is None else ev.end
+    return (t >= ev.onset - 1e-9) & (t < end)
+
+
+def roc_counts(
+    t: np.ndarray,
+    flagged: np.ndarray,
+    faulty: np.ndarray,
+    faults: Sequence[FaultSpec],
+) -> list[tuple[int, int]]:
+    """For each setting of a detection sweep (``flagged`` of shape
+    ``(settings, n, N)``): the faulty wheels flagged within their fault's
+    window and the false alarms, counted as :func:`detection_metrics`
+    counts them (its ``flagged_at`` entries that are not ``None``, its
+    ``false_alarms``)."""
+    t = np.asarray(t, dtype=float)
+    flagged = np.asarray(flagged, dtype=bool)
+    healthy = _healthy(t, np.asarray(faulty, dtype=bool), faults)
+    false_alarms = (_rising(flagged) & healthy).sum(axis=(1, 2))
+    detected = np.zeros(len(flagged), dtype=int)
+    for ev in fault_events(faults):
+        window = _event_window(t, ev)
+        for w in ev.wheels:
+            detected += flagged[:, window, w - 1].any(axis=1)
+    return [(int(d), int(f)) for d, f in zip(detected, false_alarms, strict=True)]
 
 
 def detection_metrics(
@@ -457,11 +501,9 @@ def detection_metrics(
     flagged = np.asarray(flagged, dtype=bool)
     faulty = np.asarray(faulty, dtype=bool)
     n_wheels = flagged.shape[1]
-    end_t = float(t[-1]) if len(t) else 0.0
     events = []
     for ev in fault_events(faults):
-        end = end_t + 1e-9 if ev.end is None else ev.end
-        window = (t >= ev.onset - 1e-9) & (t < end)
+        window = _event_window(t, ev)
         flagged_at: dict[str, float | None] = {}
         for w in ev.wheels:
             hit = np.flatnonzero(window & flagged[:, w - 1])
@@ -488,18 +530,9 @@ def detection_metrics(
             }
         )
     # false alarms: rising edges on a healthy wheel outside the grace window
-    false_alarms = 0
-    healthy_samples = 0
-    for w in range(n_wheels):
-        grace = faulty[:, w].copy()
-        for f in faults:
-            if f.wheel - 1 == w and f.end is not None:
-                grace |= (t >= f.end) & (t < f.end + CLEAR_GRACE_S)
-        healthy = ~grace
-        healthy_samples += int(healthy.sum())
-        for k in _rising_edges(flagged[:, w]):
-            if healthy[k]:
-                false_alarms += 1
+    healthy = _healthy(t, faulty, faults)
+    false_alarms = int((_rising(flagged) & healthy).sum())
+    healthy_samples = int(healthy.sum())
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     healthy_hours = healthy_samples * dt / 3600.0
     # isolation accuracy

@@ -125,6 +125,18 @@ fn configure(
     spacecraft: &Bound<'_, PyAny>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(usize, Box<dyn Diagnoser + Send + Sync>)> {
+    let (sc, m, e) = settings(method, spacecraft, options)?;
+    let d = build(method, &sc, m, e)?;
+    Ok((d.wheel_count(), d))
+}
+
+/// What [`configure`] builds from: the spacecraft and both methods'
+/// configurations with the tables and keyword options applied.
+fn settings(
+    method: Method,
+    spacecraft: &Bound<'_, PyAny>,
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(AnySpacecraft, MemmaeConfig, EmmaeConfig)> {
     let (mut m, mut e) = (MemmaeConfig::default(), EmmaeConfig::default());
     let sc = if let Ok(sc) = spacecraft.cast::<PySpacecraft>() {
         sc.get().inner.clone()
@@ -170,8 +182,7 @@ fn configure(
             true,
         )?;
     }
-    let d = build(method, &sc, m, e)?;
-    Ok((d.wheel_count(), d))
+    Ok((sc, m, e))
 }
 
 /// A float vector argument: a numpy array of any numeric dtype or a sequence.
@@ -330,27 +341,15 @@ impl PyDiagnoser {
         first_row: usize,
         flags_only: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let t = as_f64(py, t, "t", 1)?;
-        let t: PyReadonlyArray1<'py, f64> = t.extract()?;
-        let t = t.as_array().to_vec();
-        let rows = t.len();
-        let n = self.n;
-        let g = matrix(py, gyro, "gyro", rows, 3)?;
-        let w = matrix(py, wheel_speeds, "wheel_speeds", rows, n)?;
-        let c = matrix(py, wheel_cmds, "wheel_cmds", rows, n)?;
-        let (inner, times) = (&mut self.inner, &t);
+        let x = Inputs::read(py, t, gyro, wheel_speeds, wheel_cmds, self.n)?;
+        let (rows, n) = (x.t.len(), self.n);
+        let (inner, x_) = (&mut self.inner, &x);
         let out = py.detach(move || {
             let hypotheses = inner.hypotheses().len();
             let mut cols = Columns::new(if flags_only { 0 } else { rows }, n, hypotheses);
             let mut flags = Vec::with_capacity(if flags_only { rows * n } else { 0 });
             for k in 0..rows {
-                let gk = [g[[k, 0]], g[[k, 1]], g[[k, 2]]];
-                let (wr, cr) = (w.row(k), c.row(k));
-                // `matrix` returns standard layout: its rows are contiguous
-                let (wk, ck) = (wr.as_slice().unwrap_or(&[]), cr.as_slice().unwrap_or(&[]));
-                let r = inner
-                    .step_slices(times[k], &gk, wk, ck)
-                    .map_err(|e| (k, e))?;
+                let r = x_.step(inner.as_mut(), k).map_err(|e| (k, e))?;
                 if flags_only {
                     flags.extend(r.wheels().iter().map(|x| x.flagged));
                 } else {
@@ -359,17 +358,135 @@ impl PyDiagnoser {
             }
             Ok::<_, (usize, crate::Error)>((cols, flags))
         });
-        let (cols, flags) = out.map_err(|e| row_error(py, &t, first_row, e))?;
+        let (cols, flags) = out.map_err(|e| row_error(py, &x.t, first_row, e))?;
         if !flags_only {
             return cols.into_dict(py);
         }
         let d = PyDict::new(py);
         let flagged =
             Array2::from_shape_vec((rows, n), flags).map_err(|e| input_error(e.to_string()))?;
-        d.set_item("t", Array1::from(t).into_pyarray(py))?;
+        d.set_item("t", Array1::from(x.t).into_pyarray(py))?;
         d.set_item("flagged", flagged.into_pyarray(py))?;
         Ok(d)
     }
+}
+
+/// A batch's input arrays, checked and converted (rows contiguous).
+struct Inputs {
+    t: Vec<f64>,
+    gyro: Array2<f64>,
+    speeds: Array2<f64>,
+    cmds: Array2<f64>,
+}
+
+impl Inputs {
+    fn read<'py>(
+        py: Python<'py>,
+        t: &Bound<'py, PyAny>,
+        gyro: &Bound<'py, PyAny>,
+        wheel_speeds: &Bound<'py, PyAny>,
+        wheel_cmds: &Bound<'py, PyAny>,
+        n: usize,
+    ) -> PyResult<Self> {
+        let t = as_f64(py, t, "t", 1)?;
+        let t: PyReadonlyArray1<'py, f64> = t.extract()?;
+        let t = t.as_array().to_vec();
+        let rows = t.len();
+        Ok(Self {
+            gyro: matrix(py, gyro, "gyro", rows, 3)?,
+            speeds: matrix(py, wheel_speeds, "wheel_speeds", rows, n)?,
+            cmds: matrix(py, wheel_cmds, "wheel_cmds", rows, n)?,
+            t,
+        })
+    }
+
+    /// Row `k` through `d`.
+    fn step<'d>(
+        &self,
+        d: &'d mut (dyn Diagnoser + Send + Sync),
+        k: usize,
+    ) -> crate::Result<&'d Report> {
+        let g = [self.gyro[[k, 0]], self.gyro[[k, 1]], self.gyro[[k, 2]]];
+        let (w, c) = (self.speeds.row(k), self.cmds.row(k));
+        // `matrix` returns standard layout: its rows are contiguous
+        let (w, c) = (w.as_slice().unwrap_or(&[]), c.as_slice().unwrap_or(&[]));
+        d.step_slices(self.t[k], &g, w, c)
+    }
+}
+
+/// MEMMAE's step 1 at several false-alarm settings over the same data, in
+/// one pass with the GIL released (a campaign's ROC).
+///
+/// `detection_sweep(spacecraft, false_alarm_rates, t, gyro, wheel_speeds,
+/// wheel_cmds, *, first_row=1, **options)`: arguments as `Memmae` and its
+/// `run()`; `false_alarm_rates` in false alarms per wheel-hour. Returns a
+/// bool array `(settings, rows, N)`: the flags each setting raises, the same
+/// as `Memmae(spacecraft, false_alarm_rate=r, detect_only=1,
+/// **options).run(...)["flagged"]` for each `r`.
+#[pyfunction]
+#[pyo3(signature = (spacecraft, false_alarm_rates, t, gyro, wheel_speeds, wheel_cmds, *, first_row = 1, **options))]
+#[allow(clippy::too_many_arguments)]
+pub fn detection_sweep<'py>(
+    py: Python<'py>,
+    spacecraft: &Bound<'py, PyAny>,
+    false_alarm_rates: &Bound<'py, PyAny>,
+    t: &Bound<'py, PyAny>,
+    gyro: &Bound<'py, PyAny>,
+    wheel_speeds: &Bound<'py, PyAny>,
+    wheel_cmds: &Bound<'py, PyAny>,
+    first_row: usize,
+    options: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, numpy::PyArray3<bool>>> {
+    let rates: Vec<f64> = false_alarm_rates
+        .extract()
+        .map_err(|_| input_error("false_alarm_rates: expected a sequence of numbers"))?;
+    if rates.is_empty() {
+        return Err(input_error("false_alarm_rates: expected at least one rate"));
+    }
+    for key in ["false_alarm_rate", "detect_only"] {
+        if options.is_some_and(|o| o.contains(key).unwrap_or(false)) {
+            return Err(config_error(format!(
+                "{key}: set by the sweep, not an option of it"
+            )));
+        }
+    }
+    let (sc, m, _) = settings(Method::Memmae, spacecraft, options)?;
+    let mut banks = Vec::with_capacity(rates.len());
+    for (i, &rate) in rates.iter().enumerate() {
+        let mut cfg = m;
+        cfg.detect_only = true;
+        cfg.set("false_alarm_rate", rate)
+            .and_then(|()| cfg.validate())
+            .map_err(|err| {
+                let why = match err {
+                    crate::Error::InvalidParameter { reason, .. } => reason.to_string(),
+                    other => other.to_string(),
+                };
+                config_error(format!("false_alarm_rates[{i}]: {why}"))
+            })?;
+        banks.push(build(Method::Memmae, &sc, cfg, EmmaeConfig::default())?);
+    }
+    let n = banks[0].wheel_count();
+    let x = Inputs::read(py, t, gyro, wheel_speeds, wheel_cmds, n)?;
+    let rows = x.t.len();
+    let x_ = &x;
+    let out = py.detach(move || {
+        let mut flags = vec![false; banks.len() * rows * n];
+        for k in 0..rows {
+            for (s, d) in banks.iter_mut().enumerate() {
+                let r = x_.step(d.as_mut(), k).map_err(|e| (k, e))?;
+                let at = (s * rows + k) * n;
+                for (f, w) in flags[at..at + n].iter_mut().zip(r.wheels()) {
+                    *f = w.flagged;
+                }
+            }
+        }
+        Ok::<_, (usize, crate::Error)>(flags)
+    });
+    let flags = out.map_err(|e| row_error(py, &x.t, first_row, e))?;
+    let a = Array3::from_shape_vec((rates.len(), rows, n), flags)
+        .map_err(|e| input_error(e.to_string()))?;
+    Ok(a.into_pyarray(py))
 }
 
 /// Converts an array-like argument to a float64 ndarray of `ndim` dimensions.

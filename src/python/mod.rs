@@ -111,6 +111,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(quat_from_euler_deg, m)?)?;
     m.add_function(wrap_pyfunction!(angle_between_deg, m)?)?;
     m.add_function(wrap_pyfunction!(sim::validate_sensors, m)?)?;
+    m.add_function(wrap_pyfunction!(estimators::detection_sweep, m)?)?;
     m.add_class::<spacecraft::PySpacecraft>()?;
     m.add_class::<sim::PySimulator>()?;
     m.add_class::<sim::PySimSample>()?;

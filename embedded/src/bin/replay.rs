@@ -15,7 +15,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
-use memmae::estimators::{Event, EventKind, Memmae, MemmaeConfig};
+use memmae::estimators::{Event, EventKind, Memmae, MemmaeConfig, BANK_SIZE};
 use memmae::models::Spacecraft;
 use memmae::replay::{row, rows, Checksum, EventLine};
 use panic_halt as _;
@@ -112,8 +112,8 @@ struct Outcome {
     steps: usize,
     events: [(f64, Event); MAX_EVENTS],
     event_count: usize,
-    /// By the number of wheels with a cause bank after the step (0, 1, 2),
-    /// and the steps that start a bank.
+    /// By the number of cause banks that ran in the step (0, 1, 2), and
+    /// the steps that start a bank.
     cost: [Cost; 4],
     state_bytes: usize,
     /// Stack below the caller's frame used by `step` (its own frames and
@@ -162,11 +162,9 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(
         };
         let ticks = ticks_since(syst, start);
         sum.report(report);
-        let banks = report
-            .wheels()
-            .iter()
-            .filter(|w| w.diagnosis.is_some())
-            .count();
+        // by the banks that ran in the step (a wheel that clears in a step
+        // ran its bank first: that step is not a nominal one)
+        let banks = report.ekf_steps as usize / BANK_SIZE;
         let class = if report.wheels().iter().any(|w| w.flagged_now) {
             3
         } else {

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..estimators import CAUSE_OF_KIND, has_option, make_estimator
+from ..estimators import CAUSE_OF_KIND, detection_sweep, make_estimator
 from ..metrics import (
     CLEAR_GRACE_S,
     CLEAR_WINDOW_S,
@@ -25,6 +25,7 @@ from ..metrics import (
     observability,
     observability_class,
     rest_share,
+    roc_counts,
     separable,
     size_error,
 )
@@ -168,22 +169,18 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
                 }
             )
         roc = []
-        if has_option(method, "false_alarm_rate"):
-            # step 1 only: the same flags as the full method, no bank cost
-            for rate in ROC_RATES:
-                est = make_estimator(model, method, false_alarm_rate=rate, detect_only=1)
-                ra = est.run(*args, flags_only=True)
-                ma = detection_metrics(run_.t, ra["flagged"], run_.faulty, faults)
+        if method == "memmae":
+            # step 1 alone at every setting, in one pass: the same flags as
+            # the full method at each setting, no bank cost
+            sweep = detection_sweep(model, ROC_RATES, *args)
+            for rate, (detected, false_alarms) in zip(
+                ROC_RATES, roc_counts(run_.t, sweep, run_.faulty, faults), strict=True
+            ):
                 roc.append(
                     {
                         "false_alarm_rate_setting": rate,
-                        "detected": sum(
-                            1
-                            for e in ma["events"]
-                            for v in e["flagged_at"].values()
-                            if v is not None
-                        ),
-                        "false_alarms": ma["false_alarms"],
+                        "detected": detected,
+                        "false_alarms": false_alarms,
                     }
                 )
         rows.append(
