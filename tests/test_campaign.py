@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
-from memmae import campaign
+from memmae import InputError, campaign
 
 
 @contextlib.contextmanager
@@ -317,3 +317,25 @@ def test_fdir_campaign_reports_pointing_with_and_without_recovery(tmp_path) -> N
     assert all("pointing_rms_deg_with_fdir" not in x for x in emmae)
     assert 0.0 <= f["better_with_share"] <= 1.0
     assert json.loads((tmp_path / "campaign.json").read_text())["fdir"] is True
+
+
+def test_a_campaign_on_disk_only_gives_the_same_table_and_summary(
+    reference: pd.DataFrame, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # collect=False (the command line's way): no rows kept, runs.parquet
+    # streamed from the parts, the summary accumulated from it in slices
+    assert campaign.run(12, seed=3, workers=2, out=tmp_path, chunk=3, collect=False) is None
+    on_disk = pd.read_parquet(tmp_path / "runs.parquet")
+    _same(reference, on_disk)
+    assert reference.max_delay.isna().any() and reference.max_delay.notna().any()
+    monkeypatch.setattr(campaign.summary, "BATCH_ROWS", 5)  # several slices, uneven
+    streamed = campaign.write_outputs_from(tmp_path)
+    expected = campaign.summarize(reference)
+    for s in (streamed, expected):
+        for m in s["methods"].values():
+            m.pop("cpu_s_per_run")  # measured, not computed
+    assert streamed == expected
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 12
+    assert (tmp_path / "summary.png").stat().st_size > 0
+    with pytest.raises(InputError, match="collect: False .* needs out"):
+        campaign.run(2, seed=3, workers=1, collect=False)

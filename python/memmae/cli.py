@@ -245,7 +245,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         raise MemmaeError("--workers and --scheduler exclude each other")
     t0 = time.perf_counter()
     try:
-        frame = campaign.run(
+        campaign.run(
             args.runs,
             seed=args.seed,
             methods=methods,
@@ -255,6 +255,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=True,
             fdir=args.fdir == "on",
+            collect=False,
         )
     except KeyboardInterrupt:
         parts = args.out / "parts"
@@ -263,7 +264,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    summary = campaign.write_outputs(frame, args.out)
+    summary = campaign.write_outputs_from(args.out)
     wall = time.perf_counter() - t0
     for method, m in summary["methods"].items():
         a = m["by_kind"].get("all", {})

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -194,9 +193,10 @@ def plot_diagnosis(diag: Any, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
+def plot_summary(faults: dict[str, Any], summary: dict[str, Any], path: Path) -> Path:
     """Detection rate per observability class, delay distributions, cause
-    confusion matrix (MEMMAE), ROC curve."""
+    confusion matrix (MEMMAE), ROC curve; ``faults`` is each method's
+    faults as the campaign summary keeps them (``columns``, ``label_values``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -227,9 +227,9 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
         {g for v in summary["methods"].values() for g in v.get("by_kind", {}) if g != "all"}
     )
     bars(k, "by_kind", kinds, "Detection by fault kind")
-    for method, g in frame.groupby("method", sort=True):
-        delays = [f["delay"] for s in g["faults"] for f in json.loads(s) if f["delay"] is not None]
-        if delays:
+    for method, fs in sorted(faults.items()):
+        delays = fs.columns["delay"][~np.isnan(fs.columns["delay"])]
+        if len(delays):
             a.hist(delays, bins=30, alpha=0.6, label=method.upper())
     a.set_xlabel("detection delay (s)")
     a.set_ylabel("faults")
@@ -238,18 +238,22 @@ def plot_summary(frame: Any, summary: dict[str, Any], path: Path) -> Path:
     causes = list(CAUSE_LETTERS)
     cols = causes + ["ambiguous", "undecided", "missed"]
     mat = np.zeros((len(causes), len(cols)))
-    causal = [m for m in sorted(set(frame.method)) if names_causes(m)]
-    for s in frame[frame.method.isin(causal[:1])]["faults"]:
-        for f in json.loads(s):
-            r = causes.index(f["cause_true"])
-            if f["delay"] is None:
+    causal = [m for m in sorted(faults) if names_causes(m)]
+    for fs in [faults[m] for m in causal[:1]]:
+        found = ~np.isnan(fs.columns["delay"])
+        pairs = zip(
+            fs.label_values("cause_true"), fs.label_values("cause_decided"), found, strict=True
+        )
+        for true, decided, hit in pairs:
+            r = causes.index(true)
+            if not hit:
                 k = cols.index("missed")
-            elif f["cause_decided"] is None:
+            elif decided is None:
                 k = cols.index("undecided")
-            elif "|" in f["cause_decided"]:
+            elif "|" in decided:
                 k = cols.index("ambiguous")
             else:
-                k = cols.index(f["cause_decided"])
+                k = cols.index(decided)
             mat[r, k] += 1
     b.imshow(mat, cmap="Blues")
     b.set_xticks(range(len(cols)), cols, rotation=30)

@@ -16,7 +16,11 @@ of workers, the chunking, the scheduler or an interruption. Runs are computed
 in chunks; each finished chunk is written to ``DIR/parts/`` at once, so an
 interrupted campaign keeps what it finished and ``resume=True`` computes only
 the missing chunks. ``DIR/runs.parquet`` is the concatenation ordered by run
-index and method.
+index and method, written part by part; with ``collect=False`` (the
+command line) no rows are held in memory and the summary is accumulated
+from ``runs.parquet`` in slices (:func:`write_outputs_from`), so memory does
+not grow with the table: what is kept is the summary's per-fault numbers
+(about 1.4 MB per 1000 runs).
 
 Execution is local by default (a process pool on all cores, at most two
 chunks per worker in flight) or on a Dask ``distributed`` cluster
@@ -30,7 +34,7 @@ from __future__ import annotations
 from .evaluation import CAUSE_OF_KIND, ROC_RATES, evaluate, run_chunk
 from .executors import CHUNK, METHODS, run
 from .scenarios import DURATION, FRICTION_ERROR, LONG_DURATION, LONG_SHARE, RunSpec, generate
-from .summary import summarize, write_outputs
+from .summary import Summary, summarize, summarize_file, write_outputs, write_outputs_from
 
 __all__ = [
     "CAUSE_OF_KIND",
@@ -42,10 +46,13 @@ __all__ = [
     "METHODS",
     "ROC_RATES",
     "RunSpec",
+    "Summary",
     "evaluate",
     "generate",
     "run",
     "run_chunk",
     "summarize",
+    "summarize_file",
     "write_outputs",
+    "write_outputs_from",
 ]

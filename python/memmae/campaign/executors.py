@@ -184,8 +184,12 @@ def run(
     on_chunk: Callable[[int], None] | None = None,
     chunk: int = CHUNK,
     fdir: bool = False,
+    collect: bool = True,
 ) -> Any:
-    """Runs a campaign; returns the ``runs`` table as a pandas DataFrame.
+    """Runs a campaign; returns the ``runs`` table as a pandas DataFrame
+    (``collect=False``: returns ``None`` and holds no rows in memory: the
+    table is only on disk, which needs ``out``; the command line's way, for
+    campaigns of any size).
 
     With ``out``, the parameters are recorded in ``out/campaign.json``,
     each finished chunk is written under ``out/parts`` and the table to
@@ -207,9 +211,13 @@ def run(
     workers = workers or os.cpu_count() or 1
     if chunk < 1:
         raise InputError(f"chunk: must be at least 1, got {chunk}")
+    if not collect and out is None:
+        raise InputError("collect: False keeps the table only on disk, so it needs out")
     if scheduler is not None and isinstance(scheduler, str):
         _import_distributed()
     chunks = _chunks(runs, chunk)
+    # the finished chunks' rows (with collect=False: empty lists, the rows
+    # are on disk only)
     results: dict[int, list[dict[str, Any]]] = {}
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
@@ -222,8 +230,9 @@ def run(
         (out_dir / PARAMETERS).write_text(json.dumps(params, indent=2) + "\n")
         if resume:
             for start, _ in chunks:
-                if _part_path(out_dir, start).exists():
-                    results[start] = pd.read_parquet(_part_path(out_dir, start)).to_dict("records")
+                part = _part_path(out_dir, start)
+                if part.exists():
+                    results[start] = pd.read_parquet(part).to_dict("records") if collect else []
         else:
             for p in (out_dir / "parts").glob("chunk-*.parquet"):
                 p.unlink()
@@ -247,7 +256,7 @@ def run(
     for start, rows in source:
         if start in results:  # a retried task finishing twice: keep the first
             continue
-        results[start] = rows
+        results[start] = rows if collect else []
         if out_dir is not None:
             _write_part(out_dir, start, rows)
         if bar is not None:
@@ -256,10 +265,40 @@ def run(
             on_chunk(start)
     if bar is not None:
         bar.close()
-    frame = pd.DataFrame([r for start in sorted(results) for r in results[start]])
-    frame = frame.sort_values(["run", "method"], kind="stable").reset_index(drop=True)
     if out_dir is not None:
-        tmp = out_dir / ".runs.tmp.parquet"
-        frame.to_parquet(tmp, index=False)
-        os.replace(tmp, out_dir / "runs.parquet")
-    return frame
+        _concatenate(out_dir, [start for start, _ in chunks])
+    if not collect:
+        return None
+    frame = pd.DataFrame([r for start in sorted(results) for r in results[start]])
+    return frame.sort_values(["run", "method"], kind="stable").reset_index(drop=True)
+
+
+#: Rows of ``runs.parquet`` written at a time (one row group).
+ROW_GROUP = 5_000
+
+
+def _concatenate(out: Path, starts: list[int]) -> None:
+    """``out/runs.parquet`` from the parts in run order, streamed: a few
+    parts in memory at a time. Each part's rows are ordered by run and
+    method (stable), as the table in memory is; a column that is empty
+    (null) in some parts takes the type it has in the others."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    paths = [_part_path(out, start) for start in sorted(starts)]
+    schema = pa.unify_schemas(
+        [pq.read_schema(p).remove_metadata() for p in paths], promote_options="permissive"
+    )
+    tmp = out / ".runs.tmp.parquet"
+    with pq.ParquetWriter(tmp, schema) as writer:
+        pending: list[Any] = []
+        rows = 0
+        for i, p in enumerate(paths):
+            t = pq.read_table(p).replace_schema_metadata(None)
+            t = t.sort_by([("run", "ascending"), ("method", "ascending")])
+            pending.append(t.select(schema.names).cast(schema))
+            rows += t.num_rows
+            if rows >= ROW_GROUP or i == len(paths) - 1:
+                writer.write_table(pa.concat_tables(pending))
+                pending, rows = [], 0
+    os.replace(tmp, out / "runs.parquet")
