@@ -1,6 +1,7 @@
 //! The host half of the embedded check (`make embedded`): replays the
 //! detection scenario's first 60 s through MEMMAE on the reference triad
-//! and on the 4-wheel pyramid, and prints every event and the checksum of
+//! and on the 4-wheel pyramid (and on the triad without the reported
+//! `κ, β`, `report_estimate = 0`), and prints every event and the checksum of
 //! every report, in the lines the firmware in `embedded/` prints on the
 //! emulated Cortex-M4F. Run with `cargo run --release --example replay`.
 
@@ -11,10 +12,13 @@ use memmae::replay::{detection_snippet, row, rows, Checksum, EventLine};
 /// Seconds of the detection scenario replayed (RW1, then RW1 + RW2 dead).
 const SECONDS: f64 = 60.0;
 
-fn replay<const N: usize, const SS: usize, const OS: usize>(name: &str, sc: Spacecraft<N>) {
+fn replay<const N: usize, const SS: usize, const OS: usize>(
+    name: &str,
+    sc: Spacecraft<N>,
+    cfg: MemmaeConfig,
+) {
     let snippet = detection_snippet(sc.clone(), SECONDS);
-    let mut fdd = Memmae::<N, SS, OS>::new(sc, MemmaeConfig::default())
-        .expect("the preset's configuration is valid");
+    let mut fdd = Memmae::<N, SS, OS>::new(sc, cfg).expect("the preset's configuration is valid");
     let mut sum = Checksum::new();
     let n = rows(&snippet, N);
     println!("replay {name}");
@@ -31,6 +35,11 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(name: &str, sc: Spac
 }
 
 fn main() {
-    replay::<3, 7, 6>("reference", Spacecraft::reference());
-    replay::<4, 8, 7>("pyramid4", Spacecraft::pyramid4());
+    let default = MemmaeConfig::default();
+    replay::<3, 7, 6>("reference", Spacecraft::reference(), default);
+    replay::<4, 8, 7>("pyramid4", Spacecraft::pyramid4(), default);
+    // a flight build's choice: no reported kappa, beta estimate
+    let mut lean = default;
+    lean.detector.report_estimate = false;
+    replay::<3, 7, 6>("reference_lean", Spacecraft::reference(), lean);
 }

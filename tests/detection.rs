@@ -229,6 +229,45 @@ fn detect_only_gives_the_same_flags_without_any_bank() {
 }
 
 #[test]
+fn without_the_reported_estimate_everything_else_is_the_same() {
+    // report_estimate = 0 (a flight build's choice): kappa, beta NaN, and
+    // every other number of every report and every event bit for bit
+    let s = support::reference(
+        Maneuver::sinusoidal_default(),
+        vec![
+            fault(0, FaultKind::Dead, 20.0, Some(35.0)),
+            fault(1, FaultKind::Bias(0.02), 30.0, None),
+        ],
+        90.0,
+        5,
+    );
+    let full = run(Spacecraft::reference(), &s);
+    let mut cfg = MemmaeConfig::default();
+    cfg.set("report_estimate", 0.0).unwrap();
+    assert!(cfg.set("report_estimate", 0.5).is_err());
+    let mut m = Memmae3::new(Spacecraft::reference(), cfg).unwrap();
+    let lean = support::run(&mut m, &s);
+    assert!(full
+        .iter()
+        .any(|o| o.ekf_steps > 0 && !o.events().is_empty()));
+    for (a, b) in full.iter().zip(&lean) {
+        for (wa, wb) in a.wheels().iter().zip(b.wheels()) {
+            assert!(wa.kappa.is_finite() && wa.beta.is_finite(), "t = {}", a.t);
+            assert!(wb.kappa.is_nan() && wb.beta.is_nan(), "t = {}", a.t);
+            let (mut wa, mut wb) = (*wa, *wb);
+            (wa.kappa, wa.beta, wb.kappa, wb.beta) = (0.0, 0.0, 0.0, 0.0);
+            assert_eq!(format!("{wa:?}"), format!("{wb:?}"), "t = {}", a.t);
+        }
+        assert_eq!(format!("{:?}", a.events()), format!("{:?}", b.events()));
+        assert_eq!(
+            format!("{:?}", a.fused_state()),
+            format!("{:?}", b.fused_state())
+        );
+        assert_eq!((a.mode, a.ekf_steps), (b.mode, b.ekf_steps), "t = {}", a.t);
+    }
+}
+
+#[test]
 fn the_calibration_finds_a_fault_the_stated_friction_error_hides() {
     // the model's friction is 1/0.65 = 1.54 times the plant's (inside the
     // +-50 % the allowance states); the spacecraft holds an attitude with

@@ -120,6 +120,10 @@ pub struct DetectorConfig {
     pub plausible_ratio: f64,
     /// Forgetting factor of the reported `κ`, `β` estimate.
     pub forgetting_factor: f64,
+    /// Whether the reported `κ`, `β` estimate is computed (the test does
+    /// not use it; off, reports carry NaN and a nominal step costs a sixth
+    /// less on a processor without a double-precision FPU).
+    pub report_estimate: bool,
     /// Memory of the on-board friction calibration, s (0: off).
     pub calibration_memory: f64,
     /// Friction-model error the calibrated test still allows, as a fraction
@@ -139,6 +143,7 @@ impl Default for DetectorConfig {
             clear_margin: 2.0,
             plausible_ratio: 0.5,
             forgetting_factor: 0.9,
+            report_estimate: true,
             calibration_memory: 120.0,
             calibrated_allowance: 0.1,
         }
@@ -723,7 +728,9 @@ impl WheelDetector {
         self.up = (self.up + rise - nu).max(0.0);
         self.down = (self.down + fall - nu).max(0.0);
         self.statistic = self.up.max(self.down) / self.floor;
-        self.update_estimate(cfg, u, e / dt + u);
+        if cfg.report_estimate {
+            self.update_estimate(cfg, u, e / dt + u);
+        }
 
         let evidence = self.statistic > self.threshold;
         if !self.flagged {

@@ -750,7 +750,11 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         };
         rep.statistic = det.statistic();
         rep.threshold = det.threshold();
-        let [kappa, beta] = det.estimate().into();
+        let [kappa, beta] = if self.cfg.detector.report_estimate {
+            det.estimate().into()
+        } else {
+            [f64::NAN; 2]
+        };
         rep.kappa = kappa;
         rep.beta = beta;
         Ok(transition)

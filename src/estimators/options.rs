@@ -76,6 +76,7 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("clear_margin", Table::Detector, true, false, "", "noise floors beyond the threshold a cause's predicted fault must reach on nominal data to be ruled out"),
     opt("plausible_ratio", Table::Detector, true, false, "", "a cause fit explaining this fraction of the best fit must be ruled out before clearing, in (0, 1]"),
     opt("forgetting_factor", Table::Detector, true, false, "", "forgetting factor of the reported kappa, beta estimate, in (0, 1)"),
+    opt("report_estimate", Table::Detector, true, false, "", "1: compute the reported kappa, beta estimate (plots, the paper's figures); 0: not (NaN in reports; the test does not use it, and a nominal step costs a sixth less without a double-precision FPU)"),
     opt("calibration_memory", Table::Detector, true, false, "s", "memory of the on-board friction calibration that a second step-1 test uses (0: off, else at least 50 s)"),
     opt("calibrated_allowance", Table::Detector, true, false, "", "friction-model error the calibrated test still tolerates, as a fraction of the nominal friction"),
     opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the same flags, no cause banks, no diagnosis); 0: both steps"),
@@ -155,6 +156,19 @@ fn count(v: f64, name: &'static str) -> Result<u32> {
     }
 }
 
+/// A 0/1 option.
+fn switch(v: f64, name: &'static str) -> Result<bool> {
+    match v {
+        0.0 => Ok(false),
+        1.0 => Ok(true),
+        _ => Err(Error::InvalidParameter {
+            name,
+            wheel: 0,
+            reason: "must be 0 or 1",
+        }),
+    }
+}
+
 impl MemmaeConfig {
     /// The value of option `key` (`None` for keys MEMMAE does not use;
     /// NaN for an unset optional value).
@@ -172,6 +186,7 @@ impl MemmaeConfig {
             "forgetting_factor" => d.forgetting_factor,
             "calibration_memory" => d.calibration_memory,
             "calibrated_allowance" => d.calibrated_allowance,
+            "report_estimate" => f64::from(u8::from(d.report_estimate)),
             "detect_only" => f64::from(u8::from(self.detect_only)),
             "probability_floor" => b.probability_floor,
             "ambiguity_ratio" => self.ambiguity_ratio,
@@ -210,19 +225,8 @@ impl MemmaeConfig {
             "forgetting_factor" => d.forgetting_factor = v,
             "calibration_memory" => d.calibration_memory = v,
             "calibrated_allowance" => d.calibrated_allowance = v,
-            "detect_only" => {
-                self.detect_only = match v {
-                    0.0 => false,
-                    1.0 => true,
-                    _ => {
-                        return Err(Error::InvalidParameter {
-                            name: "detect_only",
-                            wheel: 0,
-                            reason: "must be 0 or 1",
-                        })
-                    }
-                }
-            }
+            "report_estimate" => d.report_estimate = switch(v, "report_estimate")?,
+            "detect_only" => self.detect_only = switch(v, "detect_only")?,
             "probability_floor" => b.probability_floor = v,
             "ambiguity_ratio" => self.ambiguity_ratio = v,
             "separated_ratio" => self.separated_ratio = v,

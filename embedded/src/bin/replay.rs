@@ -1,5 +1,6 @@
 //! Replays the detection scenario's first 60 s through MEMMAE on the
-//! Cortex-M4F, on the reference triad and on the 4-wheel pyramid, and
+//! Cortex-M4F, on the reference triad and on the 4-wheel pyramid (and on
+//! the triad without the reported `κ, β`, `report_estimate = 0`), and
 //! prints over semihosting the same event lines and checksums as the host
 //! example (`cargo run --release --example replay` in the repository
 //! root), then what each step cost: guest instructions (QEMU `-icount`,
@@ -127,6 +128,7 @@ struct Outcome {
 fn replay<const N: usize, const SS: usize, const OS: usize>(
     snippet: &[u8],
     sc: Spacecraft<N>,
+    cfg: MemmaeConfig,
     syst: &SYST,
 ) -> Outcome {
     let blank = Event {
@@ -146,7 +148,7 @@ fn replay<const N: usize, const SS: usize, const OS: usize>(
         step_stack: 0,
         refused: false,
     };
-    let Ok(mut fdd) = Memmae::<N, SS, OS>::new(sc, MemmaeConfig::default()) else {
+    let Ok(mut fdd) = Memmae::<N, SS, OS>::new(sc, cfg) else {
         out.refused = true;
         return out;
     };
@@ -228,18 +230,26 @@ fn main() -> ! {
     let per_kilotick = calibrate(&p.SYST);
     hprintln!("calibration {} instructions per 1000 ticks", per_kilotick);
 
+    let default = MemmaeConfig::default();
     paint_stack();
-    let three = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), &p.SYST);
+    let three = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), default, &p.SYST);
     let stack3 = stack_high_water();
     paint_stack();
-    let four = replay::<4, 8, 7>(SNIPPET4, Spacecraft::pyramid4(), &p.SYST);
+    let four = replay::<4, 8, 7>(SNIPPET4, Spacecraft::pyramid4(), default, &p.SYST);
     let stack4 = stack_high_water();
-    if three.refused || four.refused {
+    // a flight build's choice: no reported kappa, beta estimate
+    let mut lean = default;
+    lean.detector.report_estimate = false;
+    paint_stack();
+    let three_lean = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), lean, &p.SYST);
+    let stack3_lean = stack_high_water();
+    if three.refused || four.refused || three_lean.refused {
         hprintln!("error: the core refused a configuration or a sample");
         exit(debug::EXIT_FAILURE)
     }
     report("reference", &three, stack3, per_kilotick);
     report("pyramid4", &four, stack4, per_kilotick);
+    report("reference_lean", &three_lean, stack3_lean, per_kilotick);
     exit(debug::EXIT_SUCCESS)
 }
 
