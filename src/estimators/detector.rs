@@ -474,6 +474,13 @@ impl Calibration {
     fn correction(&self, phi: &Vector3<f64>) -> (f64, f64) {
         let c = &self.cov;
         let (a, b, d) = (phi[0], phi[1], phi[2]);
+        if d == 0.0 {
+            // beyond the Stribeck cut-off: the same sums without their
+            // zero terms (adding a zero product leaves a sum's bits as
+            // they are), a third fewer operations on the common path
+            let var = c[0] * a * a + c[3] * b * b + 2.0 * (c[1] * a * b);
+            return (a * self.theta[0] + b * self.theta[1], var.max(0.0));
+        }
         let var = c[0] * a * a
             + c[3] * b * b
             + c[5] * d * d
@@ -814,7 +821,8 @@ impl WheelDetector {
         dt: f64,
     ) -> (f64, f64) {
         let mid = 0.5 * (speed0 + speed1);
-        let shape = if p.stribeck > 0.0 {
+        // (beyond the Stribeck cut-off the excess is exactly zero: no division)
+        let shape = if p.stribeck > 0.0 && stribeck != 0.0 {
             stribeck / p.stribeck
         } else {
             0.0

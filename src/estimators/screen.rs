@@ -126,7 +126,8 @@ pub struct Screen<const OS: usize> {
     dt: f64,
     range: SVector<f64, OS>,
     accel: SVector<f64, OS>,
-    noise: SVector<f64, OS>,
+    /// `JUMP_SIGMAS √2 σ`: the noise part of the jump bound.
+    jump_noise: SVector<f64, OS>,
     /// Last accepted value and its time.
     reference: [Option<(f64, f64)>; OS],
     /// Last raw value and how many times in a row it was repeated.
@@ -179,7 +180,7 @@ impl<const OS: usize> Screen<OS> {
             dt,
             range,
             accel,
-            noise,
+            jump_noise: noise.map(|s| JUMP_SIGMAS * core::f64::consts::SQRT_2 * s),
             reference: [None; OS],
             last_raw: [(f64::NAN, 0); OS],
             jumping: [(0, f64::NAN); OS],
@@ -227,15 +228,12 @@ impl<const OS: usize> Screen<OS> {
                 continue;
             }
             if let Some((r, tr)) = self.reference[c] {
-                let bound = self.accel[c] * (t - tr)
-                    + JUMP_SIGMAS * core::f64::consts::SQRT_2 * self.noise[c];
+                let bound = self.accel[c] * (t - tr) + self.jump_noise[c];
                 if libm::fabs(v - r) > bound {
                     let (n, prev) = self.jumping[c];
                     // the rejected values must agree with each other to be a new level
                     let agrees = n == 0
-                        || libm::fabs(v - prev)
-                            <= self.accel[c] * self.dt
-                                + JUMP_SIGMAS * core::f64::consts::SQRT_2 * self.noise[c];
+                        || libm::fabs(v - prev) <= self.accel[c] * self.dt + self.jump_noise[c];
                     let n = if agrees { n + 1 } else { 1 };
                     if n < JUMP_CONFIRM {
                         self.jumping[c] = (n, v);

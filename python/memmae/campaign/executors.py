@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -41,11 +42,12 @@ def _local(
 ) -> Iterator[tuple[int, list]]:
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending: dict[Any, int] = {}
-        queue = list(todo)
+        # a deque: a million-run campaign has 100,000 chunks to hand out
+        queue = deque(todo)
         try:
             while queue or pending:
                 while queue and len(pending) < 2 * workers:
-                    start, stop = queue.pop(0)
+                    start, stop = queue.popleft()
                     pending[pool.submit(run_chunk, seed, start, stop, methods, fdir)] = start
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
@@ -142,7 +144,7 @@ def _dask(
     client = scheduler if isinstance(scheduler, Client) else _connect(Client, scheduler)
     try:
         window = max(2 * sum(client.nthreads().values()), 2)
-        queue = list(todo)
+        queue = deque(todo)
 
         def submit(start: int, stop: int) -> Any:
             return client.submit(
@@ -159,14 +161,14 @@ def _dask(
 
         ac = as_completed()
         while queue and ac.count() < window:
-            ac.add(submit(*queue.pop(0)))
+            ac.add(submit(*queue.popleft()))
         for fut in ac:
             start = int(fut.key.split("-")[-2])
             rows = fut.result()
             fut.release()
             yield start, rows
             if queue:
-                ac.add(submit(*queue.pop(0)))
+                ac.add(submit(*queue.popleft()))
     finally:
         if not isinstance(scheduler, Client):
             client.close()
