@@ -108,13 +108,17 @@ fn apply(
     } else {
         e.set(key, v)
     };
-    r.map_err(|err| {
-        let why = match err {
-            crate::Error::InvalidParameter { reason, .. } => reason.to_string(),
-            other => other.to_string(),
-        };
-        config_error(format!("{prefix}{key}: {why}"))
-    })
+    r.map_err(|err| option_error(&format!("{prefix}{key}"), err))
+}
+
+/// A configuration error on option `name` (the core's reason without its
+/// own name for the value).
+fn option_error(name: &str, err: crate::Error) -> PyErr {
+    let why = match err {
+        crate::Error::InvalidParameter { reason, .. } => reason.to_string(),
+        other => other.to_string(),
+    };
+    config_error(format!("{name}: {why}"))
 }
 
 /// The spacecraft and the configuration a `Memmae` / `Emmae` is built with:
@@ -457,13 +461,7 @@ pub fn detection_sweep<'py>(
         cfg.detect_only = true;
         cfg.set("false_alarm_rate", rate)
             .and_then(|()| cfg.validate())
-            .map_err(|err| {
-                let why = match err {
-                    crate::Error::InvalidParameter { reason, .. } => reason.to_string(),
-                    other => other.to_string(),
-                };
-                config_error(format!("false_alarm_rates[{i}]: {why}"))
-            })?;
+            .map_err(|err| option_error(&format!("false_alarm_rates[{i}]"), err))?;
         banks.push(build(Method::Memmae, &sc, cfg, EmmaeConfig::default())?);
     }
     let n = banks[0].wheel_count();
