@@ -251,6 +251,33 @@ def test_resume_refuses_other_parameters(tmp_path: Path) -> None:
         campaign.run(3, seed=3, methods=("memmae",), workers=1, out=tmp_path, chunk=2, resume=True)
 
 
+def test_an_interrupted_campaign_on_disk_only_resumes_to_the_same_table(tmp_path: Path) -> None:
+    # the command line's way (collect=False): no rows in memory, an
+    # interruption keeps the finished parts, the resume computes the rest
+    import pandas as pd
+    from memmae import campaign
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_first(start: int) -> None:
+        if start > 0:
+            raise Stop
+
+    args = {"seed": 3, "methods": ("memmae",), "workers": 1, "chunk": 2}
+    with pytest.raises(Stop):
+        campaign.run(6, out=tmp_path, collect=False, on_chunk=stop_after_first, **args)
+    assert not (tmp_path / "runs.parquet").exists()
+    done = sorted(p.name for p in (tmp_path / "parts").iterdir())
+    assert done == ["chunk-000000000.parquet", "chunk-000000002.parquet"]
+    seen: list[int] = []
+    kept = campaign.run(6, out=tmp_path, collect=False, resume=True, on_chunk=seen.append, **args)
+    assert kept is None and seen == [4]
+    reference = campaign.run(6, **args)
+    cols = [c for c in reference.columns if c != "cpu_s"]  # measured, not computed
+    pd.testing.assert_frame_equal(reference[cols], pd.read_parquet(tmp_path / "runs.parquet")[cols])
+
+
 # 6. malformed columns --------------------------------------------------------------
 
 
