@@ -67,6 +67,15 @@ _LABELS = (
 )
 
 
+#: Each kept number's array type.
+_TYPES: dict[str, Any] = {
+    **dict.fromkeys(_FLOATS, np.float64),
+    **dict.fromkeys(_FLAGS, np.int8),
+    **dict.fromkeys(_COUNTS, np.int64),
+    **dict.fromkeys(_LABELS, np.int32),
+}
+
+
 def _flag(v: Any) -> int:
     return -1 if v is None else int(bool(v))
 
@@ -85,18 +94,18 @@ class _Faults:
             return
         part: dict[str, np.ndarray] = {}
         for k in _FLOATS:
-            part[k] = np.array([np.nan if f.get(k) is None else f[k] for f in faults], float)
+            part[k] = np.array([np.nan if f.get(k) is None else f[k] for f in faults], _TYPES[k])
         for k in _FLAGS:
             if k == "cause_correct":
                 # runs.parquet of older versions: the decided cause against the true one
                 values = [f.get(k, f.get("cause_decided") == f.get("cause_true")) for f in faults]
             else:
                 values = [f.get(k) for f in faults]
-            part[k] = np.array([_flag(v) for v in values], np.int8)
+            part[k] = np.array([_flag(v) for v in values], _TYPES[k])
         for k in _COUNTS:
-            part[k] = np.array([f.get(k, 0) for f in faults], np.int64)
+            part[k] = np.array([f.get(k, 0) for f in faults], _TYPES[k])
         for k in _LABELS:
-            part[k] = np.array([self._label(f.get(k)) for f in faults], np.int32)
+            part[k] = np.array([self._label(f.get(k)) for f in faults], _TYPES[k])
         self._parts.append(part)
 
     def _label(self, v: str | None) -> int:
@@ -107,15 +116,9 @@ class _Faults:
         return code
 
     def finish(self) -> None:
-        types = {
-            **dict.fromkeys(_FLOATS, float),
-            **dict.fromkeys(_FLAGS, np.int8),
-            **dict.fromkeys(_COUNTS, np.int64),
-            **dict.fromkeys(_LABELS, np.int32),
-        }
         self.columns = {
             k: np.concatenate([p[k] for p in self._parts]) if self._parts else np.zeros(0, t)
-            for k, t in types.items()
+            for k, t in _TYPES.items()
         }
         self._parts = []
 
