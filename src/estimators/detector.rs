@@ -476,8 +476,9 @@ impl Calibration {
         let (a, b, d) = (phi[0], phi[1], phi[2]);
         if d == 0.0 {
             // beyond the Stribeck cut-off: the same sums without their
-            // zero terms (adding a zero product leaves a sum's bits as
-            // they are), a third fewer operations on the common path
+            // zero terms (adding a zero product leaves a sum as it is, but
+            // for the sign of an exact zero), a third fewer operations on
+            // the common path
             let var = c[0] * a * a + c[3] * b * b + 2.0 * (c[1] * a * b);
             return (a * self.theta[0] + b * self.theta[1], var.max(0.0));
         }
