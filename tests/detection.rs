@@ -196,9 +196,10 @@ fn an_intermittent_fault_clears_soon_after_each_end_and_flags_again() {
     }
 }
 
-#[test]
-fn detect_only_gives_the_same_flags_without_any_bank() {
-    let s = support::reference(
+/// 90 s of the sinusoidal maneuver: RW1 dead 20-35 s, RW2 a persistent
+/// bias from 30 s (both steps have work: flags, holds, clears, banks).
+fn dead_then_bias() -> Vec<Sample<3>> {
+    support::reference(
         Maneuver::sinusoidal_default(),
         vec![
             fault(0, FaultKind::Dead, 20.0, Some(35.0)),
@@ -206,7 +207,12 @@ fn detect_only_gives_the_same_flags_without_any_bank() {
         ],
         90.0,
         5,
-    );
+    )
+}
+
+#[test]
+fn detect_only_gives_the_same_flags_without_any_bank() {
+    let s = dead_then_bias();
     let full = run(Spacecraft::reference(), &s);
     let cfg = MemmaeConfig {
         detect_only: true,
@@ -232,15 +238,7 @@ fn detect_only_gives_the_same_flags_without_any_bank() {
 fn without_the_reported_estimate_everything_else_is_the_same() {
     // report_estimate = 0 (a flight build's choice): kappa, beta NaN, and
     // every other number of every report and every event bit for bit
-    let s = support::reference(
-        Maneuver::sinusoidal_default(),
-        vec![
-            fault(0, FaultKind::Dead, 20.0, Some(35.0)),
-            fault(1, FaultKind::Bias(0.02), 30.0, None),
-        ],
-        90.0,
-        5,
-    );
+    let s = dead_then_bias();
     let full = run(Spacecraft::reference(), &s);
     let mut cfg = MemmaeConfig::default();
     cfg.set("report_estimate", 0.0).unwrap();
