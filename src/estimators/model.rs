@@ -470,8 +470,10 @@ impl<const N: usize> FilterModel<'_, N> {
     /// [`Self::propagate`] over a stiff sample: `STIFF_IMPLICIT_STEPS`
     /// linearly implicit Euler steps, `y ← y + (I − hA)⁻¹ h f(y)` with the
     /// Jacobian `A` at each step's start, and `F` the product of backward
-    /// Euler's transitions `(I − hA)⁻¹` with `A` at each step's end. The stiff mode (a resting wheel held by a large
-    /// Coulomb level, poles of hundreds per second) settles in one step
+    /// Euler's transitions `(I − hA)⁻¹` with `A` at each step's end, each
+    /// applied by solving with the LU factors of `I − hA` ([`Implicit`]).
+    /// The stiff mode (a resting wheel held by a large Coulomb level,
+    /// poles of hundreds per second) settles in one step
     /// whatever its pole, where an explicit step would need `|pole| h ≤ 1`
     /// (tens of RK4 steps); the slow modes lose an order of accuracy over
     /// the sample, far below the sensors' noise. `F` follows the trajectory,
@@ -490,25 +492,119 @@ impl<const N: usize> FilterModel<'_, N> {
         let mut f = eye;
         // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
         // λ ≤ 0); should it not be, that step is explicit Euler's (I + hA).
-        // The matrix at a step's end is the next step's start: one inverse
-        // per step
+        // The matrix at a step's end is the next step's start: one LU
+        // factorization per step, and the steps solve with it instead of
+        // forming the inverse (for seven states a solve with F's seven
+        // columns costs what the inverse alone would, the product with F
+        // and the inverse's extra work are saved)
         let at = |y: &SVector<Real, SS>| {
             let speed = SVector::<Real, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
             let a = self.jacobian_with(y, &speed, &d_speed, &d_theta) * h;
-            let m = (eye - a).try_inverse().unwrap_or(eye + a);
-            (m, self.derivative_with(y, &speed, &tau))
+            (Implicit::new(&a), self.derivative_with(y, &speed, &tau))
         };
-        let (mut m, mut dy) = at(&y);
+        let (mut m, dy) = at(&y);
+        let mut dy = dy * h;
         for _ in 0..STIFF_IMPLICIT_STEPS {
-            y += m * (dy * h);
+            m.apply(&mut dy);
+            y += dy;
             // the step's transition is that of backward Euler,
             // (I − hA(y_next))⁻¹: a settled stiff mode's sensitivities are
             // those at its equilibrium, not where the step began
-            (m, dy) = at(&y);
-            f = m * f;
+            let (next, d) = at(&y);
+            m = next;
+            dy = d * h;
+            m.apply(&mut f);
         }
         (y, f)
+    }
+}
+
+/// One linearly implicit step's operator `(I − hA)⁻¹`, kept as the LU
+/// factors of `I − hA` (partial pivoting), or explicit Euler's `I + hA`
+/// where `I − hA` is singular.
+enum Implicit<const SS: usize> {
+    /// `L` below the diagonal (unit diagonal implied), `U` above it with
+    /// the reciprocals of its diagonal apart, and the row permutation.
+    Solve {
+        lu: SMatrix<Real, SS, SS>,
+        inv_diag: SVector<Real, SS>,
+        perm: [u8; SS],
+    },
+    Explicit(SMatrix<Real, SS, SS>),
+}
+
+impl<const SS: usize> Implicit<SS> {
+    /// Factorizes `I − a` (`a = hA`). Zero multipliers are skipped: the
+    /// parameter's row of `I − hA` is a unit row, so its elimination
+    /// costs nothing.
+    fn new(a: &SMatrix<Real, SS, SS>) -> Self {
+        let eye = SMatrix::<Real, SS, SS>::identity();
+        let mut m = eye - a;
+        let mut inv_diag = SVector::<Real, SS>::zeros();
+        let mut perm = [0u8; SS];
+        for (k, p) in perm.iter_mut().enumerate() {
+            let mut piv = k;
+            for i in k + 1..SS {
+                if real::abs(m[(i, k)]) > real::abs(m[(piv, k)]) {
+                    piv = i;
+                }
+            }
+            if m[(piv, k)] == 0.0 {
+                return Self::Explicit(eye + a);
+            }
+            m.swap_rows(k, piv);
+            *p = piv as u8;
+            let inv = 1.0 / m[(k, k)];
+            inv_diag[k] = inv;
+            for i in k + 1..SS {
+                let l = m[(i, k)] * inv;
+                m[(i, k)] = l;
+                if l == 0.0 {
+                    continue;
+                }
+                for j in k + 1..SS {
+                    m[(i, j)] -= l * m[(k, j)];
+                }
+            }
+        }
+        Self::Solve {
+            lu: m,
+            inv_diag,
+            perm,
+        }
+    }
+
+    /// `b ← (I − hA)⁻¹ b` (or `(I + hA) b`), for a vector or a matrix.
+    fn apply<const C: usize>(&self, b: &mut SMatrix<Real, SS, C>) {
+        let (lu, inv_diag, perm) = match self {
+            Self::Solve { lu, inv_diag, perm } => (lu, inv_diag, perm),
+            Self::Explicit(m) => {
+                *b = m * *b;
+                return;
+            }
+        };
+        for (k, &p) in perm.iter().enumerate() {
+            b.swap_rows(k, usize::from(p));
+        }
+        for c in 0..C {
+            for k in 0..SS {
+                let v = b[(k, c)];
+                if v == 0.0 {
+                    continue;
+                }
+                for i in k + 1..SS {
+                    b[(i, c)] -= lu[(i, k)] * v;
+                }
+            }
+            for k in (0..SS).rev() {
+                let mut v = b[(k, c)];
+                for j in k + 1..SS {
+                    v -= lu[(k, j)] * b[(j, c)];
+                }
+                b[(k, c)] = v * inv_diag[k];
+            }
+        }
     }
 }
 
@@ -633,6 +729,49 @@ mod tests {
             x,
             SVector::from([0.01, 0.02, -0.03, 0.04]),
         );
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_implicit_steps_solve_equals_the_inverse(
+            entries in proptest::collection::vec(-3.0f64..3.0, 42),
+            rhs in proptest::collection::vec(-1.0f64..1.0, 49),
+        ) {
+            // a = hA with the augmented state's structure (a zero last
+            // row) and entries large enough that the pivoting reorders
+            // rows; against nalgebra's general inverse
+            let mut a = SMatrix::<f64, 7, 7>::zeros();
+            for (k, v) in entries.iter().enumerate() {
+                a[(k / 7, k % 7)] = *v;
+            }
+            let b = SMatrix::<f64, 7, 7>::from_column_slice(&rhs);
+            let eye = SMatrix::<f64, 7, 7>::identity();
+            let Some(inv) = (eye - a).try_inverse() else {
+                return Ok(());
+            };
+            let expected = inv * b;
+            let mut got = b;
+            Implicit::new(&a).apply(&mut got);
+            let scale = 1.0 + inv.abs().max() * b.abs().max();
+            for (g, e) in got.iter().zip(expected.iter()) {
+                proptest::prop_assert!((g - e).abs() < 1e-9 * scale, "{g} vs {e}");
+            }
+            let mut v = b.column(0).into_owned();
+            Implicit::new(&a).apply(&mut v);
+            let ev = inv * b.column(0);
+            for (g, e) in v.iter().zip(ev.iter()) {
+                proptest::prop_assert!((g - e).abs() < 1e-9 * scale, "{g} vs {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_singular_implicit_step_is_explicit_eulers() {
+        let a = SMatrix::<f64, 7, 7>::identity();
+        let mut b = SMatrix::<f64, 7, 2>::from_fn(|i, j| (i + 2 * j) as f64);
+        let expected = b * 2.0;
+        Implicit::new(&a).apply(&mut b);
+        assert_eq!(b, expected);
     }
 
     #[test]
