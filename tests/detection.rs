@@ -212,11 +212,18 @@ fn dead_then_bias() -> Vec<Sample<3>> {
 
 #[test]
 fn detect_only_gives_the_same_flags_without_any_bank() {
+    // as the full method that clears on step 1's evidence alone
+    // (clear_on_decision = 0: no diagnosis narrows what must be ruled out)
     let s = dead_then_bias();
-    let full = run(Spacecraft::reference(), &s);
+    let step_1_alone = MemmaeConfig {
+        clear_on_decision: false,
+        ..MemmaeConfig::default()
+    };
+    let mut m = Memmae3::new(Spacecraft::reference(), step_1_alone).unwrap();
+    let full = support::run(&mut m, &s);
     let cfg = MemmaeConfig {
         detect_only: true,
-        ..MemmaeConfig::default()
+        ..step_1_alone
     };
     let mut m = Memmae3::new(Spacecraft::reference(), cfg).unwrap();
     let only = support::run(&mut m, &s);

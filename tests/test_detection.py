@@ -161,6 +161,32 @@ def test_a_fault_that_goes_quiet_is_held_with_its_reason() -> None:
     assert (r["threshold"][:, 0] > 5).all()
 
 
+def test_a_held_wheel_clears_once_the_diagnosed_cause_is_ruled_out() -> None:
+    # a bias on a pointing wheel, 20-45 s: step 2 names it, and after its
+    # end step 1 rules the bias out within a few seconds; step 1's own fits
+    # also keep K plausible, which the quiet command after the end cannot
+    # rule out, so without clear_on_decision the wheel stays held
+    cfg = SpacecraftConfig.reference()
+    fault = FaultSpec(1, "bias", 20.0, 45.0, 0.01)
+    run = memmae.simulate(Scenario("bias", Maneuver("target"), (fault,), duration=70.0), cfg, seed=3)
+    args = (run.t, run.gyro, run.wheel_speed, run.cmd)
+    on = memmae.Memmae(cfg).run(*args)
+    off = memmae.Memmae(cfg, clear_on_decision=0).run(*args)
+
+    def wheel_1(out: dict, kind: str) -> list[tuple[float, str | None]]:
+        return [(e[0], e[3]) for e in out["events"] if e[1] == 1 and e[2] == kind]
+
+    before = run.t < 45.0
+    np.testing.assert_array_equal(on["flagged"][before], off["flagged"][before])
+    (final,) = wheel_1(on, "final")
+    assert final[1] == "bias"
+    (cleared,) = wheel_1(on, "cleared")
+    assert 45.0 < cleared[0] <= 48.0 and cleared[1] == "bias"
+    assert not on["flagged"][-1, 0]
+    assert wheel_1(off, "cleared") == [] and off["flagged"][-1, 0]
+    assert [c for _, c in wheel_1(off, "held")][-1] == "K|bias"
+
+
 def test_status_csv_says_held(tmp_path: Path) -> None:
     sc = Scenario(
         "quiet", Maneuver.target(60.0, 40.0, 80.0), (FaultSpec(1, "gain", 2.0, None, 0.3),), 90.0

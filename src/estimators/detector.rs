@@ -703,6 +703,10 @@ impl WheelDetector {
 
     /// One sample of wheel `i`: measured speed, projection `aᵀω` of the
     /// measured body rate, and the command held over the last `dt`.
+    /// `focus`: the causes a diagnosis has narrowed the episode to (empty:
+    /// none); while the wheel is quiet only those of them step 1 still
+    /// finds plausible must be ruled out to clear (all plausible ones if
+    /// none of them is).
     #[allow(clippy::too_many_arguments)]
     pub fn update<const N: usize>(
         &mut self,
@@ -713,6 +717,7 @@ impl WheelDetector {
         axis_rate: f64,
         cmd_prev: f64,
         dt: f64,
+        focus: CauseSet,
     ) -> Result<Transition> {
         let prev = self.prev.replace((speed, axis_rate));
         let Some((speed0, rate0)) = prev else {
@@ -773,10 +778,20 @@ impl WheelDetector {
         }
         self.quiet = self.quiet.saturating_add(1);
         let plausible = self.plausible(cfg, p);
+        let focused = CauseSet(plausible.0 & focus.0);
+        let plausible = if focused.is_empty() {
+            plausible
+        } else {
+            focused
+        };
         let bound = (self.threshold + cfg.clear_margin) * self.floor;
         let basis = Self::basis(mid, u, dt, sign);
+        // near rest no sample rules a cause out: friction may hold the wheel
+        // whatever the cause (a Coulomb fault is a larger static hold, not
+        // the torque `Δc s(W)` of a noisy speed's sign)
+        let resting = self.near_rest(speed0, speed, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
-            if !plausible.contains_index(k) || f.ruled_out {
+            if resting || !plausible.contains_index(k) || f.ruled_out {
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
@@ -1048,7 +1063,9 @@ mod tests {
         let mut det = WheelDetector::new(&cfg, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
         let mut prev_u = 0.0;
         for &(w, u) in &run {
-            let tr = det.update(&cfg, &sc, 0, w, 0.0, prev_u, 0.1).unwrap();
+            let tr = det
+                .update(&cfg, &sc, 0, w, 0.0, prev_u, 0.1, CauseSet::default())
+                .unwrap();
             assert_eq!(tr, Transition::None, "a healthy wheel");
             prev_u = u;
         }
@@ -1069,7 +1086,8 @@ mod tests {
         };
         let mut det = WheelDetector::new(&off, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
         for &(w, u) in &run[..1000] {
-            det.update(&off, &sc, 0, w, 0.0, u, 0.1).unwrap();
+            det.update(&off, &sc, 0, w, 0.0, u, 0.1, CauseSet::default())
+                .unwrap();
         }
         assert_eq!(det.calibration().0, [0.0; 3]);
     }

@@ -77,10 +77,16 @@ pub struct MemmaeConfig {
     pub dt: f64,
     /// Screening of the measurements (range, jump, stuck, gaps).
     pub screen: ScreenConfig,
-    /// Step 1 only: flags, holds and clears exactly as the full method,
-    /// but no cause bank is started (no diagnosis, no EKF cost). The
-    /// campaign's ROC sweep uses it; so can a processor that only detects.
+    /// Step 1 only: flags, holds and clears exactly as the full method
+    /// with `clear_on_decision` off, but no cause bank is started (no
+    /// diagnosis, no EKF cost). The campaign's ROC sweep uses it; so can a
+    /// processor that only detects.
     pub detect_only: bool,
+    /// A held wheel clears once step 1 has ruled out the causes the
+    /// standing diagnosis names (those of them step 1 still finds
+    /// plausible), not every cause step 1 finds plausible. Couples step 1's
+    /// flags to step 2, so `detect_only` no longer gives the same flags.
+    pub clear_on_decision: bool,
 }
 
 impl Default for MemmaeConfig {
@@ -98,6 +104,7 @@ impl Default for MemmaeConfig {
             dt: 0.1,
             screen: ScreenConfig::default(),
             detect_only: false,
+            clear_on_decision: true,
         }
     }
 }
@@ -723,6 +730,10 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             let axis_rate = self.sc.wheels()[i].axis.dot(gyro);
             let u = self.last_cmd[i];
             let cfg = &self.cfg.detector;
+            let focus = match self.decisions[i] {
+                Decision::Causes(set) if self.cfg.clear_on_decision => set,
+                _ => CauseSet::default(),
+            };
             // the first sample only primes the detector's previous sample
             let tr = det.update(
                 cfg,
@@ -732,6 +743,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 axis_rate,
                 u,
                 dt.unwrap_or(1.0),
+                focus,
             )?;
             if dt.is_some() {
                 transition = tr;

@@ -170,8 +170,9 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
             )
         roc = []
         if method == "memmae":
-            # step 1 alone at every setting, in one pass: the same flags as
-            # the full method at each setting, no bank cost
+            # step 1 alone at every setting, in one pass: the flags of the
+            # full method at each setting were it to clear on step 1's
+            # evidence alone (clear_on_decision = 0), no bank cost
             sweep = detection_sweep(model, ROC_RATES, *args)
             for rate, (detected, false_alarms) in zip(
                 ROC_RATES, roc_counts(run_.t, sweep, run_.faulty, faults), strict=True
