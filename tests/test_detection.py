@@ -168,7 +168,9 @@ def test_a_held_wheel_clears_once_the_diagnosed_cause_is_ruled_out() -> None:
     # rule out, so without clear_on_decision the wheel stays held
     cfg = SpacecraftConfig.reference()
     fault = FaultSpec(1, "bias", 20.0, 45.0, 0.01)
-    run = memmae.simulate(Scenario("bias", Maneuver("target"), (fault,), duration=70.0), cfg, seed=3)
+    run = memmae.simulate(
+        Scenario("bias", Maneuver("target"), (fault,), duration=70.0), cfg, seed=3
+    )
     args = (run.t, run.gyro, run.wheel_speed, run.cmd)
     on = memmae.Memmae(cfg).run(*args)
     off = memmae.Memmae(cfg, clear_on_decision=0).run(*args)

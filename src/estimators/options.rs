@@ -79,7 +79,7 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("report_estimate", Table::Detector, true, false, "", "1: compute the reported kappa, beta estimate (plots, the paper's figures); 0: not (NaN in reports; the test does not use it, and a nominal step costs a sixth less without a double-precision FPU)"),
     opt("calibration_memory", Table::Detector, true, false, "s", "memory of the on-board friction calibration that a second step-1 test uses (0: off, else at least 50 s)"),
     opt("calibrated_allowance", Table::Detector, true, false, "", "friction-model error the calibrated test still tolerates, as a fraction of the nominal friction"),
-    opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the same flags, no cause banks, no diagnosis); 0: both steps"),
+    opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the flags of both steps with clear_on_decision = 0, no cause banks, no diagnosis); 0: both steps"),
     opt("clear_on_decision", Table::Diagnoser, true, false, "", "1: a held wheel clears once step 1 has ruled out the causes the standing diagnosis names; 0: every cause step 1 finds plausible (step 1's flags then do not depend on step 2)"),
     opt("probability_floor", Table::Diagnoser, true, true, "", "lower bound of every hypothesis probability"),
     opt("ambiguity_ratio", Table::Diagnoser, true, false, "", "causes within this ratio of the best stay plausible"),
