@@ -1,14 +1,16 @@
 //! Puts `memory.x` where the linker finds it and writes the replayed
 //! telemetry with memmae's own simulator, on the host: the detection
 //! scenario's first 60 s on the reference triad (`snippet3.bin`) and on
-//! the 4-wheel pyramid (`snippet4.bin`), as `examples/replay.rs` replays.
+//! the 4-wheel pyramid (`snippet4.bin`), and 60 s of the pyramid with a
+//! Coulomb fault on a wheel crossing zero speed (`snippet4c.bin`, the
+//! filters' stiff path), as `examples/replay.rs` replays.
 
 use std::env;
 use std::fs;
 use std::path::PathBuf;
 
 use memmae::models::Spacecraft;
-use memmae::replay::detection_snippet;
+use memmae::replay::{coulomb_snippet, detection_snippet};
 
 const SECONDS: f64 = 60.0;
 
@@ -25,6 +27,10 @@ fn main() {
     write(
         "snippet4.bin",
         detection_snippet(Spacecraft::pyramid4(), SECONDS),
+    );
+    write(
+        "snippet4c.bin",
+        coulomb_snippet(Spacecraft::pyramid4(), SECONDS),
     );
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");

@@ -212,7 +212,7 @@ pub fn detection_snippet<const N: usize>(
     seconds: f64,
 ) -> std::vec::Vec<u8> {
     use crate::models::FaultKind;
-    use crate::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
+    use crate::sim::Fault;
 
     let dead = |wheel, onset, end| Fault {
         wheel,
@@ -225,6 +225,38 @@ pub fn detection_snippet<const N: usize>(
         dead(0, 45.0, 60.0),
         dead(1, 45.0, 60.0)
     ];
+    sinusoidal_snippet(spacecraft, faults, seconds)
+}
+
+/// The sinusoidal maneuver's first `seconds` on `spacecraft` with RW1's
+/// Coulomb friction raised to 0.03 N m from 10 s on (seed 0): a wheel
+/// that crosses zero speed under a large Coulomb level, where the cause
+/// filters' stiff path runs.
+#[cfg(feature = "std")]
+pub fn coulomb_snippet<const N: usize>(
+    spacecraft: crate::models::Spacecraft<N>,
+    seconds: f64,
+) -> std::vec::Vec<u8> {
+    use crate::models::FaultKind;
+    use crate::sim::Fault;
+
+    let faults = std::vec![Fault {
+        wheel: 0,
+        kind: FaultKind::Coulomb(0.03),
+        onset: 10.0,
+        end: None,
+    }];
+    sinusoidal_snippet(spacecraft, faults, seconds)
+}
+
+#[cfg(feature = "std")]
+fn sinusoidal_snippet<const N: usize>(
+    spacecraft: crate::models::Spacecraft<N>,
+    faults: std::vec::Vec<crate::sim::Fault>,
+    seconds: f64,
+) -> std::vec::Vec<u8> {
+    use crate::sim::{ClosedLoop, Maneuver, SimConfig, Simulator};
+
     let sim = Simulator::new(spacecraft, SimConfig::default(), faults)
         .expect("a valid spacecraft and faults on its wheels");
     let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());

@@ -487,9 +487,8 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: Real,
     ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
         let h = dt / STIFF_IMPLICIT_STEPS as Real;
-        let eye = SMatrix::<Real, SS, SS>::identity();
         let mut y = *x;
-        let mut f = eye;
+        let mut f = SMatrix::<Real, SS, SS>::identity();
         // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
         // λ ≤ 0); should it not be, that step is explicit Euler's (I + hA).
         // The matrix at a step's end is the next step's start: one LU
@@ -497,23 +496,24 @@ impl<const N: usize> FilterModel<'_, N> {
         // forming the inverse (for seven states a solve with F's seven
         // columns costs what the inverse alone would, the product with F
         // and the inverse's extra work are saved)
-        let at = |y: &SVector<Real, SS>| {
+        // the operator at `y` (factorized in place) and the step `h f(y)`
+        let at = |y: &SVector<Real, SS>, m: &mut Implicit<SS>| {
             let speed = SVector::<Real, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
-            let a = self.jacobian_with(y, &speed, &d_speed, &d_theta) * h;
-            (Implicit::new(&a), self.derivative_with(y, &speed, &tau))
+            let mut a = self.jacobian_with(y, &speed, &d_speed, &d_theta);
+            a *= h;
+            m.factorize(&a);
+            self.derivative_with(y, &speed, &tau) * h
         };
-        let (mut m, dy) = at(&y);
-        let mut dy = dy * h;
+        let mut m = Implicit::empty();
+        let mut dy = at(&y, &mut m);
         for _ in 0..STIFF_IMPLICIT_STEPS {
             m.apply(&mut dy);
             y += dy;
             // the step's transition is that of backward Euler,
             // (I − hA(y_next))⁻¹: a settled stiff mode's sensitivities are
             // those at its equilibrium, not where the step began
-            let (next, d) = at(&y);
-            m = next;
-            dy = d * h;
+            dy = at(&y, &mut m);
             m.apply(&mut f);
         }
         (y, f)
@@ -522,28 +522,50 @@ impl<const N: usize> FilterModel<'_, N> {
 
 /// One linearly implicit step's operator `(I − hA)⁻¹`, kept as the LU
 /// factors of `I − hA` (partial pivoting), or explicit Euler's `I + hA`
-/// where `I − hA` is singular.
-enum Implicit<const SS: usize> {
-    /// `L` below the diagonal (unit diagonal implied), `U` above it with
-    /// the reciprocals of its diagonal apart, and the row permutation.
-    Solve {
-        lu: SMatrix<Real, SS, SS>,
-        inv_diag: SVector<Real, SS>,
-        perm: [u8; SS],
-    },
-    Explicit(SMatrix<Real, SS, SS>),
+/// where `I − hA` is singular. Factorized in place: on a small processor
+/// the stiff path's frame is the deepest of a step, so no second matrix
+/// of this size is made for it.
+struct Implicit<const SS: usize> {
+    /// `L` below the diagonal (unit diagonal implied) and `U` above it,
+    /// or `I + hA` when `explicit`.
+    lu: SMatrix<Real, SS, SS>,
+    /// The reciprocals of `U`'s diagonal.
+    inv_diag: SVector<Real, SS>,
+    /// The row swapped with each row in turn.
+    perm: [u8; SS],
+    explicit: bool,
 }
 
 impl<const SS: usize> Implicit<SS> {
+    /// Storage to factorize into.
+    fn empty() -> Self {
+        Self {
+            lu: SMatrix::zeros(),
+            inv_diag: SVector::zeros(),
+            perm: [0; SS],
+            explicit: false,
+        }
+    }
+
+    /// The operator of `a = hA`.
+    #[cfg(test)]
+    fn new(a: &SMatrix<Real, SS, SS>) -> Self {
+        let mut m = Self::empty();
+        m.factorize(a);
+        m
+    }
+
     /// Factorizes `I − a` (`a = hA`). Zero multipliers are skipped: the
     /// parameter's row of `I − hA` is a unit row, so its elimination
-    /// costs nothing.
-    fn new(a: &SMatrix<Real, SS, SS>) -> Self {
-        let eye = SMatrix::<Real, SS, SS>::identity();
-        let mut m = eye - a;
-        let mut inv_diag = SVector::<Real, SS>::zeros();
-        let mut perm = [0u8; SS];
-        for (k, p) in perm.iter_mut().enumerate() {
+    /// costs nothing. Its own frame, as [`Self::apply`]'s: their
+    /// temporaries are not on the stiff path's frame.
+    #[inline(never)]
+    fn factorize(&mut self, a: &SMatrix<Real, SS, SS>) {
+        let unit = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+        let m = &mut self.lu;
+        *m = SMatrix::from_fn(|i, j| unit(i, j) - a[(i, j)]);
+        self.explicit = false;
+        for k in 0..SS {
             let mut piv = k;
             for i in k + 1..SS {
                 if real::abs(m[(i, k)]) > real::abs(m[(piv, k)]) {
@@ -551,12 +573,14 @@ impl<const SS: usize> Implicit<SS> {
                 }
             }
             if m[(piv, k)] == 0.0 {
-                return Self::Explicit(eye + a);
+                *m = SMatrix::from_fn(|i, j| unit(i, j) + a[(i, j)]);
+                self.explicit = true;
+                return;
             }
             m.swap_rows(k, piv);
-            *p = piv as u8;
+            self.perm[k] = piv as u8;
             let inv = 1.0 / m[(k, k)];
-            inv_diag[k] = inv;
+            self.inv_diag[k] = inv;
             for i in k + 1..SS {
                 let l = m[(i, k)] * inv;
                 m[(i, k)] = l;
@@ -568,23 +592,17 @@ impl<const SS: usize> Implicit<SS> {
                 }
             }
         }
-        Self::Solve {
-            lu: m,
-            inv_diag,
-            perm,
-        }
     }
 
     /// `b ← (I − hA)⁻¹ b` (or `(I + hA) b`), for a vector or a matrix.
+    #[inline(never)]
     fn apply<const C: usize>(&self, b: &mut SMatrix<Real, SS, C>) {
-        let (lu, inv_diag, perm) = match self {
-            Self::Solve { lu, inv_diag, perm } => (lu, inv_diag, perm),
-            Self::Explicit(m) => {
-                *b = m * *b;
-                return;
-            }
-        };
-        for (k, &p) in perm.iter().enumerate() {
+        let lu = &self.lu;
+        if self.explicit {
+            *b = lu * *b;
+            return;
+        }
+        for (k, &p) in self.perm.iter().enumerate() {
             b.swap_rows(k, usize::from(p));
         }
         for c in 0..C {
@@ -602,7 +620,7 @@ impl<const SS: usize> Implicit<SS> {
                 for j in k + 1..SS {
                     v -= lu[(k, j)] * b[(j, c)];
                 }
-                b[(k, c)] = v * inv_diag[k];
+                b[(k, c)] = v * self.inv_diag[k];
             }
         }
     }

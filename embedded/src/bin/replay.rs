@@ -1,6 +1,8 @@
 //! Replays the detection scenario's first 60 s through MEMMAE on the
 //! Cortex-M4F, on the reference triad and on the 4-wheel pyramid (and on
-//! the triad without the reported `κ, β`, `report_estimate = 0`), and
+//! the triad without the reported `κ, β`, `report_estimate = 0`), and 60 s
+//! of the pyramid with a Coulomb fault on a wheel crossing zero speed (the
+//! cause filters' stiff path), and
 //! prints over semihosting the same event lines and checksums as the host
 //! example (`cargo run --release --example replay` in the repository
 //! root), then what each step cost: guest instructions (QEMU `-icount`,
@@ -23,6 +25,7 @@ use panic_halt as _;
 
 static SNIPPET3: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/snippet3.bin"));
 static SNIPPET4: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/snippet4.bin"));
+static SNIPPET4C: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/snippet4c.bin"));
 
 const PAINT: u32 = 0xDEAD_BEEF;
 
@@ -243,13 +246,18 @@ fn main() -> ! {
     paint_stack();
     let three_lean = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), lean, &p.SYST);
     let stack3_lean = stack_high_water();
-    if three.refused || four.refused || three_lean.refused {
+    // a Coulomb fault on a wheel crossing zero speed: the stiff path
+    paint_stack();
+    let coulomb = replay::<4, 8, 7>(SNIPPET4C, Spacecraft::pyramid4(), default, &p.SYST);
+    let stack4c = stack_high_water();
+    if three.refused || four.refused || three_lean.refused || coulomb.refused {
         hprintln!("error: the core refused a configuration or a sample");
         exit(debug::EXIT_FAILURE)
     }
     report("reference", &three, stack3, per_kilotick);
     report("pyramid4", &four, stack4, per_kilotick);
     report("reference_lean", &three_lean, stack3_lean, per_kilotick);
+    report("pyramid4_coulomb", &coulomb, stack4c, per_kilotick);
     exit(debug::EXIT_SUCCESS)
 }
 
