@@ -234,22 +234,19 @@ fn main() -> ! {
     hprintln!("calibration {} instructions per 1000 ticks", per_kilotick);
 
     let default = MemmaeConfig::default();
-    paint_stack();
-    let three = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), default, &p.SYST);
-    let stack3 = stack_high_water();
-    paint_stack();
-    let four = replay::<4, 8, 7>(SNIPPET4, Spacecraft::pyramid4(), default, &p.SYST);
-    let stack4 = stack_high_water();
+    let syst = &p.SYST;
+    let (three, stack3) =
+        measured(|| replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), default, syst));
+    let (four, stack4) =
+        measured(|| replay::<4, 8, 7>(SNIPPET4, Spacecraft::pyramid4(), default, syst));
     // a flight build's choice: no reported kappa, beta estimate
     let mut lean = default;
     lean.detector.report_estimate = false;
-    paint_stack();
-    let three_lean = replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), lean, &p.SYST);
-    let stack3_lean = stack_high_water();
+    let (three_lean, stack3_lean) =
+        measured(|| replay::<3, 7, 6>(SNIPPET3, Spacecraft::reference(), lean, syst));
     // a Coulomb fault on a wheel crossing zero speed: the stiff path
-    paint_stack();
-    let coulomb = replay::<4, 8, 7>(SNIPPET4C, Spacecraft::pyramid4(), default, &p.SYST);
-    let stack4c = stack_high_water();
+    let (coulomb, stack4c) =
+        measured(|| replay::<4, 8, 7>(SNIPPET4C, Spacecraft::pyramid4(), default, syst));
     if three.refused || four.refused || three_lean.refused || coulomb.refused {
         hprintln!("error: the core refused a configuration or a sample");
         exit(debug::EXIT_FAILURE)
@@ -259,6 +256,15 @@ fn main() -> ! {
     report("reference_lean", &three_lean, stack3_lean, per_kilotick);
     report("pyramid4_coulomb", &coulomb, stack4c, per_kilotick);
     exit(debug::EXIT_SUCCESS)
+}
+
+/// A replay on a freshly painted stack, and the stack's high-water mark
+/// after it.
+#[inline(always)]
+fn measured(run: impl FnOnce() -> Outcome) -> (Outcome, usize) {
+    paint_stack();
+    let out = run();
+    (out, stack_high_water())
 }
 
 /// Ends the emulation with `status` (semihosting), halting if it goes on.
