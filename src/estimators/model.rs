@@ -491,12 +491,11 @@ impl<const N: usize> FilterModel<'_, N> {
         let mut f = SMatrix::<Real, SS, SS>::identity();
         // (I − hA) is regular for friction's poles (eigenvalues 1 − hλ,
         // λ ≤ 0); should it not be, that step is explicit Euler's (I + hA).
-        // The matrix at a step's end is the next step's start: one LU
-        // factorization per step, and the steps solve with it instead of
-        // forming the inverse (for seven states a solve with F's seven
-        // columns costs what the inverse alone would, the product with F
-        // and the inverse's extra work are saved)
-        // the operator at `y` (factorized in place) and the step `h f(y)`
+        // The operator at a step's end is the next step's start: `at(y, m)`
+        // factorizes it into `m` in place, once per step, and returns the
+        // step `h f(y)`; the steps solve with the factors instead of forming
+        // the inverse (for seven states a solve with F's seven columns costs
+        // what the inverse alone would; the product with F is saved)
         let at = |y: &SVector<Real, SS>, m: &mut Implicit<SS>| {
             let speed = SVector::<Real, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
