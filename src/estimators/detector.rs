@@ -84,6 +84,18 @@
 //! predicted excess clears `h + clear_margin` noise floors while the
 //! measured `T` stayed below `h`, i.e. the wheel was excited enough that
 //! this fault would have shown, and the data agree with the nominal wheel.
+//! With `rule_out_on_residual` (the default) a second CUSUM per cause,
+//! `|φθ_s| − sgn(φθ_s) e − m − ν` with `θ_s` the size the fit surely has
+//! whatever the friction error (`theta_surely`), also rules it out on
+//! crossing the same bound: the residual fell short of the smallest fault
+//! the data allow by more than the threshold. While the fault lasts (and
+//! the friction error is within its allowance) its increments are at most
+//! `−sgn(φθ_s) Js (n_k − n_{k−1}) − ν`, the healthy test's, so the same
+//! false-alarm bound holds for a wrong rule-out. It runs over consecutive
+//! quiet samples of one sign of `φθ_s` only and restarts otherwise, since
+//! only there does the residual's differenced noise telescope. It needs one
+//! allowance where the predicted-fault CUSUM needs two, so it rules out
+//! sooner whenever the real friction error is smaller than its bound.
 //! The wheel clears when every plausible cause is ruled out; until then a
 //! wheel whose fault has not shown for a second is *held* (still flagged).
 //! Any new evidence restarts the ruling-out.
@@ -120,6 +132,10 @@ pub struct DetectorConfig {
     pub plausible_ratio: f64,
     /// Forgetting factor of the reported `κ`, `β` estimate.
     pub forgetting_factor: f64,
+    /// Whether a cause is also ruled out by the residual's shortfall from
+    /// its predicted fault (a CUSUM of `|φθ| − sgn(φθ) e − m − ν` over a run
+    /// of samples of one sign), besides by the predicted fault alone.
+    pub rule_out_on_residual: bool,
     /// Whether the reported `κ`, `β` estimate is computed (the test does
     /// not use it; off, reports carry NaN and a nominal step costs a sixth
     /// less on a processor without a double-precision FPU).
@@ -143,6 +159,7 @@ impl Default for DetectorConfig {
             clear_margin: 2.0,
             plausible_ratio: 0.5,
             forgetting_factor: 0.9,
+            rule_out_on_residual: true,
             report_estimate: true,
             calibration_memory: 120.0,
             calibrated_allowance: 0.1,
@@ -296,6 +313,11 @@ struct CauseFit {
     /// Predicted-fault CUSUMs, N m s.
     up: f64,
     down: f64,
+    /// Residual CUSUM of the predicted fault's absence, N m s, over the
+    /// current run of quiet samples whose predicted fault keeps one sign
+    /// (`shortfall_sign`), where the residual's noise telescopes.
+    shortfall: f64,
+    shortfall_sign: f64,
     ruled_out: bool,
 }
 
@@ -768,6 +790,8 @@ impl WheelDetector {
             for f in &mut self.fits {
                 f.up = 0.0;
                 f.down = 0.0;
+                f.shortfall = 0.0;
+                f.shortfall_sign = 0.0;
                 f.ruled_out = false;
             }
             if self.held {
@@ -792,12 +816,37 @@ impl WheelDetector {
         let resting = self.near_rest(speed0, speed, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
             if resting || !plausible.contains_index(k) || f.ruled_out {
+                // a skipped sample ends the shortfall's run (its residual
+                // sum telescopes only over consecutive samples)
+                f.shortfall_sign = 0.0;
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
             f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
             f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
             f.ruled_out = f.up.max(f.down) >= bound;
+            // the residual test's fault: the smallest the data allow
+            // whatever the friction-model error (which may have inflated the
+            // fit), so with that error within its allowance now the
+            // shortfall has no positive drift while the fault lasts
+            let surely = if cfg.rule_out_on_residual {
+                f.theta_surely(self.floor) * basis[k]
+            } else {
+                0.0
+            };
+            if surely == 0.0 {
+                f.shortfall_sign = 0.0;
+            } else {
+                let predicted = surely;
+                let s = libm::copysign(1.0, predicted);
+                if s != f.shortfall_sign {
+                    f.shortfall = 0.0;
+                    f.shortfall_sign = s;
+                }
+                let step = libm::fabs(predicted) - s * e - allowance - nu;
+                f.shortfall = (f.shortfall + step).max(0.0);
+                f.ruled_out |= f.shortfall >= bound;
+            }
         }
         let unresolved = self.unresolved_of(plausible);
         if unresolved.is_empty() && !plausible.is_empty() {
