@@ -339,3 +339,19 @@ def test_a_campaign_on_disk_only_gives_the_same_table_and_summary(
     assert (tmp_path / "summary.png").stat().st_size > 0
     with pytest.raises(InputError, match="collect: False .* needs out"):
         campaign.run(2, seed=3, workers=1, collect=False)
+
+
+def test_a_fault_ending_under_3_s_before_the_run_ends_is_not_due_to_clear() -> None:
+    # whether it clears within 3 s of its end cannot be seen, so it is
+    # neither counted as excited after its end nor as cleared late
+    import memmae
+    from memmae import FaultSpec, Maneuver, Scenario
+    from memmae.campaign.evaluation import _truth
+    from memmae.config import SpacecraftConfig
+
+    plant = SpacecraftConfig.reference()
+    faults = (FaultSpec(1, "bias", 10.0, 25.0, 0.01), FaultSpec(2, "bias", 10.0, 28.5, 0.01))
+    run = memmae.simulate(Scenario("ends", Maneuver("sinusoidal"), faults, 30.0), plant, seed=3)
+    assert run.t[-1] < faults[1].end + 3.0
+    due, late = (_truth(run, plant, f, 6.0)["excited_after_end"] for f in faults)
+    assert due is True and late is None

@@ -59,8 +59,10 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
     literal = observability(*args, stiction=False)
     # excited after its end: the same fault, had it gone on for the 3 s
     # after its end, would have been observable on the wheel's trajectory
+    # (undefined, like a persistent fault's, when those 3 s run past the
+    # end of the run: whether it clears in time cannot be seen)
     excited = None
-    if f.end is not None:
+    if f.end is not None and f.end + CLEAR_WINDOW_S <= run_.t[-1] + 1e-9:
         after = dataclasses.replace(f, onset=f.end, end=f.end + CLEAR_WINDOW_S)
         excited = observability(run_.t, after, *args[2:]) >= OBSERVABLE
     return {
