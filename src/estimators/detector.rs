@@ -314,11 +314,10 @@ struct CauseFit {
     up: f64,
     down: f64,
     /// Residual CUSUM of the predicted fault's absence, N m s, over the
-    /// current run of quiet samples whose predicted fault keeps one sign
-    /// (`shortfall_sign`), where the residual's noise telescopes.
+    /// current run of quiet samples on which the predicted fault keeps one
+    /// sign (where the residual's noise telescopes), signed with it: a
+    /// sample of the other sign, or a skipped one (0), starts a new run.
     shortfall: f64,
-    shortfall_sign: f64,
-    ruled_out: bool,
 }
 
 impl CauseFit {
@@ -553,6 +552,8 @@ pub struct WheelDetector {
     quiet: u32,
     hold_after: u32,
     fits: [CauseFit; CAUSE_COUNT],
+    /// The causes ruled out since the fault last showed.
+    ruled_out: CauseSet,
     /// Information form of the reported `[κ, β]` estimate.
     info: [f64; 3],
     moment: Vector2<f64>,
@@ -595,6 +596,7 @@ impl WheelDetector {
             quiet: 0,
             hold_after: libm::ceil(HOLD_AFTER_S / dt) as u32,
             fits: [CauseFit::default(); CAUSE_COUNT],
+            ruled_out: CauseSet::default(),
             info: [0.0; 3],
             moment: Vector2::zeros(),
             prev: None,
@@ -649,8 +651,8 @@ impl WheelDetector {
 
     fn unresolved_of(&self, p: CauseSet) -> CauseSet {
         let mut out = CauseSet::default();
-        for (k, f) in self.fits.iter().enumerate() {
-            if p.contains_index(k) && !f.ruled_out {
+        for k in 0..self.fits.len() {
+            if p.contains_index(k) && !self.ruled_out.contains_index(k) {
                 out.0 |= 1 << k;
             }
         }
@@ -775,6 +777,7 @@ impl WheelDetector {
                 self.held = false;
                 self.quiet = 0;
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
+                self.ruled_out = CauseSet::default();
                 let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
                 self.fit(mid, u, e, dt, sign, slack);
                 self.cap();
@@ -791,9 +794,8 @@ impl WheelDetector {
                 f.up = 0.0;
                 f.down = 0.0;
                 f.shortfall = 0.0;
-                f.shortfall_sign = 0.0;
-                f.ruled_out = false;
             }
+            self.ruled_out = CauseSet::default();
             if self.held {
                 self.held = false;
                 return Ok(Transition::Resumed);
@@ -815,16 +817,16 @@ impl WheelDetector {
         // the torque `Δc s(W)` of a noisy speed's sign)
         let resting = self.near_rest(speed0, speed, sign);
         for (k, f) in self.fits.iter_mut().enumerate() {
-            if resting || !plausible.contains_index(k) || f.ruled_out {
+            if resting || !plausible.contains_index(k) || self.ruled_out.contains_index(k) {
                 // a skipped sample ends the shortfall's run (its residual
                 // sum telescopes only over consecutive samples)
-                f.shortfall_sign = 0.0;
+                f.shortfall = 0.0;
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
             f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
             f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
-            f.ruled_out = f.up.max(f.down) >= bound;
+            let mut out = f.up.max(f.down) >= bound;
             // the residual test's fault: the smallest the data allow
             // whatever the friction-model error (which may have inflated the
             // fit), so with that error within its allowance now the
@@ -835,17 +837,22 @@ impl WheelDetector {
                 0.0
             };
             if surely == 0.0 {
-                f.shortfall_sign = 0.0;
+                f.shortfall = 0.0;
             } else {
-                let predicted = surely;
-                let s = libm::copysign(1.0, predicted);
-                if s != f.shortfall_sign {
-                    f.shortfall = 0.0;
-                    f.shortfall_sign = s;
-                }
-                let step = libm::fabs(predicted) - s * e - allowance - nu;
-                f.shortfall = (f.shortfall + step).max(0.0);
-                f.ruled_out |= f.shortfall >= bound;
+                let s = libm::copysign(1.0, surely);
+                // (a zero of either sign starts the run afresh)
+                let run = if s * f.shortfall > 0.0 {
+                    libm::fabs(f.shortfall)
+                } else {
+                    0.0
+                };
+                let step = libm::fabs(surely) - s * e - allowance - nu;
+                let g = (run + step).max(0.0);
+                f.shortfall = s * g;
+                out |= g >= bound;
+            }
+            if out {
+                self.ruled_out.0 |= 1 << k;
             }
         }
         let unresolved = self.unresolved_of(plausible);
