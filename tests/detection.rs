@@ -388,3 +388,37 @@ fn a_dead_wheel_resting_under_a_small_command_is_never_cleared() {
         );
     }
 }
+
+#[test]
+fn the_residual_shortfall_rules_a_small_bias_out_sooner() {
+    // a small bias on RW2 of the sinusoid, 20-40 s: its predicted fault
+    // less twice the allowance clears the bound slowly; the residual's
+    // shortfall from the smallest fault the fit allows, less one allowance,
+    // sooner. Before the end both flag the same samples.
+    let f = fault(1, FaultKind::Bias(0.002), 20.0, Some(40.0));
+    let s = support::reference(Maneuver::sinusoidal_default(), vec![f], 60.0, 1);
+    let clear_of = |residual: bool| {
+        let mut cfg = MemmaeConfig::default();
+        cfg.detector.rule_out_on_residual = residual;
+        let mut m = Memmae3::new(model([0.2, -0.2, 0.1]), cfg).unwrap();
+        let out = support::run(&mut m, &s);
+        let flags: Vec<bool> = out
+            .iter()
+            .filter(|o| o.t < 40.0)
+            .map(|o| o.wheels()[1].flagged)
+            .collect();
+        let clear = out
+            .iter()
+            .find(|o| o.t > 40.0 && !o.wheels()[1].flagged)
+            .map(|o| o.t - 40.0);
+        (flags, clear)
+    };
+    let (flags_on, on) = clear_of(true);
+    let (flags_off, off) = clear_of(false);
+    println!("cleared after {on:?} with the shortfall test, {off:?} without");
+    assert_eq!(flags_on, flags_off);
+    assert!(flags_on.iter().any(|&f| f), "never flagged");
+    let on = on.expect("cleared with the shortfall test");
+    assert!(on <= 3.0);
+    assert!(off.is_none_or(|off| off > on + 0.5));
+}
