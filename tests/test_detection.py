@@ -165,20 +165,18 @@ def test_a_held_wheel_clears_once_the_diagnosed_cause_is_ruled_out() -> None:
     # a bias on a pointing wheel, 20-45 s: step 2 names it, and after its
     # end step 1 rules the bias out within a few seconds; step 1's own fits
     # also keep K plausible, which the quiet command after the end cannot
-    # rule out by its predicted fault alone, so without clear_on_decision
-    # the wheel stays held (the residual's shortfall, off here, rules K out
-    # on the command's transient after the end: by default both clear)
+    # rule out, so without clear_on_decision the wheel stays held (with or
+    # without the residual's shortfall test)
     cfg = SpacecraftConfig.reference()
     fault = FaultSpec(1, "bias", 20.0, 45.0, 0.01)
     run = memmae.simulate(
         Scenario("bias", Maneuver("target"), (fault,), duration=70.0), cfg, seed=3
     )
     args = (run.t, run.gyro, run.wheel_speed, run.cmd)
-    on = memmae.Memmae(cfg, rule_out_on_residual=0).run(*args)
-    off = memmae.Memmae(cfg, clear_on_decision=0, rule_out_on_residual=0).run(*args)
-    for default in (memmae.Memmae(cfg), memmae.Memmae(cfg, clear_on_decision=0)):
-        out = default.run(*args)
-        assert [e[0] for e in out["events"] if e[1] == 1 and e[2] == "cleared"][0] <= 48.0
+    on = memmae.Memmae(cfg).run(*args)
+    off = memmae.Memmae(cfg, clear_on_decision=0).run(*args)
+    off_predicted = memmae.Memmae(cfg, clear_on_decision=0, rule_out_on_residual=0).run(*args)
+    np.testing.assert_array_equal(off["state"], off_predicted["state"])
 
     def wheel_1(out: dict, kind: str) -> list[tuple[float, str | None]]:
         return [(e[0], e[3]) for e in out["events"] if e[1] == 1 and e[2] == kind]
@@ -195,15 +193,15 @@ def test_a_held_wheel_clears_once_the_diagnosed_cause_is_ruled_out() -> None:
 
 
 def test_the_residual_falling_short_of_the_fault_rules_the_cause_out_sooner() -> None:
-    # a small bias on wheel 2 of a sinusoidal maneuver, 20-40 s: its
-    # predicted fault alone, less twice the allowance, takes over 3 s to
-    # clear the bound after the end; the residual's shortfall from it, less
-    # one allowance, does it in about 2 s. The same fault left on is never
-    # cleared either way.
+    # a small bias on RW1 of a sinusoidal maneuver, 20-40 s: its predicted
+    # fault alone, less twice the allowance, takes over 3 s to clear the
+    # bound after the end (3.6 s); the residual's shortfall from the
+    # smallest fault the fit allows, less one allowance, 2.8 s. The same
+    # fault left on is never cleared.
     cfg = SpacecraftConfig.reference()
 
     def run(end: float | None, seed: int, residual: int) -> tuple[memmae.SimRun, dict]:
-        fault = FaultSpec(2, "bias", 20.0, end, 0.002)
+        fault = FaultSpec(1, "bias", 20.0, end, 0.002)
         sim = memmae.simulate(
             Scenario("bias", Maneuver("sinusoidal"), (fault,), duration=60.0), cfg, seed=seed
         )
@@ -211,7 +209,7 @@ def test_the_residual_falling_short_of_the_fault_rules_the_cause_out_sooner() ->
         return sim, est.run(sim.t, sim.gyro, sim.wheel_speed, sim.cmd)
 
     def cleared(out: dict) -> list[float]:
-        return [e[0] for e in out["events"] if e[1] == 2 and e[2] == "cleared"]
+        return [e[0] for e in out["events"] if e[1] == 1 and e[2] == "cleared"]
 
     sim, on = run(40.0, 3, 1)
     _, off = run(40.0, 3, 0)
@@ -222,7 +220,7 @@ def test_the_residual_falling_short_of_the_fault_rules_the_cause_out_sooner() ->
     assert 40.0 < t_on <= 43.0 < t_off
     for seed in (3, 7):
         sim, out = run(None, seed, 1)
-        state = out["state"][:, 1]
+        state = out["state"][:, 0]
         first = int(np.flatnonzero(state == 1)[0])
         assert sim.t[first] < 25.0
         assert (state[first:] > 0).all(), f"seed {seed}: cleared while the fault is active"
