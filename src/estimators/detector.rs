@@ -133,8 +133,9 @@ pub struct DetectorConfig {
     /// Forgetting factor of the reported `κ`, `β` estimate.
     pub forgetting_factor: f64,
     /// Whether a cause is also ruled out by the residual's shortfall from
-    /// its predicted fault (a CUSUM of `|φθ| − sgn(φθ) e − m − ν` over a run
-    /// of samples of one sign), besides by the predicted fault alone.
+    /// the smallest fault its fit allows, `φθ_s` (a CUSUM of
+    /// `|φθ_s| − sgn(φθ_s) e − m − ν` over a run of samples of one sign),
+    /// besides by the predicted fault alone.
     pub rule_out_on_residual: bool,
     /// Whether the reported `κ`, `β` estimate is computed (the test does
     /// not use it; off, reports carry NaN and a nominal step costs a sixth
