@@ -651,13 +651,7 @@ impl WheelDetector {
     }
 
     fn unresolved_of(&self, p: CauseSet) -> CauseSet {
-        let mut out = CauseSet::default();
-        for k in 0..self.fits.len() {
-            if p.contains_index(k) && !self.ruled_out.contains_index(k) {
-                out.0 |= 1 << k;
-            }
-        }
-        out
+        CauseSet(p.0 & !self.ruled_out.0)
     }
 
     /// The reported `[κ, β]`: exponentially weighted least squares of the
