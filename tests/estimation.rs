@@ -260,12 +260,9 @@ fn pyramid_of_four_detects_a_dead_wheel() {
 fn bank_covariances_stay_symmetric_positive_definite_over_a_million_steps() {
     use memmae::estimators::{Bank, BankConfig, Hypothesis};
     use memmae::models::WheelHealth;
-    use nalgebra::SMatrix;
     let sc = Spacecraft::reference();
     let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
-    let r = SMatrix::<f64, 6, 6>::from_diagonal(&SVector::from([
-        1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3,
-    ]));
+    let r = SVector::<f64, 6>::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
     let hyps = [
         Hypothesis::NoFault,
         Hypothesis::Cause {

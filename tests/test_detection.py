@@ -193,15 +193,17 @@ def test_a_held_wheel_clears_once_the_diagnosed_cause_is_ruled_out() -> None:
 
 
 def test_the_residual_falling_short_of_the_fault_rules_the_cause_out_sooner() -> None:
-    # a small bias on RW1 of a sinusoidal maneuver, 20-40 s: its predicted
-    # fault alone, less twice the allowance, takes over 3 s to clear the
-    # bound after the end (3.6 s); the residual's shortfall from the
-    # smallest fault the fit allows, less one allowance, 2.8 s. The same
-    # fault left on is never cleared.
+    # a small bias (0.0035 N m) on RW1 of a sinusoidal maneuver, 20-40 s:
+    # its predicted fault alone, less twice the allowance, takes over 3 s
+    # to clear the bound after the end (3.6 s); the residual's shortfall
+    # from the smallest fault the fit allows, less one allowance, 2.8 s.
+    # The same fault left on is never cleared. (At 0.002 N m the fit's
+    # lower bound is too close to no fault for either test to rule the
+    # bias out.)
     cfg = SpacecraftConfig.reference()
 
     def run(end: float | None, seed: int, residual: int) -> tuple[memmae.SimRun, dict]:
-        fault = FaultSpec(1, "bias", 20.0, end, 0.002)
+        fault = FaultSpec(1, "bias", 20.0, end, 0.0035)
         sim = memmae.simulate(
             Scenario("bias", Maneuver("sinusoidal"), (fault,), duration=60.0), cfg, seed=seed
         )

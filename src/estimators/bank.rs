@@ -147,12 +147,13 @@ pub struct Bank<const SS: usize, const OS: usize, const H: usize> {
 impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// A bank started at the measured state `z0 = [gyro, tachometers]`, each
     /// filter's parameter at its nominal value with the prior spread of `cfg`.
+    /// `r`: the measurements' noise variances (`diag R`).
     pub fn new<const N: usize>(
         sc: &Spacecraft<N>,
         cfg: &BankConfig,
         hypotheses: [Hypothesis; H],
         z0: &SVector<f64, OS>,
-        r: &SMatrix<f64, OS, OS>,
+        r: &SVector<f64, OS>,
         dt: f64,
     ) -> Self {
         let mut bank = Self::dormant();
@@ -184,7 +185,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         cfg: &BankConfig,
         hypotheses: [Hypothesis; H],
         z0: &SVector<f64, OS>,
-        r: &SMatrix<f64, OS, OS>,
+        r: &SVector<f64, OS>,
         dt: f64,
     ) {
         assert_sizes::<N, SS>();
@@ -208,7 +209,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             f.x[SS - 1] = real(h.nominal_parameter(sc));
             f.p.fill(0.0);
             for i in 0..OS {
-                f.p[(i, i)] = real(r[(i, i)]);
+                f.p[(i, i)] = real(r[i]);
             }
             if !matches!(h, Hypothesis::NoFault) {
                 let s = cfg.parameter_prior.get(h);
@@ -234,9 +235,9 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         u: &SVector<f64, N>,
         dt: f64,
         z: Option<&SVector<f64, OS>>,
-        r: &SMatrix<f64, OS, OS>,
+        r: &SVector<f64, OS>,
     ) -> Result<()> {
-        let r_diag: SVector<Real, OS> = r.diagonal().cast();
+        let r_diag: SVector<Real, OS> = r.cast();
         let u: SVector<Real, N> = u.cast();
         let z: Option<SVector<Real, OS>> = z.map(|z| z.cast());
         let dt = real(dt);
@@ -265,16 +266,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     }
 
     /// After a gap in the data: every filter restarts its states `[ω, W]`
-    /// at the measurement `z` with the measurement's covariance `r` (no
+    /// at the measurement `z` with the measurements' variances `r` (`diag R`) (no
     /// prediction across the gap), keeping its fault parameter with its
     /// variance, and the hypothesis probabilities.
-    pub fn restart_at(&mut self, z: &SVector<f64, OS>, r: &SMatrix<f64, OS, OS>) {
+    pub fn restart_at(&mut self, z: &SVector<f64, OS>, r: &SVector<f64, OS>) {
         for f in &mut self.filters {
             f.x.fixed_rows_mut::<OS>(0).copy_from(&z.cast());
             let var = f.p[(SS - 1, SS - 1)];
             f.p = SMatrix::zeros();
             for i in 0..OS {
-                f.p[(i, i)] = real(r[(i, i)]);
+                f.p[(i, i)] = real(r[i]);
             }
             f.p[(SS - 1, SS - 1)] = var;
         }
@@ -370,10 +371,8 @@ mod tests {
     use crate::models::FaultKind;
     use crate::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
 
-    fn r3() -> SMatrix<f64, 6, 6> {
-        SMatrix::from_diagonal(&SVector::from([
-            1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3,
-        ]))
+    fn r3() -> SVector<f64, 6> {
+        SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3])
     }
 
     fn run_bank(kind: Option<FaultKind>, steps: usize) -> Bank<7, 6, 5> {

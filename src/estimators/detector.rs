@@ -319,18 +319,26 @@ struct CauseFit {
     /// sign (where the residual's noise telescopes), signed with it: a
     /// sample of the other sign, or a skipped one (0), starts a new run.
     shortfall: f64,
+    /// `Σ c²` over the tachometer noises in `Σ w φ e`, `c` each noise's
+    /// weight there: a sample's residual is the difference of two
+    /// noises, so consecutive fitted samples share one and their terms
+    /// telescope (the forgetting makes it `w²`-weighted). The fit's
+    /// standard error is `σ_D √(v / 2) / Σ w φ²`.
+    v: f64,
+    /// The `φ` of the last fitted sample.
+    last_phi: f64,
 }
 
 impl CauseFit {
-    /// The fitted size shrunk toward zero by three standard errors (the
-    /// residual's per-sample noise is one noise floor), so a cause is ruled
-    /// out only by a fault at least as large as the data say it surely was.
+    /// The fitted size shrunk toward zero by three standard errors (of the
+    /// telescoped tachometer noise, `v`), so a cause is ruled out
+    /// only by a fault at least as large as the data say it surely was.
     fn theta_low(&self, floor: f64) -> f64 {
         if self.phi2 <= 0.0 {
             return 0.0;
         }
         let theta = self.phi_e / self.phi2;
-        let margin = 3.0 * floor / libm::sqrt(self.phi2);
+        let margin = 3.0 * floor * libm::sqrt(0.5 * self.v) / self.phi2;
         libm::copysign((libm::fabs(theta) - margin).max(0.0), theta)
     }
     /// [`Self::theta_low`] shrunk further by the most the friction-model
@@ -555,6 +563,10 @@ pub struct WheelDetector {
     fits: [CauseFit; CAUSE_COUNT],
     /// The causes ruled out since the fault last showed.
     ruled_out: CauseSet,
+    /// Whether the cause fits took the last sample, and the one before
+    /// (see `CauseFit::v`).
+    last_fitted: bool,
+    prev_fitted: bool,
     /// Information form of the reported `[κ, β]` estimate.
     info: [f64; 3],
     moment: Vector2<f64>,
@@ -598,6 +610,8 @@ impl WheelDetector {
             hold_after: libm::ceil(HOLD_AFTER_S / dt) as u32,
             fits: [CauseFit::default(); CAUSE_COUNT],
             ruled_out: CauseSet::default(),
+            last_fitted: false,
+            prev_fitted: false,
             info: [0.0; 3],
             moment: Vector2::zeros(),
             prev: None,
@@ -738,6 +752,7 @@ impl WheelDetector {
         dt: f64,
         focus: CauseSet,
     ) -> Result<Transition> {
+        self.prev_fitted = core::mem::replace(&mut self.last_fitted, false);
         let prev = self.prev.replace((speed, axis_rate));
         let Some((speed0, rate0)) = prev else {
             self.idle(cfg, dt);
@@ -752,9 +767,17 @@ impl WheelDetector {
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
         let (mut rise, mut fall) = (e - allowance, -e - allowance);
+        // the residual and allowance the cause fits and their ruling-out
+        // tests use: the calibrated ones where the calibration holds and
+        // is the tighter bound (it is frozen while the wheel is flagged,
+        // so a fault does not leak into it)
+        let mut ruling = (e, allowance);
         if cfg.calibrates() {
             let terms = (tau_f, sign, stribeck);
             let (r, f) = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
+            if r.is_finite() && -(r + f) < 2.0 * allowance {
+                ruling = (0.5 * (r - f), -0.5 * (r + f));
+            }
             (rise, fall) = (rise.max(r), fall.max(f));
         }
         self.up = (self.up + rise - nu).max(0.0);
@@ -773,16 +796,16 @@ impl WheelDetector {
                 self.quiet = 0;
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
                 self.ruled_out = CauseSet::default();
-                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
-                self.fit(mid, u, e, dt, sign, slack);
+                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
+                self.fit(mid, u, ruling.0, dt, sign, slack);
                 self.cap();
                 return Ok(Transition::Flagged);
             }
             return Ok(Transition::None);
         }
         if evidence {
-            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
-            self.fit(mid, u, e, dt, sign, slack);
+            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
+            self.fit(mid, u, ruling.0, dt, sign, slack);
             self.cap();
             self.quiet = 0;
             for f in &mut self.fits {
@@ -798,6 +821,14 @@ impl WheelDetector {
             return Ok(Transition::None);
         }
         self.quiet = self.quiet.saturating_add(1);
+        // the first quiet sample is fitted too: an evidence sample is
+        // evidence partly by its last noise, which the next sample's
+        // residual carries with the opposite sign; fitting it closes the
+        // telescope instead of leaving the fit inflated by that noise
+        if self.quiet == 1 {
+            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
+            self.fit(mid, u, ruling.0, dt, sign, slack);
+        }
         let plausible = self.plausible(cfg, p);
         let focused = CauseSet(plausible.0 & focus.0);
         let plausible = if focused.is_empty() {
@@ -818,6 +849,7 @@ impl WheelDetector {
                 f.shortfall = 0.0;
                 continue;
             }
+            let (e, allowance) = ruling;
             let predicted = f.theta_low(self.floor) * basis[k];
             f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
             f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
@@ -937,11 +969,22 @@ impl WheelDetector {
         [u * dt, mid * dt, sign * dt, dt]
     }
 
-    /// One evidence sample of the cause fits: residual `e` and the most
-    /// the friction-model error can add to it, `m` (both N m s).
+    /// One evidence sample of the cause fits: residual `e` (calibrated
+    /// where the calibration holds) and the most the friction-model error
+    /// can add to it, `m` (both N m s).
     fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, sign: f64, m: f64) {
         let basis = Self::basis(mid, u, dt, sign);
+        let l = FIT_FORGETTING;
+        let consecutive = self.prev_fitted;
+        self.last_fitted = true;
         for (f, phi) in self.fits.iter_mut().zip(basis) {
+            f.v = if consecutive {
+                let d = l * f.last_phi - phi;
+                l * l * (f.v - f.last_phi * f.last_phi) + d * d + phi * phi
+            } else {
+                l * l * f.v + 2.0 * phi * phi
+            };
+            f.last_phi = phi;
             f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
             f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;
             f.phi_m = FIT_FORGETTING * f.phi_m + libm::fabs(phi) * m;
@@ -982,7 +1025,8 @@ impl WheelDetector {
     }
 
     /// The most the friction-model error can add to a sample's residual,
-    /// N m s: the allowance, and near rest also the whole static hold
+    /// N m s: the allowance (the calibrated one with the calibrated
+    /// residual), and near rest also the whole static hold
     /// `(1 + ε)(c + d)` (a wheel that friction holds has a residual of the
     /// command's size whatever its cause, which is no evidence of the
     /// cause's size).

@@ -13,7 +13,7 @@
 //! at most one wheel, which is the method's limitation with simultaneous
 //! faults; nothing here hides or patches it.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{SVector, Vector3};
 
 use super::bank::{Bank, BankConfig};
 use super::memmae::{measurement_noise, observation, validate_sensors};
@@ -62,7 +62,8 @@ impl Default for EmmaeConfig {
 pub struct Emmae<const N: usize, const SS: usize, const OS: usize, const H: usize> {
     sc: Spacecraft<N>,
     cfg: EmmaeConfig,
-    r: SMatrix<f64, OS, OS>,
+    /// Measurement noise variances, `diag R`.
+    r: SVector<f64, OS>,
     hypotheses: [Hypothesis; H],
     bank: Option<Bank<SS, OS, H>>,
     base: [WheelHealth; N],

@@ -29,7 +29,7 @@
 //! stay in the set. When step 1 clears the wheel a `final` event repeats
 //! the episode's last confident cause ("no fault" only if it decided none).
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{SVector, Vector3};
 
 use super::bank::{Bank, BankConfig};
 use super::detector::{DetectorConfig, Transition, WheelDetector};
@@ -296,17 +296,11 @@ pub(crate) fn validate_sensors(gyro_noise: f64, wheel_speed_noise: f64, dt: f64)
     ensure(pos(dt, 100.0), "sensors.dt", 0, "must be in (0, 100] s")
 }
 
-/// The measurement noise covariance `R = diag(σ_ω², σ_W²)`.
-pub(crate) fn measurement_noise<const OS: usize>(gyro: f64, wheel: f64) -> SMatrix<f64, OS, OS> {
-    SMatrix::from_fn(|r, c| {
-        if r != c {
-            0.0
-        } else if r < 3 {
-            gyro * gyro
-        } else {
-            wheel * wheel
-        }
-    })
+/// The diagonal of the measurement noise covariance `R = diag(σ_ω², σ_W²)`
+/// (the measurements' noises are independent: a small processor keeps the
+/// diagonal, not the `OS x OS` matrix).
+pub(crate) fn measurement_noise<const OS: usize>(gyro: f64, wheel: f64) -> SVector<f64, OS> {
+    SVector::from_fn(|r, _| if r < 3 { gyro * gyro } else { wheel * wheel })
 }
 
 /// Checks the arguments of a `step` and stacks the observation.
@@ -344,7 +338,8 @@ const MISSING_ROW: f64 = 1.5;
 pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     sc: Spacecraft<N>,
     cfg: MemmaeConfig,
-    r: SMatrix<f64, OS, OS>,
+    /// Measurement noise variances, `diag R`.
+    r: SVector<f64, OS>,
     detectors: [WheelDetector; N],
     /// One cause bank per wheel, restarted in place when the wheel is
     /// flagged (`running`); a dormant bank is never stepped or read.
