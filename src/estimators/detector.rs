@@ -741,6 +741,7 @@ impl WheelDetector {
     /// finds plausible must be ruled out to clear (all plausible ones if
     /// none of them is).
     #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
     pub fn update<const N: usize>(
         &mut self,
         cfg: &DetectorConfig,
