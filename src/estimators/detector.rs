@@ -319,13 +319,14 @@ struct CauseFit {
     /// sign (where the residual's noise telescopes), signed with it: a
     /// sample of the other sign, or a skipped one (0), starts a new run.
     shortfall: f64,
-    /// `Σ c²` over the tachometer noises in `Σ w φ e`, `c` each noise's
-    /// weight there: a sample's residual is the difference of two
-    /// noises, so consecutive fitted samples share one and their terms
-    /// telescope (the forgetting makes it `w²`-weighted). The fit's
-    /// standard error is `σ_D √(v / 2) / Σ w φ²`.
-    v: f64,
-    /// The `φ` of the last fitted sample.
+    /// The variance of `Σ w φ e` in noise floors squared: `Σ c² / 2` over
+    /// the tachometer noises in it, `c` each noise's weight there. A
+    /// sample's residual is the difference of two noises, so consecutive
+    /// fitted samples share one and their terms cancel. The fit's standard
+    /// error is `σ_D √var / Σ w φ²`.
+    var: f64,
+    /// The `φ` of the last sample if it was fitted and the data did not
+    /// break since (its end noise is the next residual's start), else 0.
     last_phi: f64,
 }
 
@@ -338,7 +339,7 @@ impl CauseFit {
             return 0.0;
         }
         let theta = self.phi_e / self.phi2;
-        let margin = 3.0 * floor * libm::sqrt(0.5 * self.v) / self.phi2;
+        let margin = 3.0 * floor * libm::sqrt(self.var) / self.phi2;
         libm::copysign((libm::fabs(theta) - margin).max(0.0), theta)
     }
     /// [`Self::theta_low`] shrunk further by the most the friction-model
@@ -563,10 +564,6 @@ pub struct WheelDetector {
     fits: [CauseFit; CAUSE_COUNT],
     /// The causes ruled out since the fault last showed.
     ruled_out: CauseSet,
-    /// Whether the cause fits took the last sample, and the one before
-    /// (see `CauseFit::v`).
-    last_fitted: bool,
-    prev_fitted: bool,
     /// Information form of the reported `[κ, β]` estimate.
     info: [f64; 3],
     moment: Vector2<f64>,
@@ -610,8 +607,6 @@ impl WheelDetector {
             hold_after: libm::ceil(HOLD_AFTER_S / dt) as u32,
             fits: [CauseFit::default(); CAUSE_COUNT],
             ruled_out: CauseSet::default(),
-            last_fitted: false,
-            prev_fitted: false,
             info: [0.0; 3],
             moment: Vector2::zeros(),
             prev: None,
@@ -686,6 +681,7 @@ impl WheelDetector {
     /// Forgets the previous sample (after a missing measurement).
     pub fn break_sequence(&mut self) {
         self.prev = None;
+        self.end_fit_run();
         self.calibration.discard_window();
     }
 
@@ -753,7 +749,6 @@ impl WheelDetector {
         dt: f64,
         focus: CauseSet,
     ) -> Result<Transition> {
-        self.prev_fitted = core::mem::replace(&mut self.last_fitted, false);
         let prev = self.prev.replace((speed, axis_rate));
         let Some((speed0, rate0)) = prev else {
             self.idle(cfg, dt);
@@ -768,19 +763,25 @@ impl WheelDetector {
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
         let (mut rise, mut fall) = (e - allowance, -e - allowance);
-        // the residual and allowance the cause fits and their ruling-out
-        // tests use: the calibrated ones where the calibration holds and
-        // is the tighter bound (it is frozen while the wheel is flagged,
-        // so a fault does not leak into it)
-        let mut ruling = (e, allowance);
+        let mut calibrated = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         if cfg.calibrates() {
             let terms = (tau_f, sign, stribeck);
-            let (r, f) = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
-            if r.is_finite() && -(r + f) < 2.0 * allowance {
-                ruling = (0.5 * (r - f), -0.5 * (r + f));
-            }
-            (rise, fall) = (rise.max(r), fall.max(f));
+            calibrated = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
+            (rise, fall) = (rise.max(calibrated.0), fall.max(calibrated.1));
         }
+        // the residual and allowance the cause fits and their ruling-out
+        // tests use (only while flagged: not evaluated on a nominal step):
+        // the calibrated ones where the calibration holds and is the
+        // tighter bound (it is frozen while the wheel is flagged, so a
+        // fault does not leak into it)
+        let ruling = move || {
+            let (r, f) = calibrated;
+            if r.is_finite() && -(r + f) < 2.0 * allowance {
+                (0.5 * (r - f), -0.5 * (r + f))
+            } else {
+                (e, allowance)
+            }
+        };
         self.up = (self.up + rise - nu).max(0.0);
         self.down = (self.down + fall - nu).max(0.0);
         self.statistic = self.up.max(self.down) / self.floor;
@@ -797,16 +798,18 @@ impl WheelDetector {
                 self.quiet = 0;
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
                 self.ruled_out = CauseSet::default();
-                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
-                self.fit(mid, u, ruling.0, dt, sign, slack);
+                let (e, allowance) = ruling();
+                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+                self.fit(mid, u, e, dt, sign, slack);
                 self.cap();
                 return Ok(Transition::Flagged);
             }
             return Ok(Transition::None);
         }
+        let (e, allowance) = ruling();
         if evidence {
-            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
-            self.fit(mid, u, ruling.0, dt, sign, slack);
+            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+            self.fit(mid, u, e, dt, sign, slack);
             self.cap();
             self.quiet = 0;
             for f in &mut self.fits {
@@ -827,8 +830,10 @@ impl WheelDetector {
         // residual carries with the opposite sign; fitting it closes the
         // telescope instead of leaving the fit inflated by that noise
         if self.quiet == 1 {
-            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, ruling.1, dt);
-            self.fit(mid, u, ruling.0, dt, sign, slack);
+            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+            self.fit(mid, u, e, dt, sign, slack);
+        } else if self.quiet == 2 {
+            self.end_fit_run();
         }
         let plausible = self.plausible(cfg, p);
         let focused = CauseSet(plausible.0 & focus.0);
@@ -850,7 +855,6 @@ impl WheelDetector {
                 f.shortfall = 0.0;
                 continue;
             }
-            let (e, allowance) = ruling;
             let predicted = f.theta_low(self.floor) * basis[k];
             f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
             f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
@@ -957,6 +961,13 @@ impl WheelDetector {
 
     /// While flagged the statistic is kept at the threshold, so that it
     /// falls below it within a few samples of the fault going away.
+    /// The next fitted sample shares no noise with the last one.
+    fn end_fit_run(&mut self) {
+        for f in &mut self.fits {
+            f.last_phi = 0.0;
+        }
+    }
+
     fn cap(&mut self) {
         let cap = self.threshold * self.floor;
         self.up = self.up.min(cap);
@@ -976,15 +987,11 @@ impl WheelDetector {
     fn fit(&mut self, mid: f64, u: f64, e: f64, dt: f64, sign: f64, m: f64) {
         let basis = Self::basis(mid, u, dt, sign);
         let l = FIT_FORGETTING;
-        let consecutive = self.prev_fitted;
-        self.last_fitted = true;
         for (f, phi) in self.fits.iter_mut().zip(basis) {
-            f.v = if consecutive {
-                let d = l * f.last_phi - phi;
-                l * l * (f.v - f.last_phi * f.last_phi) + d * d + phi * phi
-            } else {
-                l * l * f.v + 2.0 * phi * phi
-            };
+            // the last sample's end noise had weight `l φ₀` (`φ₀ = 0` if it
+            // was not fitted) and now `l φ₀ − φ`; the new end noise `φ`:
+            // var' = l² (var − φ₀²/2) + ((l φ₀ − φ)² + φ²)/2
+            f.var = l * l * f.var + phi * (phi - l * f.last_phi);
             f.last_phi = phi;
             f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
             f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;
