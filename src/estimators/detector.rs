@@ -959,8 +959,6 @@ impl WheelDetector {
         out
     }
 
-    /// While flagged the statistic is kept at the threshold, so that it
-    /// falls below it within a few samples of the fault going away.
     /// The next fitted sample shares no noise with the last one.
     fn end_fit_run(&mut self) {
         for f in &mut self.fits {
@@ -968,6 +966,8 @@ impl WheelDetector {
         }
     }
 
+    /// While flagged the statistic is kept at the threshold, so that it
+    /// falls below it within a few samples of the fault going away.
     fn cap(&mut self) {
         let cap = self.threshold * self.floor;
         self.up = self.up.min(cap);
