@@ -332,8 +332,8 @@ struct CauseFit {
 
 impl CauseFit {
     /// The fitted size shrunk toward zero by three standard errors (of the
-    /// telescoped tachometer noise, `v`), so a cause is ruled out
-    /// only by a fault at least as large as the data say it surely was.
+    /// tachometer noise as it enters the fit, `var`), so a cause is ruled
+    /// out only by a fault at least as large as the data say it surely was.
     fn theta_low(&self, floor: f64) -> f64 {
         if self.phi2 <= 0.0 {
             return 0.0;
@@ -736,6 +736,10 @@ impl WheelDetector {
     /// none); while the wheel is quiet only those of them step 1 still
     /// finds plausible must be ruled out to clear (all plausible ones if
     /// none of them is).
+    ///
+    /// A frame of its own: inlined into the MEMMAE step, this frame sat
+    /// under the cause bank's and the step's stack on the Cortex-M4F grew
+    /// by 2.9 KB.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
     pub fn update<const N: usize>(
