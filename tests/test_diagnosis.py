@@ -7,7 +7,10 @@ import memmae
 import numpy as np
 import pytest
 from memmae import SpacecraftConfig
-from memmae.estimators import CAUSE_LETTERS
+from memmae.campaign.scenarios import generate
+from memmae.estimators import CAUSE_LETTERS, make_estimator
+from memmae.metrics import SHOWS_CLEARLY
+from memmae.simulation import simulate
 from memmae.scenarios import get_scenario
 
 
@@ -170,9 +173,12 @@ def test_the_episode_evidence_settles_what_alternating_phases_do_not(seed: int) 
     settled = decisions()  # 30 s of evidence
     assert settled[-1] == "c" and settled.count("c") == len(settled) - 1, settled
     # with 0.1 s of memory the decision follows the floored recursion's
-    # turns and the episode ends on a set
+    # turns: having decided c it turns away to a set and back (fewer turns
+    # since a widening on data that do not clearly show the fault must
+    # hold for a second)
     short = decisions(evidence_memory=0.1)
-    assert len(short) >= 8 and short[-1] != "c", short
+    first_c = short.index("c")
+    assert len(short) > len(settled) and set(short[first_c:]) - {"c"}, short
     with pytest.raises(memmae.ConfigError, match="evidence_memory"):
         memmae.Memmae(cfg, evidence_memory=0.0)
 
@@ -188,6 +194,27 @@ def test_a_cause_replaces_another_only_after_holding_a_second() -> None:
     # change to a set that neither narrows nor widens the standing one came
     # after the status had shown it for a second
     assert _check_decisions("coulomb", seed=2, evidence_memory=0.1) >= 1
+
+
+def test_a_fault_that_has_ended_does_not_widen_its_cause() -> None:
+    # RW3's second bias window of this generated run ends at 43.2 s; the
+    # samples right after the end still read at the (capped) threshold while
+    # the cause filters relax, and the bank briefly prefers `K|bias`. That
+    # widening, on data that do not clearly show the fault, must hold for a
+    # second first; it does not, so `bias` stands, is the episode's final
+    # cause, and the wheel clears on it within 3 s
+    spec = generate(7, 790)
+    (first, second) = spec.scenario.faults
+    assert (second.wheel, second.kind, round(second.end, 1)) == (3, "bias", 43.2)
+    run = simulate(spec.scenario, spec.plant(), seed=spec.sim_seed)
+    r = make_estimator(spec.model(), "memmae").run(run.t, run.gyro, run.wheel_speed, run.cmd)
+    after = [e for e in r["events"] if e[1] == 3 and e[0] > second.onset]
+    diagnosed = [e[3] for e in after if e[2] == "diagnosed"]
+    assert diagnosed[-1] == "bias", diagnosed
+    assert not [e for e in after if e[2] == "diagnosed" and e[0] > second.end], after
+    (final,) = [e for e in after if e[2] == "final"]
+    (cleared,) = [e for e in after if e[2] == "cleared"]
+    assert final[3] == "bias" and second.end < cleared[0] <= second.end + 3.0
 
 
 def _check_decisions(name: str, seed: int = 1, **options: float) -> int:
@@ -212,8 +239,10 @@ def _check_decisions(name: str, seed: int = 1, **options: float) -> int:
         old = standing.get(wheel, set())
         # on quiet data only a narrowing of the standing set
         assert shows or causes < old, (t, wheel, cause)
-        if old and not (causes < old or causes > old):
-            # a replacement: the new set was the status's decision for the
+        clearly = r["statistic"][k, wheel - 1] >= r["threshold"][k, wheel - 1] + SHOWS_CLEARLY
+        if old and (not (causes < old or causes > old) or (causes > old and not clearly)):
+            # a replacement, or a widening on data that do not clearly show
+            # the fault: the new set was the status's decision for the
             # second before it
             code = sum(1 << CAUSE_LETTERS.index(c) for c in causes)
             assert (r["decision"][k - 9 : k + 1, wheel - 1] == code).all(), (t, wheel, cause)

@@ -859,9 +859,11 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 // nor a superset of it) only when the new one has held for
                 // CHANGE_CONFIRM_S and the fault shows: the samples right
                 // after a fault ends still read at the threshold (where the
-                // statistic is capped) while the filters jump at the change
-                // neither a narrowing nor a widening (an honest retreat)
-                let replaces = added.is_some_and(|a| a != 0) && dropped != 0;
+                // statistic is capped) while the filters jump at the change.
+                // So is a widening (an honest retreat) unless the fault
+                // clearly shows: a widening on those samples, then a
+                // narrowing on quiet data, replaced the cause with no hold
+                let replaces = added.is_some_and(|a| a != 0) && (dropped != 0 || !clearly);
                 let held_for = match self.challenger[i] {
                     Some((c, n)) if c == d.decision => n + 1,
                     _ => 1,
