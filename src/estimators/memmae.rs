@@ -816,15 +816,20 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         }
     }
 
-    /// Whether wheel `i`'s fault shows in the data now: its step-1
-    /// statistic at or above the threshold plus `margin` noise floors.
-    fn showing(&self, i: usize, margin: f64) -> bool {
+    /// Whether wheel `i`'s fault shows in the data now, and whether it
+    /// clearly shows: its step-1 statistic at or above the threshold, and
+    /// [`SHOWS_CLEARLY`] noise floors above it.
+    fn showing(&self, i: usize) -> (bool, bool) {
         let det = &self.detectors[i];
-        det.statistic() >= det.threshold() + margin
+        let (t, h) = (det.statistic(), det.threshold());
+        (t >= h, t >= h + SHOWS_CLEARLY)
     }
 
     /// Each running bank's diagnosis and decision; the fused state (eq. 18)
     /// averaged over the banks, the measurement itself when none runs.
+    /// A frame of its own: inlined into the step it cost the Cortex-M4F
+    /// about 400 more instructions per flagged step (`make embedded`).
+    #[inline(never)]
     fn decide_and_fuse(&mut self, z: &SVector<f64, OS>) {
         let mut fused = SVector::<f64, OS>::zeros();
         let mut n_banks = 0;
@@ -835,8 +840,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             let bank = &self.banks[i];
             if !self.report.wheels()[i].flagged_now {
                 let d = self.diagnose(bank, i);
-                let showing = self.showing(i, 0.0);
-                let clearly = self.showing(i, SHOWS_CLEARLY);
+                let (showing, clearly) = self.showing(i);
                 let rep = &mut self.report.wheels_mut()[i];
                 // a cause is decided (or replaced by another) only on data
                 // that show the fault: once it stops showing, the cause
