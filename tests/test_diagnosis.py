@@ -10,8 +10,8 @@ from memmae import SpacecraftConfig
 from memmae.campaign.scenarios import generate
 from memmae.estimators import CAUSE_LETTERS, make_estimator
 from memmae.metrics import SHOWS_CLEARLY
-from memmae.simulation import simulate
 from memmae.scenarios import get_scenario
+from memmae.simulation import simulate
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
