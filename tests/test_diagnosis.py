@@ -204,7 +204,7 @@ def test_a_fault_that_has_ended_does_not_widen_its_cause() -> None:
     # second first; it does not, so `bias` stands, is the episode's final
     # cause, and the wheel clears on it within 3 s
     spec = generate(7, 790)
-    (first, second) = spec.scenario.faults
+    (_, second) = spec.scenario.faults
     assert (second.wheel, second.kind, round(second.end, 1)) == (3, "bias", 43.2)
     run = simulate(spec.scenario, spec.plant(), seed=spec.sim_seed)
     r = make_estimator(spec.model(), "memmae").run(run.t, run.gyro, run.wheel_speed, run.cmd)

@@ -266,9 +266,9 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     }
 
     /// After a gap in the data: every filter restarts its states `[ω, W]`
-    /// at the measurement `z` with the measurements' variances `r` (`diag R`) (no
-    /// prediction across the gap), keeping its fault parameter with its
-    /// variance, and the hypothesis probabilities.
+    /// at the measurement `z` with the measurements' variances `r`
+    /// (`diag R`; no prediction across the gap), keeping its fault
+    /// parameter with its variance, and the hypothesis probabilities.
     pub fn restart_at(&mut self, z: &SVector<f64, OS>, r: &SVector<f64, OS>) {
         for f in &mut self.filters {
             f.x.fixed_rows_mut::<OS>(0).copy_from(&z.cast());

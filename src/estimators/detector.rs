@@ -997,9 +997,9 @@ impl WheelDetector {
             // var' = l² (var − φ₀²/2) + ((l φ₀ − φ)² + φ²)/2
             f.var = l * l * f.var + phi * (phi - l * f.last_phi);
             f.last_phi = phi;
-            f.phi2 = FIT_FORGETTING * f.phi2 + phi * phi;
-            f.phi_e = FIT_FORGETTING * f.phi_e + phi * e;
-            f.phi_m = FIT_FORGETTING * f.phi_m + libm::fabs(phi) * m;
+            f.phi2 = l * f.phi2 + phi * phi;
+            f.phi_e = l * f.phi_e + phi * e;
+            f.phi_m = l * f.phi_m + libm::fabs(phi) * m;
         }
     }
 
