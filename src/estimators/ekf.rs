@@ -18,6 +18,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use super::lanes;
 use super::real::{self, Real, LN_2PI};
 use crate::error::{Error, Result};
 
@@ -68,7 +69,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     ) {
         self.x = x_next;
         let fp = f * self.p;
-        self.set_fpft(&fp, f, q, false);
+        lanes::set_fpft(&mut self.p.data.0, &fp.data.0, &f.data.0, &q.data.0[0], false);
     }
 
     /// [`Self::predict_diagonal`] for an augmented state whose last
@@ -83,48 +84,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     ) {
         debug_assert!((0..SS).all(|j| f[(SS - 1, j)] == if j == SS - 1 { 1.0 } else { 0.0 }));
         self.x = x_next;
-        let mut fp = SMatrix::<Real, SS, SS>::zeros();
-        for j in 0..SS {
-            for i in 0..SS - 1 {
-                let mut v = 0.0;
-                for k in 0..SS {
-                    v += f[(i, k)] * self.p[(k, j)];
-                }
-                fp[(i, j)] = v;
-            }
-            fp[(SS - 1, j)] = self.p[(SS - 1, j)];
-        }
-        self.set_fpft(&fp, f, q, true);
-    }
-
-    /// `P ← (F P) Fᵀ + diag(q)` from `fp = F P`: only the upper triangle
-    /// (symmetric by construction), mirrored. `last_row_unit`: `F`'s last
-    /// row is `e_last`, so the last column is `fp`'s.
-    fn set_fpft(
-        &mut self,
-        fp: &SMatrix<Real, SS, SS>,
-        f: &SMatrix<Real, SS, SS>,
-        q: &SVector<Real, SS>,
-        last_row_unit: bool,
-    ) {
-        for i in 0..SS {
-            for j in i..SS {
-                let mut v = if last_row_unit && j == SS - 1 {
-                    fp[(i, SS - 1)]
-                } else {
-                    let mut v = 0.0;
-                    for k in 0..SS {
-                        v += fp[(i, k)] * f[(j, k)];
-                    }
-                    v
-                };
-                if i == j {
-                    v += q[i];
-                }
-                self.p[(i, j)] = v;
-                self.p[(j, i)] = v;
-            }
-        }
+        lanes::predict_augmented(&mut self.p.data.0, &f.data.0, &q.data.0[0]);
     }
 
     /// Measurement update when the observation is the first `OS` states,
@@ -163,32 +123,29 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         z: &SVector<Real, OS>,
         r: &SVector<Real, OS>,
     ) -> Result<Real> {
-        let mut quadratic = 0.0;
-        let mut det = LogDet::default();
-        for i in 0..OS {
-            let nu = z[i] - self.x[i];
-            let s = self.p[(i, i)] + r[i];
-            if !(s > 0.0 && s.is_finite()) {
-                return Err(Error::NotPositiveDefinite {
-                    what: "innovation covariance",
-                });
-            }
-            let inv = 1.0 / s;
-            let col: SVector<Real, SS> = self.p.column(i).into_owned();
-            let gain = col * inv;
-            self.x += gain * nu;
-            for a in 0..SS {
-                for b in a..SS {
-                    let v = self.p[(a, b)] - gain[a] * col[b];
-                    self.p[(a, b)] = v;
-                    self.p[(b, a)] = v;
-                }
-            }
-            quadratic += nu * nu * inv;
-            det = det.push(s);
+        let u = lanes::update_leading(
+            &mut self.x.data.0[0],
+            &mut self.p.data.0,
+            &z.data.0[0],
+            &r.data.0[0],
+        );
+        Self::outcome(&u)?;
+        Ok(u.log_likelihood)
+    }
+
+    /// The error of an update that failed (one lane's masks).
+    pub(crate) fn outcome(u: &lanes::Update<Real>) -> Result<()> {
+        if u.innovation_ok == 0 {
+            return Err(Error::NotPositiveDefinite {
+                what: "innovation covariance",
+            });
         }
-        self.check_finite()?;
-        Ok(-0.5 * (quadratic + det.ln() + OS as Real * LN_2PI))
+        if u.state_ok == 0 {
+            return Err(Error::NotPositiveDefinite {
+                what: "state covariance",
+            });
+        }
+        Ok(())
     }
 
     fn check_finite(&self) -> Result<()> {
@@ -245,38 +202,6 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         let p = i_lh * self.p * i_lh.transpose() + gain * r * gain.transpose();
         self.p = (p + p.transpose()) * 0.5;
         self.finish(residual, s, &chol)
-    }
-}
-
-/// `ln Π sᵢ` of the scalar updates' variances: in `f64` one `log` of the
-/// product; in `f32` the product of a gyro triad's variances (1e-10 each)
-/// and a few tachometers' would leave the normal range, so each is logged.
-#[derive(Clone, Copy)]
-struct LogDet(Real);
-
-impl Default for LogDet {
-    fn default() -> Self {
-        #[cfg(not(feature = "f32-filters"))]
-        return Self(1.0);
-        #[cfg(feature = "f32-filters")]
-        return Self(0.0);
-    }
-}
-
-impl LogDet {
-    #[inline]
-    fn push(self, s: Real) -> Self {
-        #[cfg(not(feature = "f32-filters"))]
-        return Self(self.0 * s);
-        #[cfg(feature = "f32-filters")]
-        return Self(self.0 + real::ln(s));
-    }
-    #[inline]
-    fn ln(self) -> Real {
-        #[cfg(not(feature = "f32-filters"))]
-        return real::ln(self.0);
-        #[cfg(feature = "f32-filters")]
-        return self.0;
     }
 }
 

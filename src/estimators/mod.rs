@@ -7,6 +7,7 @@ pub mod bank;
 pub mod detector;
 pub mod ekf;
 pub mod emmae;
+pub(crate) mod lanes;
 pub mod memmae;
 pub mod model;
 pub mod options;

@@ -27,6 +27,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+use super::lanes;
 use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
@@ -304,6 +305,24 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: Real,
         substeps: u32,
     ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+        match self.propagation(x, u, dt, substeps) {
+            Propagation::Linear { ac, g } => linear(x, &ac, &g),
+            Propagation::Done(y, f) => (y, f),
+        }
+    }
+
+    /// [`Self::propagate`], but for a sample the linearized model steps
+    /// over, only what that step starts from (`Ac = A dt` and `f(x) dt`):
+    /// the transition and the step are the same arithmetic in every filter
+    /// of a bank, which a bank may run for several filters at once
+    /// ([`super::lanes`]).
+    pub(crate) fn propagation<const SS: usize>(
+        &self,
+        x: &SVector<Real, SS>,
+        u: &SVector<Real, N>,
+        dt: Real,
+        substeps: u32,
+    ) -> Propagation<SS> {
         let speed = SVector::<Real, N>::from_fn(|i, _| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques(&speed, x[N + 3], u);
         // friction near rest is stiff: with a large Coulomb level the
@@ -316,15 +335,17 @@ impl<const N: usize> FilterModel<'_, N> {
             pole = pole.max(real::abs(d_speed[i]) / js[i]);
         }
         if pole * dt > STIFF_STEP {
-            return self.propagate_stiff(x, u, dt);
+            let (y, f) = self.propagate_stiff(x, u, dt);
+            return Propagation::Done(y, f);
         }
         self.propagate_explicit(x, u, dt, substeps, (&speed, &tau, &d_speed, &d_theta))
     }
 
-    /// [`Self::propagate`] of a sample that is not stiff: RK4 in
-    /// `substeps` steps and the second-order transition, from the torques
-    /// already evaluated at `x`. Its own frame (on a small processor the
-    /// stack of a step is the deepest of the two paths, not their sum).
+    /// [`Self::propagation`] of a sample that is not stiff: the linearized
+    /// step's start, or RK4 in `substeps` steps and the second-order
+    /// transition, from the torques already evaluated at `x`. Its own frame
+    /// (on a small processor the stack of a step is the deepest of the two
+    /// paths, not their sum).
     #[inline(never)]
     fn propagate_explicit<const SS: usize>(
         &self,
@@ -333,46 +354,19 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: Real,
         substeps: u32,
         (speed, tau, d_speed, d_theta): Torques<'_, N>,
-    ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+    ) -> Propagation<SS> {
         let n = substeps.max(1);
         let ac = self.jacobian_with(x, speed, d_speed, d_theta) * dt;
-        // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
-        // zero and the product skips it
-        let mut f = SMatrix::<Real, SS, SS>::identity() + ac;
-        for j in 0..SS {
-            for i in 0..SS - 1 {
-                let mut v = 0.0;
-                for m in 0..SS - 1 {
-                    v += ac[(i, m)] * ac[(m, j)];
-                }
-                f[(i, j)] += 0.5 * v;
-            }
-        }
         let k1 = self.derivative_with(x, speed, tau);
         if substeps == 0 && self.linear_over(speed, &k1, dt) {
             // the wheels' torques are linear in their speeds over the whole
             // sample, so the linearized model's step is the solution to the
-            // order of F: x + φ₁(Ac) f dt, φ₁(Z) = I + Z/2 + Z²/6 (Ac's last
-            // row and f's last entry are zero)
-            let g = k1 * dt;
-            let mut ag = SVector::<Real, SS>::zeros();
-            for i in 0..SS - 1 {
-                let mut v = 0.0;
-                for m in 0..SS - 1 {
-                    v += ac[(i, m)] * g[m];
-                }
-                ag[i] = v;
-            }
-            let mut y = *x + g;
-            for i in 0..SS - 1 {
-                let mut v = 0.0;
-                for m in 0..SS - 1 {
-                    v += ac[(i, m)] * (g[m] * 0.5 + ag[m] * (1.0 / 6.0));
-                }
-                y[i] += v;
-            }
-            return (y, f);
+            // order of F (see `linear`)
+            return Propagation::Linear { ac, g: k1 * dt };
         }
+        // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
+        // zero and the product skips it
+        let f = SMatrix::from_data(nalgebra::ArrayStorage(lanes::transition(&ac.data.0)));
         let h = dt / n as Real;
         let mut y = *x;
         for step in 0..n {
@@ -386,8 +380,39 @@ impl<const N: usize> FilterModel<'_, N> {
             let k4 = self.derivative(&(y + k3 * h), u);
             y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
         }
-        (y, f)
+        Propagation::Done(y, f)
     }
+}
+
+/// What [`FilterModel::propagation`] leaves to do.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Propagation<const SS: usize> {
+    /// The linearized model's step from `Ac = A dt` and `g = f(x) dt`
+    /// ([`linear`]).
+    Linear {
+        /// `A dt`, the last row zero.
+        ac: SMatrix<Real, SS, SS>,
+        /// `f(x) dt`, the last entry zero.
+        g: SVector<Real, SS>,
+    },
+    /// The propagated state and the transition.
+    Done(SVector<Real, SS>, SMatrix<Real, SS, SS>),
+}
+
+/// The linearized model's step over a sample and its transition:
+/// `x + φ₁(Ac) g` with `φ₁(Z) = I + Z/2 + Z²/6`, and `F = I + Ac + Ac²/2`
+/// (`Ac`'s last row and `g`'s last entry are zero).
+pub(crate) fn linear<const SS: usize>(
+    x: &SVector<Real, SS>,
+    ac: &SMatrix<Real, SS, SS>,
+    g: &SVector<Real, SS>,
+) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+    let y = lanes::linear_step(&x.data.0[0], &ac.data.0, &g.data.0[0]);
+    let f = lanes::transition(&ac.data.0);
+    (
+        SVector::from_data(nalgebra::ArrayStorage([y])),
+        SMatrix::from_data(nalgebra::ArrayStorage(f)),
+    )
 }
 
 impl<const N: usize> FilterModel<'_, N> {

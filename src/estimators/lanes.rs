@@ -1,0 +1,334 @@
+//! The filters' per-sample arithmetic, written once over a lane type: one
+//! filter ([`Real`]) or a [`Pack`] of [`LANES`] filters of a bank, each in
+//! its own lane.
+//!
+//! The filters of a bank share their sizes, their structure (`H = [I 0]`, a
+//! diagonal `R`, the parameter row of `F` a unit row) and the measurement,
+//! so a bank can run [`LANES`] of them at once: every operation of the
+//! scalar code becomes the same operation on each lane, which the compiler
+//! maps to the host's vector units (SSE2 for two `f64` lanes on any x86-64,
+//! AVX2 for four where the processor has it, chosen at run time by the
+//! bank). The operations and their order are the scalar code's, lane by
+//! lane, and IEEE arithmetic rounds each lane as it rounds the scalar, so a
+//! bank's results are the same bit for bit whichever path ran (tested).
+//!
+//! Matrices are column-major arrays, `m[column][row]`, the layout of
+//! `nalgebra`'s fixed-size storage, so the scalar filter passes its own
+//! storage in without copying.
+
+use core::ops::{Add, Div, Mul, Sub};
+
+use super::real::{self, Real, LN_2PI};
+
+/// A square matrix in column-major order, `m[column][row]`.
+pub(crate) type Mat<T, const S: usize> = [[T; S]; S];
+
+/// What the arithmetic needs of a lane type.
+pub(crate) trait Lane:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    /// Every lane `v`.
+    fn splat(v: Real) -> Self;
+    /// Bit `l` set where lane `l` is positive and finite.
+    fn positive_finite(self) -> u32;
+    /// Bit `l` set where lane `l` is finite and not negative.
+    fn nonnegative_finite(self) -> u32;
+    /// Bit `l` set where lane `l` is finite.
+    fn finite(self) -> u32;
+    /// The natural logarithm of each lane (the scalar routine, lane by lane).
+    fn ln(self) -> Self;
+}
+
+impl Lane for Real {
+    #[inline(always)]
+    fn splat(v: Real) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn positive_finite(self) -> u32 {
+        u32::from(self > 0.0 && self.is_finite())
+    }
+    #[inline(always)]
+    fn nonnegative_finite(self) -> u32 {
+        u32::from(self.is_finite() && self >= 0.0)
+    }
+    #[inline(always)]
+    fn finite(self) -> u32 {
+        u32::from(self.is_finite())
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        real::ln(self)
+    }
+}
+
+/// Filters a [`Pack`] holds.
+pub(crate) const LANES: usize = 4;
+
+/// [`LANES`] values, one per filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub(crate) struct Pack(pub [Real; LANES]);
+
+macro_rules! lanewise {
+    ($trait:ident, $f:ident, $op:tt) => {
+        impl $trait for Pack {
+            type Output = Pack;
+            #[inline(always)]
+            fn $f(self, o: Pack) -> Pack {
+                Pack(core::array::from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+lanewise!(Div, div, /);
+
+impl Pack {
+    #[inline(always)]
+    fn mask(self, f: impl Fn(Real) -> u32) -> u32 {
+        let mut m = 0;
+        for (l, v) in self.0.iter().enumerate() {
+            m |= f(*v) << l;
+        }
+        m
+    }
+}
+
+impl Lane for Pack {
+    #[inline(always)]
+    fn splat(v: Real) -> Self {
+        Pack([v; LANES])
+    }
+    #[inline(always)]
+    fn positive_finite(self) -> u32 {
+        self.mask(Lane::positive_finite)
+    }
+    #[inline(always)]
+    fn nonnegative_finite(self) -> u32 {
+        self.mask(Lane::nonnegative_finite)
+    }
+    #[inline(always)]
+    fn finite(self) -> u32 {
+        self.mask(Lane::finite)
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        Pack(self.0.map(real::ln))
+    }
+}
+
+/// Every lane of `T` valid.
+#[inline(always)]
+pub(crate) fn all_lanes<T: Lane>() -> u32 {
+    T::splat(1.0).positive_finite()
+}
+
+/// `F = I + Ac + Ac²/2`, the second-order transition over a sample, for an
+/// `Ac = A dt` whose last row (the constant parameter's) is zero.
+#[inline(always)]
+pub(crate) fn transition<T: Lane, const SS: usize>(ac: &Mat<T, SS>) -> Mat<T, SS> {
+    let (zero, one, half) = (T::splat(0.0), T::splat(1.0), T::splat(0.5));
+    let mut f = [[zero; SS]; SS];
+    for (j, col) in f.iter_mut().enumerate() {
+        for (i, v) in col.iter_mut().enumerate() {
+            *v = if i == j { one } else { zero } + ac[j][i];
+        }
+    }
+    for j in 0..SS {
+        for i in 0..SS - 1 {
+            let mut v = zero;
+            for m in 0..SS - 1 {
+                v = v + ac[m][i] * ac[j][m];
+            }
+            f[j][i] = f[j][i] + half * v;
+        }
+    }
+    f
+}
+
+/// The linearized model's step from `x` with `g = f(x) dt`:
+/// `x + φ₁(Ac) g`, `φ₁(Z) = I + Z/2 + Z²/6` (`Ac`'s last row and `g`'s last
+/// entry are zero).
+#[inline(always)]
+pub(crate) fn linear_step<T: Lane, const SS: usize>(
+    x: &[T; SS],
+    ac: &Mat<T, SS>,
+    g: &[T; SS],
+) -> [T; SS] {
+    let (zero, half, sixth) = (T::splat(0.0), T::splat(0.5), T::splat(1.0 / 6.0));
+    let mut ag = [zero; SS];
+    for (i, a) in ag.iter_mut().enumerate().take(SS - 1) {
+        let mut v = zero;
+        for m in 0..SS - 1 {
+            v = v + ac[m][i] * g[m];
+        }
+        *a = v;
+    }
+    let mut y: [T; SS] = core::array::from_fn(|i| x[i] + g[i]);
+    for (i, y) in y.iter_mut().enumerate().take(SS - 1) {
+        let mut v = zero;
+        for m in 0..SS - 1 {
+            v = v + ac[m][i] * (g[m] * half + ag[m] * sixth);
+        }
+        *y = *y + v;
+    }
+    y
+}
+
+/// `P ← F P Fᵀ + diag(q)` for an `F` whose last row is `e_last`: `F P`'s
+/// last row is `P`'s and `(F P) Fᵀ`'s last column is `F P`'s.
+#[inline(always)]
+pub(crate) fn predict_augmented<T: Lane, const SS: usize>(
+    p: &mut Mat<T, SS>,
+    f: &Mat<T, SS>,
+    q: &[T; SS],
+) {
+    let zero = T::splat(0.0);
+    let mut fp = [[zero; SS]; SS];
+    for j in 0..SS {
+        for i in 0..SS - 1 {
+            let mut v = zero;
+            for k in 0..SS {
+                v = v + f[k][i] * p[j][k];
+            }
+            fp[j][i] = v;
+        }
+        fp[j][SS - 1] = p[j][SS - 1];
+    }
+    set_fpft(p, &fp, f, q, true);
+}
+
+/// `P ← (F P) Fᵀ + diag(q)` from `fp = F P`: only the upper triangle
+/// (symmetric by construction), mirrored. `last_row_unit`: `F`'s last row
+/// is `e_last`, so the last column is `fp`'s.
+#[inline(always)]
+pub(crate) fn set_fpft<T: Lane, const SS: usize>(
+    p: &mut Mat<T, SS>,
+    fp: &Mat<T, SS>,
+    f: &Mat<T, SS>,
+    q: &[T; SS],
+    last_row_unit: bool,
+) {
+    for i in 0..SS {
+        for j in i..SS {
+            let mut v = if last_row_unit && j == SS - 1 {
+                fp[SS - 1][i]
+            } else {
+                let mut v = T::splat(0.0);
+                for k in 0..SS {
+                    v = v + fp[k][i] * f[k][j];
+                }
+                v
+            };
+            if i == j {
+                v = v + q[i];
+            }
+            p[j][i] = v;
+            p[i][j] = v;
+        }
+    }
+}
+
+/// What [`update_leading`] returns: the log-likelihood of each lane and
+/// which lanes are valid.
+#[derive(Clone, Copy)]
+pub(crate) struct Update<T> {
+    /// `ln N(r; 0, S)`.
+    pub log_likelihood: T,
+    /// Bit `l` set where every innovation variance of lane `l` was
+    /// positive and finite.
+    pub innovation_ok: u32,
+    /// Bit `l` set where lane `l`'s state and covariance diagonal came out
+    /// finite (and the diagonal not negative).
+    pub state_ok: u32,
+}
+
+/// The sequential measurement update of the first `OS` states with
+/// independent noise `diag(r)` (see `Ekf::update_leading`). A scalar
+/// filter stops at its first measurement whose innovation variance is not
+/// positive and finite (`innovation_ok == 0`, the state updated by the
+/// measurements before it); a pack stops only when every lane has.
+#[inline(always)]
+pub(crate) fn update_leading<T: Lane, const SS: usize, const OS: usize>(
+    x: &mut [T; SS],
+    p: &mut Mat<T, SS>,
+    z: &[T; OS],
+    r: &[T; OS],
+) -> Update<T> {
+    let zero = T::splat(0.0);
+    let mut innovation_ok = all_lanes::<T>();
+    let mut quadratic = zero;
+    let mut det = LogDet::<T>::start();
+    for i in 0..OS {
+        let nu = z[i] - x[i];
+        let s = p[i][i] + r[i];
+        innovation_ok &= s.positive_finite();
+        if innovation_ok == 0 {
+            return Update {
+                log_likelihood: zero,
+                innovation_ok,
+                state_ok: 0,
+            };
+        }
+        let inv = T::splat(1.0) / s;
+        let col = p[i];
+        let gain: [T; SS] = core::array::from_fn(|a| col[a] * inv);
+        for a in 0..SS {
+            x[a] = x[a] + gain[a] * nu;
+        }
+        for a in 0..SS {
+            for b in a..SS {
+                let v = p[b][a] - gain[a] * col[b];
+                p[b][a] = v;
+                p[a][b] = v;
+            }
+        }
+        quadratic = quadratic + nu * nu * inv;
+        det = det.push(s);
+    }
+    let mut state_ok = all_lanes::<T>();
+    for (d, col) in p.iter().enumerate() {
+        state_ok &= col[d].nonnegative_finite();
+    }
+    for v in x.iter() {
+        state_ok &= v.finite();
+    }
+    Update {
+        log_likelihood: T::splat(-0.5) * (quadratic + det.ln() + T::splat(OS as Real * LN_2PI)),
+        innovation_ok,
+        state_ok,
+    }
+}
+
+/// `ln Π sᵢ` of the scalar updates' variances: in `f64` one `log` of the
+/// product; in `f32` the product of a gyro triad's variances (1e-10 each)
+/// and a few tachometers' would leave the normal range, so each is logged.
+#[derive(Clone, Copy)]
+struct LogDet<T>(T);
+
+impl<T: Lane> LogDet<T> {
+    #[inline(always)]
+    fn start() -> Self {
+        #[cfg(not(feature = "f32-filters"))]
+        return Self(T::splat(1.0));
+        #[cfg(feature = "f32-filters")]
+        return Self(T::splat(0.0));
+    }
+    #[inline(always)]
+    fn push(self, s: T) -> Self {
+        #[cfg(not(feature = "f32-filters"))]
+        return Self(self.0 * s);
+        #[cfg(feature = "f32-filters")]
+        return Self(self.0 + s.ln());
+    }
+    #[inline(always)]
+    fn ln(self) -> T {
+        #[cfg(not(feature = "f32-filters"))]
+        return self.0.ln();
+        #[cfg(feature = "f32-filters")]
+        return self.0;
+    }
+}
