@@ -1,5 +1,7 @@
 #![cfg_attr(not(feature = "std"), no_std)]
-#![forbid(unsafe_code)]
+// one exception, `estimators::bank`: the AVX2 build of a pack's filter step,
+// called only where the processor has been found to support AVX2
+#![deny(unsafe_code)]
 #![deny(missing_docs)]
 // Index loops mirror the equations (sums over wheels and hypotheses).
 #![allow(clippy::needless_range_loop)]

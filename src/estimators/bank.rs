@@ -16,6 +16,10 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
+#[cfg(feature = "std")]
+use super::lanes::{self, Lane, Mat, Pack, Update, LANES};
+#[cfg(feature = "std")]
+use super::model::{self, Propagation};
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
@@ -237,32 +241,219 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         z: Option<&SVector<f64, OS>>,
         r: &SVector<f64, OS>,
     ) -> Result<()> {
+        self.step_on(Path::DEFAULT, sc, base, u, dt, z, r)
+    }
+
+    /// [`Self::step`] on a chosen [`Path`] (the same results on each).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn step_on<const N: usize>(
+        &mut self,
+        path: Path,
+        sc: &Spacecraft<N>,
+        base: &[WheelHealth; N],
+        u: &SVector<f64, N>,
+        dt: f64,
+        z: Option<&SVector<f64, OS>>,
+        r: &SVector<f64, OS>,
+    ) -> Result<()> {
         let r_diag: SVector<Real, OS> = r.cast();
         let u: SVector<Real, N> = u.cast();
         let z: Option<SVector<Real, OS>> = z.map(|z| z.cast());
         let dt = real(dt);
-        for k in 0..H {
-            let model = FilterModel {
-                sc,
-                base,
-                hypothesis: self.hypotheses[k],
-            };
-            let f = &mut self.filters[k];
-            let (xn, fm) = model.propagate(&f.x, &u, dt, self.substeps);
-            let mut q = self.q_common;
-            q[SS - 1] = self.q_parameter[k];
-            f.predict_augmented(xn, &fm, &q);
-            if let Some(z) = &z {
-                self.log_likelihood[k] = f.update_leading_likelihood(z, &r_diag)?;
-            }
-            let theta = self.hypotheses[k].clamp_parameter(wide(f.x[SS - 1]));
-            f.x[SS - 1] = real(theta);
+        match path {
+            Path::Scalar => self.step_filters(sc, base, &u, dt, z.as_ref(), &r_diag)?,
+            #[cfg(feature = "std")]
+            _ => self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?,
         }
         if z.is_some() {
             self.reweigh();
             self.restart_losers();
         }
         Ok(())
+    }
+
+    /// Process noise of filter `k`: the common states' and its parameter's.
+    fn q(&self, k: usize) -> SVector<Real, SS> {
+        let mut q = self.q_common;
+        q[SS - 1] = self.q_parameter[k];
+        q
+    }
+
+    /// Filter `k`'s parameter kept in its hypothesis' domain.
+    fn clamp(&mut self, k: usize) {
+        let f = &mut self.filters[k];
+        let theta = self.hypotheses[k].clamp_parameter(wide(f.x[SS - 1]));
+        f.x[SS - 1] = real(theta);
+    }
+
+    /// Predicts and updates every filter, one after the other (on a
+    /// processor without vector units: no packs, the least stack).
+    fn step_filters<const N: usize>(
+        &mut self,
+        sc: &Spacecraft<N>,
+        base: &[WheelHealth; N],
+        u: &SVector<Real, N>,
+        dt: Real,
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+    ) -> Result<()> {
+        for k in 0..H {
+            let model = FilterModel {
+                sc,
+                base,
+                hypothesis: self.hypotheses[k],
+            };
+            let q = self.q(k);
+            let f = &mut self.filters[k];
+            let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
+            f.predict_augmented(xn, &fm, &q);
+            if let Some(z) = z {
+                self.log_likelihood[k] = f.update_leading_likelihood(z, r)?;
+            }
+            self.clamp(k);
+        }
+        Ok(())
+    }
+
+    /// [`Self::step_filters`] with the filters that take the linearized
+    /// step run [`LANES`] at a time, one per lane of a [`Pack`]
+    /// ([`super::lanes`]): the same operations in the same order for each,
+    /// so the same results bit for bit. Should any filter fail (an
+    /// innovation or a state that is not positive and finite), the bank is
+    /// put back as it was and stepped one filter at a time, so an error
+    /// leaves it as [`Self::step_filters`] would.
+    #[cfg(feature = "std")]
+    #[allow(clippy::too_many_arguments)]
+    fn step_filters_packed<const N: usize>(
+        &mut self,
+        sc: &Spacecraft<N>,
+        base: &[WheelHealth; N],
+        u: &SVector<Real, N>,
+        dt: Real,
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+        path: Path,
+    ) -> Result<()> {
+        let (filters, log_likelihood) = (self.filters.clone(), self.log_likelihood);
+        if self.try_packed(sc, base, u, dt, z, r, path).is_none() {
+            (self.filters, self.log_likelihood) = (filters, log_likelihood);
+            self.step_filters(sc, base, u, dt, z, r)?;
+        }
+        Ok(())
+    }
+
+    /// [`Self::step_filters_packed`] but for its fallback: `None` where a
+    /// filter failed (the bank then half stepped).
+    #[cfg(feature = "std")]
+    #[allow(clippy::too_many_arguments)]
+    fn try_packed<const N: usize>(
+        &mut self,
+        sc: &Spacecraft<N>,
+        base: &[WheelHealth; N],
+        u: &SVector<Real, N>,
+        dt: Real,
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+        path: Path,
+    ) -> Option<()> {
+        let mut pending = [0usize; LANES];
+        let mut starts = [(SMatrix::zeros(), SVector::zeros()); LANES];
+        let mut n = 0;
+        for k in 0..H {
+            let model = FilterModel {
+                sc,
+                base,
+                hypothesis: self.hypotheses[k],
+            };
+            let q = self.q(k);
+            let f = &mut self.filters[k];
+            match model.propagation(&f.x, u, dt, self.substeps) {
+                Propagation::Linear { ac, g } => {
+                    (pending[n], starts[n]) = (k, (ac, g));
+                    n += 1;
+                    if n == LANES {
+                        self.run_pack(&pending, &starts, z, r, path)?;
+                        n = 0;
+                    }
+                    continue;
+                }
+                Propagation::Done(xn, fm) => {
+                    f.predict_augmented(xn, &fm, &q);
+                    if let Some(z) = z {
+                        self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
+                    }
+                }
+            }
+            self.clamp(k);
+        }
+        match n {
+            0 => {}
+            1 => {
+                let k = pending[0];
+                let q = self.q(k);
+                let f = &mut self.filters[k];
+                let (xn, fm) = model::linear(&f.x, &starts[0].0, &starts[0].1);
+                f.predict_augmented(xn, &fm, &q);
+                if let Some(z) = z {
+                    self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
+                }
+                self.clamp(k);
+            }
+            n => self.run_pack(&pending[..n], &starts[..n], z, r, path)?,
+        }
+        Some(())
+    }
+
+    /// The linearized step, prediction and update of the filters `which`
+    /// (2 to [`LANES`] of them, from `starts`; unused lanes repeat the
+    /// last filter), each filter then updated in place; `None` where a
+    /// lane failed.
+    #[cfg(feature = "std")]
+    fn run_pack(
+        &mut self,
+        which: &[usize],
+        starts: &[(SMatrix<Real, SS, SS>, SVector<Real, SS>)],
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+        path: Path,
+    ) -> Option<()> {
+        let lane = |l: usize| l.min(which.len() - 1);
+        let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &self.filters[which[lane(l)]]);
+        let ql: [SVector<Real, SS>; LANES] = core::array::from_fn(|l| self.q(which[lane(l)]));
+        let sl: [&(SMatrix<Real, SS, SS>, SVector<Real, SS>); LANES] =
+            core::array::from_fn(|l| &starts[lane(l)]);
+        // each pack built from its lanes' values at once (not lane by lane
+        // in memory, which the vector loads that follow would stall on)
+        let mut x: [Pack; SS] =
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].x[i])));
+        let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
+        });
+        let ac: Mat<Pack, SS> = core::array::from_fn(|j| {
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| sl[l].0.data.0[j][i])))
+        });
+        let g: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| sl[l].1[i])));
+        let q: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i])));
+        let z = z.map(|z| core::array::from_fn(|i| Pack::splat(z[i])));
+        let rp: [Pack; OS] = core::array::from_fn(|i| Pack::splat(r[i]));
+        let u = pack_step_dispatch(path, &mut x, &mut p, &ac, &g, &q, z.as_ref(), &rp);
+        if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
+            return None;
+        }
+        for (l, &k) in which.iter().enumerate() {
+            let f = &mut self.filters[k];
+            for j in 0..SS {
+                f.x[j] = x[j].0[l];
+                for i in 0..SS {
+                    f.p.data.0[j][i] = p[j][i].0[l];
+                }
+            }
+            if z.is_some() {
+                self.log_likelihood[k] = u.log_likelihood.0[l];
+            }
+            self.clamp(k);
+        }
+        Some(())
     }
 
     /// After a gap in the data: every filter restarts its states `[ω, W]`
@@ -362,6 +553,101 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         }
         x.cast()
     }
+}
+
+/// How a bank runs its filters (every path gives the same results).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Path {
+    /// One filter at a time.
+    #[cfg_attr(all(feature = "std", not(test)), allow(dead_code))]
+    Scalar,
+    /// Packs, compiled for the build's baseline target.
+    #[cfg(feature = "std")]
+    #[cfg_attr(not(test), allow(dead_code))]
+    Portable,
+    /// Packs, with the widest vector units the processor has (AVX2 on
+    /// x86-64 where present, checked at run time).
+    #[cfg(feature = "std")]
+    Best,
+}
+
+impl Path {
+    /// Packs where the standard library can ask the processor what it
+    /// has; one filter at a time on a small processor without vector
+    /// units for `f64` (the Cortex-M4F), where packs would only cost stack.
+    #[cfg(feature = "std")]
+    const DEFAULT: Path = Path::Best;
+    #[cfg(not(feature = "std"))]
+    const DEFAULT: Path = Path::Scalar;
+}
+
+/// The linearized step, prediction and update of a pack of filters.
+#[cfg(feature = "std")]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pack_step<const SS: usize, const OS: usize>(
+    x: &mut [Pack; SS],
+    p: &mut Mat<Pack, SS>,
+    ac: &Mat<Pack, SS>,
+    g: &[Pack; SS],
+    q: &[Pack; SS],
+    z: Option<&[Pack; OS]>,
+    r: &[Pack; OS],
+) -> Update<Pack> {
+    let y = lanes::linear_step(x, ac, g);
+    let f = lanes::transition(ac);
+    *x = y;
+    lanes::predict_augmented(p, &f, q);
+    match z {
+        Some(z) => lanes::update_leading(x, p, z, r),
+        None => Update {
+            log_likelihood: Pack::splat(0.0),
+            innovation_ok: lanes::all_lanes::<Pack>(),
+            state_ok: lanes::all_lanes::<Pack>(),
+        },
+    }
+}
+
+/// [`pack_step`] compiled for AVX2 (four `f64` lanes per instruction).
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments, unsafe_code)]
+unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
+    x: &mut [Pack; SS],
+    p: &mut Mat<Pack, SS>,
+    ac: &Mat<Pack, SS>,
+    g: &[Pack; SS],
+    q: &[Pack; SS],
+    z: Option<&[Pack; OS]>,
+    r: &[Pack; OS],
+) -> Update<Pack> {
+    pack_step(x, p, ac, g, q, z, r)
+}
+
+/// [`pack_step`] on `path`'s instructions.
+#[cfg(feature = "std")]
+#[allow(clippy::too_many_arguments)]
+fn pack_step_dispatch<const SS: usize, const OS: usize>(
+    path: Path,
+    x: &mut [Pack; SS],
+    p: &mut Mat<Pack, SS>,
+    ac: &Mat<Pack, SS>,
+    g: &[Pack; SS],
+    q: &[Pack; SS],
+    z: Option<&[Pack; OS]>,
+    r: &[Pack; OS],
+) -> Update<Pack> {
+    #[cfg(target_arch = "x86_64")]
+    if path == Path::Best && std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has just been found to support AVX2.
+        #[allow(unsafe_code)]
+        return unsafe { pack_step_avx2(x, p, ac, g, q, z, r) };
+    }
+    let _ = path;
+    pack_step(x, p, ac, g, q, z, r)
 }
 
 #[cfg(test)]
@@ -476,5 +762,177 @@ mod tests {
         let z0 = SVector::from([1e-3, -2e-3, 3e-4, 10.0, -20.0, 30.0]);
         used.start(&sc, &cfg, hyps, &z0, &r3(), 0.1);
         assert_eq!(used, Bank::new(&sc, &cfg, hyps, &z0, &r3(), 0.1));
+    }
+
+    /// Every number of a bank, as bits.
+    fn bits<const SS: usize, const OS: usize, const H: usize>(b: &Bank<SS, OS, H>) -> Vec<u64> {
+        let mut v: Vec<u64> = b
+            .prob
+            .iter()
+            .chain(&b.log_likelihood)
+            .map(|x| wide(*x).to_bits())
+            .collect();
+        for f in &b.filters {
+            v.extend(f.x.iter().chain(f.p.iter()).map(|x| wide(*x).to_bits()));
+        }
+        v
+    }
+
+    /// A bank run on each path over the same data, compared bit for bit
+    /// after every step; returns how many filter steps took packs.
+    fn paths_agree<const H: usize>(
+        hyps: [Hypothesis; H],
+        faults: Vec<Fault>,
+        wheel0: [f64; 3],
+        steps: usize,
+    ) -> usize {
+        use crate::models::PlantState;
+        let sc = Spacecraft::reference();
+        let mut sim = Simulator::new(sc.clone(), SimConfig::default(), faults).unwrap();
+        sim.set_state(PlantState::new(
+            crate::math::quat_identity(),
+            nalgebra::Vector3::zeros(),
+            SVector::from(wheel0),
+        ));
+        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        let cfg = BankConfig::default();
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let z = |s: &crate::sim::Sample<3>| {
+            SVector::<f64, 6>::from_iterator(
+                s.measurement
+                    .gyro
+                    .iter()
+                    .chain(s.measurement.wheel_speed.iter())
+                    .copied(),
+            )
+        };
+        let s0 = lp.step(None);
+        let start = Bank::<7, 6, H>::new(&sc, &cfg, hyps, &z(&s0), &r3(), 0.1);
+        let mut banks = [start.clone(), start.clone(), start];
+        let paths = [Path::Scalar, Path::Portable, Path::Best];
+        let (mut u, mut linear) = (s0.cmd, 0);
+        for k in 0..steps {
+            let s = lp.step(None);
+            // every 17th sample without a measurement (a prediction only)
+            let zk = (k % 17 != 16).then(|| z(&s));
+            for (bank, path) in banks.iter_mut().zip(paths) {
+                bank.step_on(path, &sc, &base, &u, 0.1, zk.as_ref(), &r3())
+                    .unwrap();
+            }
+            assert_eq!(
+                bits(&banks[0]),
+                bits(&banks[1]),
+                "step {k}: packs (baseline) differ"
+            );
+            assert_eq!(
+                bits(&banks[0]),
+                bits(&banks[2]),
+                "step {k}: packs (best) differ"
+            );
+            linear += (0..H)
+                .filter(|&j| {
+                    let model = FilterModel {
+                        sc: &sc,
+                        base: &base,
+                        hypothesis: hyps[j],
+                    };
+                    let x = banks[0].filters[j].x;
+                    matches!(
+                        model.propagation(&x, &s.cmd.cast(), 0.1, cfg.substeps),
+                        Propagation::Linear { .. }
+                    )
+                })
+                .count();
+            u = s.cmd;
+        }
+        linear
+    }
+
+    #[test]
+    fn packed_filters_equal_one_at_a_time_bit_for_bit() {
+        let emmae: [Hypothesis; 4] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+        });
+        let full: [Hypothesis; 13] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::Cause {
+                wheel: (k - 1) / 4,
+                cause: Cause::ALL[(k - 1) % 4],
+            },
+        });
+        let spinning = [150.0, -150.0, 150.0];
+        // spinning wheels: (nearly) every filter takes the linearized step
+        let linear = paths_agree(emmae, vec![], spinning, 300);
+        assert!(linear > 4 * 300 * 9 / 10, "{linear} linear filter steps");
+        // a wheel that a fault stops, one from rest: packs, packs of fewer
+        // than four and filters alone, mixed
+        let stop = Fault {
+            wheel: 1,
+            kind: FaultKind::Dead,
+            onset: 5.0,
+            end: None,
+        };
+        let linear = paths_agree(full, vec![stop], [40.0, -60.0, 0.0], 300);
+        assert!(
+            linear > 0 && linear < 13 * 300,
+            "{linear} linear filter steps"
+        );
+        let linear = paths_agree(emmae, vec![], [0.0; 3], 200);
+        assert!(linear < 4 * 200, "{linear} linear filter steps");
+    }
+}
+/// A timing probe, not a test: the three paths of a bank step side by
+/// side in one process (`cargo test --release --lib bank_paths_timing --
+/// --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank on
+/// the triad, wheels spinning at ±150 rad/s, 600 samples, best of 60 runs
+/// per path, the paths interleaved four times.
+#[cfg(test)]
+mod probe {
+    use super::*;
+    use crate::models::PlantState;
+    use crate::sim::{ClosedLoop, Maneuver, SimConfig, Simulator};
+
+    #[test]
+    #[ignore = "a timing probe: run with --ignored --nocapture"]
+    fn bank_paths_timing() {
+        let sc = Spacecraft::reference();
+        let mut sim = Simulator::new(sc.clone(), SimConfig::default(), vec![]).unwrap();
+        sim.set_state(PlantState::new(
+            crate::math::quat_identity(),
+            nalgebra::Vector3::zeros(),
+            SVector::from([150.0, -150.0, 150.0]),
+        ));
+        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        let data: Vec<_> = (0..600).map(|_| lp.step(None)).collect();
+        let z = |s: &crate::sim::Sample<3>| {
+            SVector::<f64, 6>::from_iterator(
+                s.measurement
+                    .gyro
+                    .iter()
+                    .chain(s.measurement.wheel_speed.iter())
+                    .copied(),
+            )
+        };
+        let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
+        let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+        });
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let cfg = BankConfig::default();
+        for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
+            let mut best = f64::INFINITY;
+            for _ in 0..60 {
+                let mut b = Bank::<7, 6, 4>::new(&sc, &cfg, hyps, &z(&data[0]), &r, 0.1);
+                let t = std::time::Instant::now();
+                for w in data.windows(2) {
+                    b.step_on(path, &sc, &base, &w[0].cmd, 0.1, Some(&z(&w[1])), &r)
+                        .unwrap();
+                }
+                best = best.min(t.elapsed().as_secs_f64() / (data.len() - 1) as f64 * 1e6);
+            }
+            println!("{path:?}: {best:.3} us per bank step");
+        }
     }
 }

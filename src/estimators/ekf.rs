@@ -69,7 +69,13 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     ) {
         self.x = x_next;
         let fp = f * self.p;
-        lanes::set_fpft(&mut self.p.data.0, &fp.data.0, &f.data.0, &q.data.0[0], false);
+        lanes::set_fpft(
+            &mut self.p.data.0,
+            &fp.data.0,
+            &f.data.0,
+            &q.data.0[0],
+            false,
+        );
     }
 
     /// [`Self::predict_diagonal`] for an augmented state whose last

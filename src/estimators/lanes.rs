@@ -63,13 +63,17 @@ impl Lane for Real {
 }
 
 /// Filters a [`Pack`] holds.
+#[cfg(feature = "std")]
 pub(crate) const LANES: usize = 4;
 
-/// [`LANES`] values, one per filter.
+/// [`LANES`] values, one per filter (packs run where the standard
+/// library is, on hosts with vector units; see `bank::Path`).
+#[cfg(feature = "std")]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(32))]
 pub(crate) struct Pack(pub [Real; LANES]);
 
+#[cfg(feature = "std")]
 macro_rules! lanewise {
     ($trait:ident, $f:ident, $op:tt) => {
         impl $trait for Pack {
@@ -81,11 +85,16 @@ macro_rules! lanewise {
         }
     };
 }
+#[cfg(feature = "std")]
 lanewise!(Add, add, +);
+#[cfg(feature = "std")]
 lanewise!(Sub, sub, -);
+#[cfg(feature = "std")]
 lanewise!(Mul, mul, *);
+#[cfg(feature = "std")]
 lanewise!(Div, div, /);
 
+#[cfg(feature = "std")]
 impl Pack {
     #[inline(always)]
     fn mask(self, f: impl Fn(Real) -> u32) -> u32 {
@@ -97,6 +106,7 @@ impl Pack {
     }
 }
 
+#[cfg(feature = "std")]
 impl Lane for Pack {
     #[inline(always)]
     fn splat(v: Real) -> Self {
