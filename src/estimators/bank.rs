@@ -19,7 +19,7 @@ use super::ekf::Ekf;
 #[cfg(feature = "std")]
 use super::lanes::{self, Lane, Mat, Pack, Update, LANES};
 #[cfg(feature = "std")]
-use super::model::{self, Propagation};
+use super::model::Propagation;
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
@@ -261,9 +261,15 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let z: Option<SVector<Real, OS>> = z.map(|z| z.cast());
         let dt = real(dt);
         match path {
-            Path::Scalar => self.step_filters(sc, base, &u, dt, z.as_ref(), &r_diag)?,
             #[cfg(feature = "std")]
-            _ => self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?,
+            Path::Portable => {
+                self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?
+            }
+            #[cfg(feature = "std")]
+            Path::Best if avx2() => {
+                self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?
+            }
+            _ => self.step_filters(sc, base, &u, dt, z.as_ref(), &r_diag)?,
         }
         if z.is_some() {
             self.reweigh();
@@ -357,7 +363,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         path: Path,
     ) -> Option<()> {
         let mut pending = [0usize; LANES];
-        let mut starts = [(SMatrix::zeros(), SVector::zeros()); LANES];
+        let mut starts = [Propagation::Done(SVector::zeros(), SMatrix::zeros()); LANES];
         let mut n = 0;
         for k in 0..H {
             let model = FilterModel {
@@ -365,26 +371,15 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 base,
                 hypothesis: self.hypotheses[k],
             };
-            let q = self.q(k);
-            let f = &mut self.filters[k];
-            match model.propagation(&f.x, u, dt, self.substeps) {
-                Propagation::Linear { ac, g } => {
-                    (pending[n], starts[n]) = (k, (ac, g));
-                    n += 1;
-                    if n == LANES {
-                        self.run_pack(&pending, &starts, z, r, path)?;
-                        n = 0;
-                    }
-                    continue;
-                }
-                Propagation::Done(xn, fm) => {
-                    f.predict_augmented(xn, &fm, &q);
-                    if let Some(z) = z {
-                        self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
-                    }
-                }
+            (pending[n], starts[n]) = (
+                k,
+                model.propagation(&self.filters[k].x, u, dt, self.substeps),
+            );
+            n += 1;
+            if n == LANES {
+                self.run_pack(&pending, &starts, z, r, path)?;
+                n = 0;
             }
-            self.clamp(k);
         }
         match n {
             0 => {}
@@ -392,7 +387,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 let k = pending[0];
                 let q = self.q(k);
                 let f = &mut self.filters[k];
-                let (xn, fm) = model::linear(&f.x, &starts[0].0, &starts[0].1);
+                let (xn, fm) = starts[0].finish(&f.x);
                 f.predict_augmented(xn, &fm, &q);
                 if let Some(z) = z {
                     self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
@@ -404,15 +399,15 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Some(())
     }
 
-    /// The linearized step, prediction and update of the filters `which`
-    /// (2 to [`LANES`] of them, from `starts`; unused lanes repeat the
-    /// last filter), each filter then updated in place; `None` where a
+    /// The propagation's rest, prediction and update of the filters
+    /// `which` (2 to [`LANES`] of them, from `starts`; unused lanes repeat
+    /// the last filter), each filter then updated in place; `None` where a
     /// lane failed.
     #[cfg(feature = "std")]
     fn run_pack(
         &mut self,
         which: &[usize],
-        starts: &[(SMatrix<Real, SS, SS>, SVector<Real, SS>)],
+        starts: &[Propagation<SS>],
         z: Option<&SVector<Real, OS>>,
         r: &SVector<Real, OS>,
         path: Path,
@@ -420,8 +415,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let lane = |l: usize| l.min(which.len() - 1);
         let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &self.filters[which[lane(l)]]);
         let ql: [SVector<Real, SS>; LANES] = core::array::from_fn(|l| self.q(which[lane(l)]));
-        let sl: [&(SMatrix<Real, SS, SS>, SVector<Real, SS>); LANES] =
-            core::array::from_fn(|l| &starts[lane(l)]);
+        let sl: [&Propagation<SS>; LANES] = core::array::from_fn(|l| &starts[lane(l)]);
         // each pack built from its lanes' values at once (not lane by lane
         // in memory, which the vector loads that follow would stall on)
         let mut x: [Pack; SS] =
@@ -429,14 +423,23 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
             core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
         });
+        let ac_of = |s: &Propagation<SS>, i: usize, j: usize| match s {
+            Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac.data.0[j][i],
+            Propagation::Done(..) => 0.0,
+        };
         let ac: Mat<Pack, SS> = core::array::from_fn(|j| {
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| sl[l].0.data.0[j][i])))
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| ac_of(sl[l], i, j))))
         });
-        let g: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| sl[l].1[i])));
+        let g_of = |s: &Propagation<SS>, i: usize| match s {
+            Propagation::Linear { g, .. } => g[i],
+            _ => 0.0,
+        };
+        let g: [Pack; SS] =
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| g_of(sl[l], i))));
         let q: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i])));
         let z = z.map(|z| core::array::from_fn(|i| Pack::splat(z[i])));
         let rp: [Pack; OS] = core::array::from_fn(|i| Pack::splat(r[i]));
-        let u = pack_step_dispatch(path, &mut x, &mut p, &ac, &g, &q, z.as_ref(), &rp);
+        let u = pack_step_dispatch(path, &sl, &mut x, &mut p, &ac, &g, &q, z.as_ref(), &rp);
         if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
             return None;
         }
@@ -561,12 +564,14 @@ pub(crate) enum Path {
     /// One filter at a time.
     #[cfg_attr(all(feature = "std", not(test)), allow(dead_code))]
     Scalar,
-    /// Packs, compiled for the build's baseline target.
+    /// Packs, compiled for the build's baseline target (for the tests:
+    /// two-lane SSE2 makes four-lane packs slower than one filter at a
+    /// time, see BENCHMARKS.md).
     #[cfg(feature = "std")]
     #[cfg_attr(not(test), allow(dead_code))]
     Portable,
-    /// Packs, with the widest vector units the processor has (AVX2 on
-    /// x86-64 where present, checked at run time).
+    /// Packs compiled for AVX2 where the processor has it (checked at run
+    /// time), else one filter at a time.
     #[cfg(feature = "std")]
     Best,
 }
@@ -581,11 +586,16 @@ impl Path {
     const DEFAULT: Path = Path::Scalar;
 }
 
-/// The linearized step, prediction and update of a pack of filters.
+/// The rest of the propagation (the linearized step and the transition),
+/// the prediction and the update of a pack of filters: each lane's state
+/// and transition are formed as `Propagation::finish` forms them (the
+/// linearized step and the transition computed for every lane, what a
+/// lane's propagation already holds written over them).
 #[cfg(feature = "std")]
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pack_step<const SS: usize, const OS: usize>(
+    starts: &[&Propagation<SS>; LANES],
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
     ac: &Mat<Pack, SS>,
@@ -594,8 +604,26 @@ fn pack_step<const SS: usize, const OS: usize>(
     z: Option<&[Pack; OS]>,
     r: &[Pack; OS],
 ) -> Update<Pack> {
-    let y = lanes::linear_step(x, ac, g);
-    let f = lanes::transition(ac);
+    let mut y = lanes::linear_step(x, ac, g);
+    let mut f = lanes::transition(ac);
+    for (l, start) in starts.iter().enumerate() {
+        match start {
+            Propagation::Linear { .. } => {}
+            Propagation::Explicit { y: yl, .. } => {
+                for i in 0..SS {
+                    y[i].0[l] = yl[i];
+                }
+            }
+            Propagation::Done(yl, fl) => {
+                for j in 0..SS {
+                    y[j].0[l] = yl[j];
+                    for i in 0..SS {
+                        f[j][i].0[l] = fl.data.0[j][i];
+                    }
+                }
+            }
+        }
+    }
     *x = y;
     lanes::predict_augmented(p, &f, q);
     match z {
@@ -616,6 +644,7 @@ fn pack_step<const SS: usize, const OS: usize>(
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments, unsafe_code)]
 unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
+    starts: &[&Propagation<SS>; LANES],
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
     ac: &Mat<Pack, SS>,
@@ -624,14 +653,27 @@ unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
     z: Option<&[Pack; OS]>,
     r: &[Pack; OS],
 ) -> Update<Pack> {
-    pack_step(x, p, ac, g, q, z, r)
+    pack_step(starts, x, p, ac, g, q, z, r)
 }
 
-/// [`pack_step`] on `path`'s instructions.
+/// Whether the processor runs AVX2 (checked once, then cached by the
+/// standard library).
+#[cfg(feature = "std")]
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
+}
+
+/// [`pack_step`] on `path`'s instructions: AVX2 for [`Path::Best`] (which
+/// runs packs only where the processor has it), the build's baseline
+/// otherwise.
 #[cfg(feature = "std")]
 #[allow(clippy::too_many_arguments)]
 fn pack_step_dispatch<const SS: usize, const OS: usize>(
     path: Path,
+    starts: &[&Propagation<SS>; LANES],
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
     ac: &Mat<Pack, SS>,
@@ -641,13 +683,13 @@ fn pack_step_dispatch<const SS: usize, const OS: usize>(
     r: &[Pack; OS],
 ) -> Update<Pack> {
     #[cfg(target_arch = "x86_64")]
-    if path == Path::Best && std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor has just been found to support AVX2.
+    if path == Path::Best && avx2() {
+        // SAFETY: the processor has been found to support AVX2.
         #[allow(unsafe_code)]
-        return unsafe { pack_step_avx2(x, p, ac, g, q, z, r) };
+        return unsafe { pack_step_avx2(starts, x, p, ac, g, q, z, r) };
     }
     let _ = path;
-    pack_step(x, p, ac, g, q, z, r)
+    pack_step(starts, x, p, ac, g, q, z, r)
 }
 
 #[cfg(test)]
@@ -885,7 +927,8 @@ mod tests {
 /// A timing probe, not a test: the three paths of a bank step side by
 /// side in one process (`cargo test --release --lib bank_paths_timing --
 /// --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank on
-/// the triad, wheels spinning at ±150 rad/s, 600 samples, best of 60 runs
+/// the triad, wheels spinning at ±150 rad/s (the linearized step) and
+/// from rest (RK4 and the stiff path), 600 samples each, best of 60 runs
 /// per path, the paths interleaved four times.
 #[cfg(test)]
 mod probe {
@@ -897,42 +940,47 @@ mod probe {
     #[ignore = "a timing probe: run with --ignored --nocapture"]
     fn bank_paths_timing() {
         let sc = Spacecraft::reference();
-        let mut sim = Simulator::new(sc.clone(), SimConfig::default(), vec![]).unwrap();
-        sim.set_state(PlantState::new(
-            crate::math::quat_identity(),
-            nalgebra::Vector3::zeros(),
-            SVector::from([150.0, -150.0, 150.0]),
-        ));
-        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-        let data: Vec<_> = (0..600).map(|_| lp.step(None)).collect();
-        let z = |s: &crate::sim::Sample<3>| {
-            SVector::<f64, 6>::from_iterator(
-                s.measurement
-                    .gyro
-                    .iter()
-                    .chain(s.measurement.wheel_speed.iter())
-                    .copied(),
-            )
-        };
-        let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
-        let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
-            0 => Hypothesis::NoFault,
-            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
-        });
-        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
-        let cfg = BankConfig::default();
-        for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
-            let mut best = f64::INFINITY;
-            for _ in 0..60 {
-                let mut b = Bank::<7, 6, 4>::new(&sc, &cfg, hyps, &z(&data[0]), &r, 0.1);
-                let t = std::time::Instant::now();
-                for w in data.windows(2) {
-                    b.step_on(path, &sc, &base, &w[0].cmd, 0.1, Some(&z(&w[1])), &r)
-                        .unwrap();
+        for (label, wheel0) in [
+            ("spinning", [150.0, -150.0, 150.0]),
+            ("from rest", [0.0; 3]),
+        ] {
+            let mut sim = Simulator::new(sc.clone(), SimConfig::default(), vec![]).unwrap();
+            sim.set_state(PlantState::new(
+                crate::math::quat_identity(),
+                nalgebra::Vector3::zeros(),
+                SVector::from(wheel0),
+            ));
+            let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+            let data: Vec<_> = (0..600).map(|_| lp.step(None)).collect();
+            let z = |s: &crate::sim::Sample<3>| {
+                SVector::<f64, 6>::from_iterator(
+                    s.measurement
+                        .gyro
+                        .iter()
+                        .chain(s.measurement.wheel_speed.iter())
+                        .copied(),
+                )
+            };
+            let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
+            let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
+                0 => Hypothesis::NoFault,
+                k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+            });
+            let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+            let cfg = BankConfig::default();
+            for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
+                let mut best = f64::INFINITY;
+                for _ in 0..60 {
+                    let mut b = Bank::<7, 6, 4>::new(&sc, &cfg, hyps, &z(&data[0]), &r, 0.1);
+                    let t = std::time::Instant::now();
+                    for w in data.windows(2) {
+                        b.step_on(path, &sc, &base, &w[0].cmd, 0.1, Some(&z(&w[1])), &r)
+                            .unwrap();
+                    }
+                    best = best.min(t.elapsed().as_secs_f64() / (data.len() - 1) as f64 * 1e6);
                 }
-                best = best.min(t.elapsed().as_secs_f64() / (data.len() - 1) as f64 * 1e6);
+                println!("{label}, {path:?}: {best:.3} us per bank step");
             }
-            println!("{path:?}: {best:.3} us per bank step");
         }
     }
 }

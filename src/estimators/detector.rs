@@ -382,6 +382,16 @@ pub const CALIBRATION_WINDOW_S: f64 = 5.0;
 /// Standard deviations of the calibrated friction the calibrated test
 /// allows on top of `calibrated_allowance`.
 pub const CALIBRATION_SIGMAS: f64 = 5.0;
+/// The calibrated test counts only while every learned parameter is
+/// within the stated friction error of its nominal value (`ε` times it)
+/// to this many of its standard deviations: the calibration stands for
+/// friction error the configuration allows, and a parameter beyond that is
+/// something else it learned. A small fault that the nominal test's
+/// allowance hides, learned as friction error while it lasted, would
+/// otherwise be read against after it ends as a fault of the opposite
+/// sign (the nominal test stands meanwhile; learning goes on, so a
+/// calibration that recovers counts again).
+pub const CALIBRATION_DOMAIN_SIGMAS: f64 = 3.0;
 /// The calibration learns only where the wheel is this many rest widths
 /// from zero speed (the smooth sign saturated, no sign blur).
 const CALIBRATION_REST: f64 = 10.0;
@@ -405,6 +415,9 @@ struct Calibration {
     /// Covariance and estimate of `[δb, δc, δd]` after the last window.
     cov: [f64; 6],
     theta: Vector3<f64>,
+    /// Whether every learned parameter is friction error the configuration
+    /// allows (see [`CALIBRATION_DOMAIN_SIGMAS`]).
+    within: bool,
     /// The open window: `Σ y`, `Σ φ`, samples, and its length.
     window_y: f64,
     window_phi: Vector3<f64>,
@@ -449,6 +462,7 @@ impl Calibration {
                 1.0 / prior[2],
             ],
             theta: Vector3::zeros(),
+            within: true,
             window_y: 0.0,
             window_phi: Vector3::zeros(),
             window_samples: 0,
@@ -497,6 +511,12 @@ impl Calibration {
             let cov = (cov + cov.transpose()) * 0.5;
             self.theta = cov * self.moment;
             self.cov = pack(&cov);
+            let nominal = [p.viscous, p.coulomb, p.stribeck];
+            self.within = (0..3).all(|i| {
+                libm::fabs(self.theta[i])
+                    <= cfg.friction_allowance * nominal[i]
+                        + CALIBRATION_DOMAIN_SIGMAS * libm::sqrt(cov[(i, i)].max(0.0))
+            });
         }
     }
 
@@ -943,7 +963,11 @@ impl WheelDetector {
         let gain =
             libm::fabs(correction) + stated - cfg.calibrated_allowance * libm::fabs(tau_f) * dt;
         let k2 = CALIBRATION_SIGMAS * CALIBRATION_SIGMAS;
-        let out = if libm::fabs(correction) <= stated && gain > 0.0 && k2 * var < gain * gain {
+        let out = if self.calibration.within
+            && libm::fabs(correction) <= stated
+            && gain > 0.0
+            && k2 * var < gain * gain
+        {
             let m = allowance - stated
                 + cfg.calibrated_allowance * libm::fabs(tau_f) * dt
                 + CALIBRATION_SIGMAS * libm::sqrt(var);
@@ -1197,6 +1221,65 @@ mod tests {
                 .unwrap();
         }
         assert_eq!(det.calibration().0, [0.0; 3]);
+    }
+
+    #[test]
+    fn a_small_fault_learned_as_friction_error_is_not_read_against_once_it_ends() {
+        // the wheel turns at -8 rad/s (the calibration pins the Coulomb
+        // level), then at -3 rad/s with an extra viscous friction of
+        // 3.3e-4 N m s/rad (1e-3 N m: within the nominal test's ±50 %
+        // allowance, so never flagged), then healthy at +3 rad/s. Learned
+        // as friction error, the fault is a Stribeck excess outside the
+        // stated ±50 %, so the calibrated test stands aside and the healthy
+        // wheel at +3 rad/s is not flagged against it (without that rule
+        // it was, at 110.8 s). Noise-free data.
+        let cfg = DetectorConfig::default();
+        let sc = Spacecraft::reference();
+        let p = sc.wheels()[0];
+        let eps = sc.sign_eps();
+        let (dt, sub) = (0.1, 100);
+        let target = |t: f64| match t {
+            t if t < 40.0 => -8.0,
+            t if t < 50.0 => -8.0 + 0.5 * (t - 40.0),
+            t if t < 90.0 => -3.0,
+            t if t < 100.0 => -3.0 + 0.6 * (t - 90.0),
+            _ => 3.0,
+        } + 0.3 * libm::sin(0.3 * t);
+        let fault = |t: f64| (50.0..90.0).contains(&t);
+        let mut det = WheelDetector::new(&cfg, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
+        let (mut w, mut prev_u) = (-8.0, 0.0);
+        let (mut outside_after, mut learned) = (0, 0.0);
+        for k in 0..1600 {
+            let t = k as f64 * dt;
+            let tr = det
+                .update(&cfg, &sc, 0, w, 0.0, prev_u, dt, CauseSet::default())
+                .unwrap();
+            assert_eq!(tr, Transition::None, "{t:.1} s: {tr:?}");
+            if t > 110.0 && !det.calibration.within {
+                outside_after += 1;
+            }
+            if (t - 100.0).abs() < 1e-9 {
+                learned = det.calibration().0[2];
+            }
+            // a command that tracks the target speed, friction compensated
+            let u = crate::models::wheel::friction_torque(&p, p.viscous, p.coulomb, w, eps)
+                + p.inertia * 0.5 * (target(t + dt) - w);
+            for _ in 0..sub {
+                let extra = if fault(t) { 3.3e-4 * w } else { 0.0 };
+                let tau = u
+                    - crate::models::wheel::friction_torque(&p, p.viscous, p.coulomb, w, eps)
+                    - extra;
+                w += tau / p.inertia * (dt / sub as f64);
+            }
+            prev_u = u;
+        }
+        // what the calibration learned from the fault: a Stribeck excess
+        // beyond the stated error, which keeps the calibrated test aside
+        assert!(
+            learned > 2.0 * cfg.friction_allowance * p.stribeck,
+            "learned δd {learned:e} N m"
+        );
+        assert!(outside_after > 50, "{outside_after} samples outside");
     }
 
     #[test]

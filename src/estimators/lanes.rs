@@ -4,13 +4,14 @@
 //!
 //! The filters of a bank share their sizes, their structure (`H = [I 0]`, a
 //! diagonal `R`, the parameter row of `F` a unit row) and the measurement,
-//! so a bank can run [`LANES`] of them at once: every operation of the
-//! scalar code becomes the same operation on each lane, which the compiler
-//! maps to the host's vector units (SSE2 for two `f64` lanes on any x86-64,
-//! AVX2 for four where the processor has it, chosen at run time by the
-//! bank). The operations and their order are the scalar code's, lane by
-//! lane, and IEEE arithmetic rounds each lane as it rounds the scalar, so a
-//! bank's results are the same bit for bit whichever path ran (tested).
+//! so a bank can run four of them at once: every operation of the scalar
+//! code becomes the same operation on each lane, which the compiler maps
+//! to the host's vector units (one AVX2 instruction for four `f64` lanes;
+//! the bank runs packs only where the processor has AVX2, checked at run
+//! time, as two-lane SSE2 made them slower than one filter at a time). The
+//! operations and their order are the scalar code's, lane by lane, and
+//! IEEE arithmetic rounds each lane as it rounds the scalar, so a bank's
+//! results are the same bit for bit whichever path ran (tested).
 //!
 //! Matrices are column-major arrays, `m[column][row]`, the layout of
 //! `nalgebra`'s fixed-size storage, so the scalar filter passes its own

@@ -305,17 +305,14 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: Real,
         substeps: u32,
     ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
-        match self.propagation(x, u, dt, substeps) {
-            Propagation::Linear { ac, g } => linear(x, &ac, &g),
-            Propagation::Done(y, f) => (y, f),
-        }
+        self.propagation(x, u, dt, substeps).finish(x)
     }
 
-    /// [`Self::propagate`], but for a sample the linearized model steps
-    /// over, only what that step starts from (`Ac = A dt` and `f(x) dt`):
-    /// the transition and the step are the same arithmetic in every filter
-    /// of a bank, which a bank may run for several filters at once
-    /// ([`super::lanes`]).
+    /// [`Self::propagate`] without the arithmetic every filter of a bank
+    /// shares, which a bank may run for several filters at once
+    /// ([`super::lanes`]): for a sample the linearized model steps over,
+    /// only what that step starts from (`Ac = A dt` and `f(x) dt`); for an
+    /// RK4 sample, the state and `Ac` (the transition left to form).
     pub(crate) fn propagation<const SS: usize>(
         &self,
         x: &SVector<Real, SS>,
@@ -364,9 +361,6 @@ impl<const N: usize> FilterModel<'_, N> {
             // order of F (see `linear`)
             return Propagation::Linear { ac, g: k1 * dt };
         }
-        // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last row is
-        // zero and the product skips it
-        let f = SMatrix::from_data(nalgebra::ArrayStorage(lanes::transition(&ac.data.0)));
         let h = dt / n as Real;
         let mut y = *x;
         for step in 0..n {
@@ -380,7 +374,7 @@ impl<const N: usize> FilterModel<'_, N> {
             let k4 = self.derivative(&(y + k3 * h), u);
             y += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
         }
-        Propagation::Done(y, f)
+        Propagation::Explicit { y, ac }
     }
 }
 
@@ -395,8 +389,35 @@ pub(crate) enum Propagation<const SS: usize> {
         /// `f(x) dt`, the last entry zero.
         g: SVector<Real, SS>,
     },
-    /// The propagated state and the transition.
+    /// The propagated state (RK4) and `Ac`; the transition is
+    /// `F = I + Ac + Ac²/2`.
+    Explicit {
+        /// The state after the sample.
+        y: SVector<Real, SS>,
+        /// `A dt`, the last row zero.
+        ac: SMatrix<Real, SS, SS>,
+    },
+    /// The propagated state and the transition (a stiff sample's).
     Done(SVector<Real, SS>, SMatrix<Real, SS, SS>),
+}
+
+impl<const SS: usize> Propagation<SS> {
+    /// The state after the sample from `x` and the transition `F`.
+    pub(crate) fn finish(
+        &self,
+        x: &SVector<Real, SS>,
+    ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
+        match self {
+            Propagation::Linear { ac, g } => linear(x, ac, g),
+            // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last
+            // row is zero and the product skips it
+            Propagation::Explicit { y, ac } => (
+                *y,
+                SMatrix::from_data(nalgebra::ArrayStorage(lanes::transition(&ac.data.0))),
+            ),
+            Propagation::Done(y, f) => (*y, *f),
+        }
+    }
 }
 
 /// The linearized model's step over a sample and its transition:
