@@ -371,10 +371,14 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
                 base,
                 hypothesis: self.hypotheses[k],
             };
-            (pending[n], starts[n]) = (
-                k,
-                model.propagation(&self.filters[k].x, u, dt, self.substeps),
-            );
+            let prop = model.propagation(&self.filters[k].x, u, dt, self.substeps);
+            // a stiff sample's transition is its own (no shared arithmetic
+            // left but the update, which a pack does not repay here)
+            if let Propagation::Done(..) = prop {
+                self.finish_one(k, &prop, z, r)?;
+                continue;
+            }
+            (pending[n], starts[n]) = (k, prop);
             n += 1;
             if n == LANES {
                 self.run_pack(&pending, &starts, z, r, path)?;
@@ -383,19 +387,30 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         }
         match n {
             0 => {}
-            1 => {
-                let k = pending[0];
-                let q = self.q(k);
-                let f = &mut self.filters[k];
-                let (xn, fm) = starts[0].finish(&f.x);
-                f.predict_augmented(xn, &fm, &q);
-                if let Some(z) = z {
-                    self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
-                }
-                self.clamp(k);
-            }
+            1 => self.finish_one(pending[0], &starts[0], z, r)?,
             n => self.run_pack(&pending[..n], &starts[..n], z, r, path)?,
         }
+        Some(())
+    }
+
+    /// Filter `k`'s propagation finished, prediction and update, alone;
+    /// `None` where it failed.
+    #[cfg(feature = "std")]
+    fn finish_one(
+        &mut self,
+        k: usize,
+        prop: &Propagation<SS>,
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+    ) -> Option<()> {
+        let q = self.q(k);
+        let f = &mut self.filters[k];
+        let (xn, fm) = prop.finish(&f.x);
+        f.predict_augmented(xn, &fm, &q);
+        if let Some(z) = z {
+            self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
+        }
+        self.clamp(k);
         Some(())
     }
 
@@ -926,61 +941,88 @@ mod tests {
 }
 /// A timing probe, not a test: the three paths of a bank step side by
 /// side in one process (`cargo test --release --lib bank_paths_timing --
-/// --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank on
-/// the triad, wheels spinning at ±150 rad/s (the linearized step) and
-/// from rest (RK4 and the stiff path), 600 samples each, best of 60 runs
-/// per path, the paths interleaved four times.
+/// --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank and
+/// a 5-filter cause bank on the triad, wheels spinning at ±150 rad/s (the
+/// linearized step) and from rest (RK4 and the stiff path), 600 samples
+/// each, best of 60 runs per path.
 #[cfg(test)]
 mod probe {
     use super::*;
-    use crate::models::PlantState;
-    use crate::sim::{ClosedLoop, Maneuver, SimConfig, Simulator};
+    use crate::models::{Cause, FaultKind, PlantState};
+    use crate::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
+
+    /// Best per-step time of `H` filters over `data` on each path, the
+    /// paths interleaved four times.
+    fn time_paths<const H: usize>(label: &str, hyps: [Hypothesis; H], data: &[Sample<3>]) {
+        let sc = Spacecraft::reference();
+        let z = |s: &Sample<3>| {
+            SVector::<f64, 6>::from_iterator(
+                s.measurement
+                    .gyro
+                    .iter()
+                    .chain(s.measurement.wheel_speed.iter())
+                    .copied(),
+            )
+        };
+        let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let cfg = BankConfig::default();
+        for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
+            let mut best = f64::INFINITY;
+            for _ in 0..60 {
+                let mut b = Bank::<7, 6, H>::new(&sc, &cfg, hyps, &z(&data[0]), &r, 0.1);
+                let t = std::time::Instant::now();
+                for w in data.windows(2) {
+                    b.step_on(path, &sc, &base, &w[0].cmd, 0.1, Some(&z(&w[1])), &r)
+                        .unwrap();
+                }
+                best = best.min(t.elapsed().as_secs_f64() / (data.len() - 1) as f64 * 1e6);
+            }
+            println!("{label}, {path:?}: {best:.3} us per bank step");
+        }
+    }
+
+    /// 600 samples of the sinusoidal maneuver from `wheel0`.
+    fn flown(faults: Vec<Fault>, wheel0: [f64; 3]) -> Vec<Sample<3>> {
+        let sc = Spacecraft::reference();
+        let mut sim = Simulator::new(sc, SimConfig::default(), faults).unwrap();
+        sim.set_state(PlantState::new(
+            crate::math::quat_identity(),
+            nalgebra::Vector3::zeros(),
+            SVector::from(wheel0),
+        ));
+        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        (0..600).map(|_| lp.step(None)).collect()
+    }
 
     #[test]
     #[ignore = "a timing probe: run with --ignored --nocapture"]
     fn bank_paths_timing() {
-        let sc = Spacecraft::reference();
-        for (label, wheel0) in [
-            ("spinning", [150.0, -150.0, 150.0]),
-            ("from rest", [0.0; 3]),
-        ] {
-            let mut sim = Simulator::new(sc.clone(), SimConfig::default(), vec![]).unwrap();
-            sim.set_state(PlantState::new(
-                crate::math::quat_identity(),
-                nalgebra::Vector3::zeros(),
-                SVector::from(wheel0),
-            ));
-            let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-            let data: Vec<_> = (0..600).map(|_| lp.step(None)).collect();
-            let z = |s: &crate::sim::Sample<3>| {
-                SVector::<f64, 6>::from_iterator(
-                    s.measurement
-                        .gyro
-                        .iter()
-                        .chain(s.measurement.wheel_speed.iter())
-                        .copied(),
-                )
-            };
-            let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
-            let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
-                0 => Hypothesis::NoFault,
-                k => Hypothesis::DeliveredTorque { wheel: k - 1 },
-            });
-            let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
-            let cfg = BankConfig::default();
-            for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
-                let mut best = f64::INFINITY;
-                for _ in 0..60 {
-                    let mut b = Bank::<7, 6, 4>::new(&sc, &cfg, hyps, &z(&data[0]), &r, 0.1);
-                    let t = std::time::Instant::now();
-                    for w in data.windows(2) {
-                        b.step_on(path, &sc, &base, &w[0].cmd, 0.1, Some(&z(&w[1])), &r)
-                            .unwrap();
-                    }
-                    best = best.min(t.elapsed().as_secs_f64() / (data.len() - 1) as f64 * 1e6);
-                }
-                println!("{label}, {path:?}: {best:.3} us per bank step");
-            }
-        }
+        let emmae: [Hypothesis; 4] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+        });
+        let causes: [Hypothesis; 5] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::Cause {
+                wheel: 0,
+                cause: Cause::ALL[k - 1],
+            },
+        });
+        let spinning = flown(vec![], [150.0, -150.0, 150.0]);
+        time_paths("EMMAE, spinning", emmae, &spinning);
+        time_paths("EMMAE, from rest", emmae, &flown(vec![], [0.0; 3]));
+        time_paths("causes of RW1, spinning", causes, &spinning);
+        let dead = Fault {
+            wheel: 0,
+            kind: FaultKind::Dead,
+            onset: 0.0,
+            end: None,
+        };
+        time_paths(
+            "causes of RW1, dead from rest",
+            causes,
+            &flown(vec![dead], [0.0; 3]),
+        );
     }
 }
