@@ -321,10 +321,10 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Ok(())
     }
 
-    /// [`Self::step_filters`] with the filters that take the linearized
-    /// step run [`LANES`] at a time, one per lane of a [`Pack`]
-    /// ([`super::lanes`]): the same operations in the same order for each,
-    /// so the same results bit for bit. Should any filter fail (an
+    /// [`Self::step_filters`] with the filters whose sample is not stiff
+    /// (the linearized step, or RK4) finished [`LANES`] at a time, one per
+    /// lane of a [`Pack`] ([`super::lanes`]): the same operations in the
+    /// same order for each, so the same results bit for bit. Should any filter fail (an
     /// innovation or a state that is not positive and finite), the bank is
     /// put back as it was and stepped one filter at a time, so an error
     /// leaves it as [`Self::step_filters`] would.
