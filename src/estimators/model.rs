@@ -32,7 +32,7 @@ use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
 #[cfg(not(feature = "f32-filters"))]
-use crate::models::wheel::{friction_parts, motor_torque};
+use crate::models::wheel::{friction_parts, friction_terms, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -124,6 +124,28 @@ impl<const N: usize> FilterModel<'_, N> {
         theta: Real,
         u: &SVector<Real, N>,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
+        self.torques_of::<true>(speed, theta, u)
+    }
+
+    /// Net wheel torques only (the later RK4 stages): the same numbers as
+    /// [`Self::torques`]' first, without the derivatives.
+    fn net_torques(
+        &self,
+        speed: &SVector<Real, N>,
+        theta: Real,
+        u: &SVector<Real, N>,
+    ) -> SVector<Real, N> {
+        self.torques_of::<false>(speed, theta, u).0
+    }
+
+    /// [`Self::torques`], the derivatives left zero unless `DERIVATIVES`.
+    #[inline(always)]
+    fn torques_of<const DERIVATIVES: bool>(
+        &self,
+        speed: &SVector<Real, N>,
+        theta: Real,
+        u: &SVector<Real, N>,
+    ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
         let sc = self.sc;
         #[cfg(not(feature = "f32-filters"))]
         let eps = sc.sign_eps();
@@ -150,7 +172,11 @@ impl<const N: usize> FilterModel<'_, N> {
                 }
             }
             #[cfg(not(feature = "f32-filters"))]
-            let (f, df, sign) = friction_parts(p, h.viscous, h.coulomb, w, eps);
+            let (f, df, sign) = if DERIVATIVES {
+                friction_parts(p, h.viscous, h.coulomb, w, eps)
+            } else {
+                (friction_terms(p, h.viscous, h.coulomb, w, eps).0, 0.0, 0.0)
+            };
             #[cfg(not(feature = "f32-filters"))]
             let motor = motor_torque(p, &h, u[i], w);
             #[cfg(not(feature = "f32-filters"))]
@@ -167,13 +193,15 @@ impl<const N: usize> FilterModel<'_, N> {
             let motor = real::motor_torque(fc, &h, u[i], w);
             #[cfg(feature = "f32-filters")]
             let d_cause = |c: Cause| real::torque_derivative(c, fc, u[i], w, sign);
-            d_theta[i] = match (delivered, cause) {
-                (Some(_), _) => 1.0,
-                (None, Some(c)) => d_cause(c),
-                (None, None) => 0.0,
-            };
             tau[i] = delivered.map_or(motor, real) - f;
-            d_speed[i] = -df;
+            if DERIVATIVES {
+                d_theta[i] = match (delivered, cause) {
+                    (Some(_), _) => 1.0,
+                    (None, Some(c)) => d_cause(c),
+                    (None, None) => 0.0,
+                };
+                d_speed[i] = -df;
+            }
         }
         (tau, d_speed, d_theta)
     }
@@ -186,7 +214,7 @@ impl<const N: usize> FilterModel<'_, N> {
     ) -> SVector<Real, SS> {
         assert_sizes::<N, SS>();
         let speed = SVector::<Real, N>::from_fn(|i, _| x[3 + i]);
-        let (tau, _, _) = self.torques(&speed, x[N + 3], u);
+        let tau = self.net_torques(&speed, x[N + 3], u);
         self.derivative_with(x, &speed, &tau)
     }
 
