@@ -124,7 +124,7 @@ impl<const N: usize> FilterModel<'_, N> {
         theta: Real,
         u: &SVector<Real, N>,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
-        self.torques_of::<true>(speed, theta, u)
+        self.torques_of(speed, theta, u, true)
     }
 
     /// Net wheel torques only (the later RK4 stages): the same numbers as
@@ -135,16 +135,17 @@ impl<const N: usize> FilterModel<'_, N> {
         theta: Real,
         u: &SVector<Real, N>,
     ) -> SVector<Real, N> {
-        self.torques_of::<false>(speed, theta, u).0
+        self.torques_of(speed, theta, u, false).0
     }
 
-    /// [`Self::torques`], the derivatives left zero unless `DERIVATIVES`.
-    #[inline(always)]
-    fn torques_of<const DERIVATIVES: bool>(
+    /// [`Self::torques`], the derivatives left zero unless `derivatives`
+    /// (one body for both: on a small processor flash is short).
+    fn torques_of(
         &self,
         speed: &SVector<Real, N>,
         theta: Real,
         u: &SVector<Real, N>,
+        derivatives: bool,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
         let sc = self.sc;
         #[cfg(not(feature = "f32-filters"))]
@@ -172,7 +173,7 @@ impl<const N: usize> FilterModel<'_, N> {
                 }
             }
             #[cfg(not(feature = "f32-filters"))]
-            let (f, df, sign) = if DERIVATIVES {
+            let (f, df, sign) = if derivatives {
                 friction_parts(p, h.viscous, h.coulomb, w, eps)
             } else {
                 (friction_terms(p, h.viscous, h.coulomb, w, eps).0, 0.0, 0.0)
@@ -194,7 +195,7 @@ impl<const N: usize> FilterModel<'_, N> {
             #[cfg(feature = "f32-filters")]
             let d_cause = |c: Cause| real::torque_derivative(c, fc, u[i], w, sign);
             tau[i] = delivered.map_or(motor, real) - f;
-            if DERIVATIVES {
+            if derivatives {
                 d_theta[i] = match (delivered, cause) {
                     (Some(_), _) => 1.0,
                     (None, Some(c)) => d_cause(c),
