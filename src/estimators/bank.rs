@@ -906,6 +906,52 @@ mod tests {
     }
 
     #[test]
+    fn a_failing_filter_leaves_a_packed_bank_as_one_at_a_time() {
+        // a measurement the filters cannot take (NaN: the state comes out
+        // non-finite; a negative noise variance: the innovation variance is
+        // not positive): the same error, and the same bank after it, on
+        // every path
+        let sc = Spacecraft::reference();
+        let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+        });
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let z0 = SVector::from([1e-3, -2e-3, 3e-4, 150.0, -150.0, 150.0]);
+        let start = Bank::<7, 6, 4>::new(&sc, &BankConfig::default(), hyps, &z0, &r3(), 0.1);
+        let u = SVector::from([1e-3, -2e-3, 5e-4]);
+        let mut nan = z0;
+        nan[4] = f64::NAN;
+        let mut negative = r3();
+        negative[3] = -1.0;
+        for (z, r, what) in [
+            (nan, r3(), "state covariance"),
+            (z0, negative, "innovation covariance"),
+        ] {
+            let mut banks = [start.clone(), start.clone(), start.clone()];
+            let errors: Vec<_> = banks
+                .iter_mut()
+                .zip([Path::Scalar, Path::Portable, Path::Best])
+                .map(|(b, path)| {
+                    b.step_on(path, &sc, &base, &u, 0.1, Some(&z), &r)
+                        .unwrap_err()
+                })
+                .collect();
+            for e in &errors {
+                assert_eq!(*e, crate::error::Error::NotPositiveDefinite { what });
+            }
+            // NaN compares unequal to itself, so compare the bits
+            assert_eq!(bits(&banks[0]), bits(&banks[1]), "{what}: baseline packs");
+            assert_eq!(bits(&banks[0]), bits(&banks[2]), "{what}: best packs");
+            assert_ne!(
+                bits(&banks[0]),
+                bits(&start),
+                "{what}: the failed step changed the bank"
+            );
+        }
+    }
+
+    #[test]
     fn packed_filters_equal_one_at_a_time_bit_for_bit() {
         let emmae: [Hypothesis; 4] = core::array::from_fn(|k| match k {
             0 => Hypothesis::NoFault,
