@@ -259,17 +259,20 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let r_diag: SVector<Real, OS> = r.cast();
         let u: SVector<Real, N> = u.cast();
         let z: Option<SVector<Real, OS>> = z.map(|z| z.cast());
-        let dt = real(dt);
+        let s = Inputs {
+            sc,
+            base,
+            u: &u,
+            dt: real(dt),
+            z: z.as_ref(),
+            r: &r_diag,
+        };
         match path {
             #[cfg(feature = "std")]
-            Path::Portable => {
-                self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?
-            }
+            Path::Portable => self.step_filters_packed(&s, path)?,
             #[cfg(feature = "std")]
-            Path::Best if avx2() => {
-                self.step_filters_packed(sc, base, &u, dt, z.as_ref(), &r_diag, path)?
-            }
-            _ => self.step_filters(sc, base, &u, dt, z.as_ref(), &r_diag)?,
+            Path::Best if avx2() => self.step_filters_packed(&s, path)?,
+            _ => self.step_filters(&s)?,
         }
         if z.is_some() {
             self.reweigh();
@@ -294,27 +297,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
 
     /// Predicts and updates every filter, one after the other (on a
     /// processor without vector units: no packs, the least stack).
-    fn step_filters<const N: usize>(
-        &mut self,
-        sc: &Spacecraft<N>,
-        base: &[WheelHealth; N],
-        u: &SVector<Real, N>,
-        dt: Real,
-        z: Option<&SVector<Real, OS>>,
-        r: &SVector<Real, OS>,
-    ) -> Result<()> {
+    fn step_filters<const N: usize>(&mut self, s: &Inputs<'_, N, OS>) -> Result<()> {
         for k in 0..H {
-            let model = FilterModel {
-                sc,
-                base,
-                hypothesis: self.hypotheses[k],
-            };
             let q = self.q(k);
             let f = &mut self.filters[k];
-            let (xn, fm) = model.propagate(&f.x, u, dt, self.substeps);
+            let (xn, fm) = s
+                .model(self.hypotheses[k])
+                .propagate(&f.x, s.u, s.dt, self.substeps);
             f.predict_augmented(xn, &fm, &q);
-            if let Some(z) = z {
-                self.log_likelihood[k] = f.update_leading_likelihood(z, r)?;
+            if let Some(z) = s.z {
+                self.log_likelihood[k] = f.update_leading_likelihood(z, s.r)?;
             }
             self.clamp(k);
         }
@@ -329,21 +321,15 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// put back as it was and stepped one filter at a time, so an error
     /// leaves it as [`Self::step_filters`] would.
     #[cfg(feature = "std")]
-    #[allow(clippy::too_many_arguments)]
     fn step_filters_packed<const N: usize>(
         &mut self,
-        sc: &Spacecraft<N>,
-        base: &[WheelHealth; N],
-        u: &SVector<Real, N>,
-        dt: Real,
-        z: Option<&SVector<Real, OS>>,
-        r: &SVector<Real, OS>,
+        s: &Inputs<'_, N, OS>,
         path: Path,
     ) -> Result<()> {
         let (filters, log_likelihood) = (self.filters.clone(), self.log_likelihood);
-        if self.try_packed(sc, base, u, dt, z, r, path).is_none() {
+        if self.try_packed(s, path).is_none() {
             (self.filters, self.log_likelihood) = (filters, log_likelihood);
-            self.step_filters(sc, base, u, dt, z, r)?;
+            self.step_filters(s)?;
         }
         Ok(())
     }
@@ -351,27 +337,14 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// [`Self::step_filters_packed`] but for its fallback: `None` where a
     /// filter failed (the bank then half stepped).
     #[cfg(feature = "std")]
-    #[allow(clippy::too_many_arguments)]
-    fn try_packed<const N: usize>(
-        &mut self,
-        sc: &Spacecraft<N>,
-        base: &[WheelHealth; N],
-        u: &SVector<Real, N>,
-        dt: Real,
-        z: Option<&SVector<Real, OS>>,
-        r: &SVector<Real, OS>,
-        path: Path,
-    ) -> Option<()> {
+    fn try_packed<const N: usize>(&mut self, s: &Inputs<'_, N, OS>, path: Path) -> Option<()> {
+        let (z, r) = (s.z, s.r);
         let mut pending = [0usize; LANES];
         let mut starts = [Propagation::Done(SVector::zeros(), SMatrix::zeros()); LANES];
         let mut n = 0;
         for k in 0..H {
-            let model = FilterModel {
-                sc,
-                base,
-                hypothesis: self.hypotheses[k],
-            };
-            let prop = model.propagation(&self.filters[k].x, u, dt, self.substeps);
+            let model = s.model(self.hypotheses[k]);
+            let prop = model.propagation(&self.filters[k].x, s.u, s.dt, self.substeps);
             // a stiff sample's transition is its own (no shared arithmetic
             // left but the update, which a pack does not repay here)
             if let Propagation::Done(..) = prop {
@@ -442,19 +415,21 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac.data.0[j][i],
             Propagation::Done(..) => 0.0,
         };
-        let ac: Mat<Pack, SS> = core::array::from_fn(|j| {
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| ac_of(sl[l], i, j))))
-        });
         let g_of = |s: &Propagation<SS>, i: usize| match s {
             Propagation::Linear { g, .. } => g[i],
             _ => 0.0,
         };
-        let g: [Pack; SS] =
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| g_of(sl[l], i))));
-        let q: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i])));
-        let z = z.map(|z| core::array::from_fn(|i| Pack::splat(z[i])));
-        let rp: [Pack; OS] = core::array::from_fn(|i| Pack::splat(r[i]));
-        let u = pack_step_dispatch(path, &sl, &mut x, &mut p, &ac, &g, &q, z.as_ref(), &rp);
+        let inputs: PackInputs<'_, SS, OS> = PackInputs {
+            starts: sl,
+            ac: core::array::from_fn(|j| {
+                core::array::from_fn(|i| Pack(core::array::from_fn(|l| ac_of(sl[l], i, j))))
+            }),
+            g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| g_of(sl[l], i)))),
+            q: core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i]))),
+            z: z.map(|z| core::array::from_fn(|i| Pack::splat(z[i]))),
+            r: core::array::from_fn(|i| Pack::splat(r[i])),
+        };
+        let u = pack_step_dispatch(path, &inputs, &mut x, &mut p);
         if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
             return None;
         }
@@ -573,6 +548,30 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     }
 }
 
+/// One sample's inputs to every filter of a bank, in the filters' scalar.
+struct Inputs<'a, const N: usize, const OS: usize> {
+    sc: &'a Spacecraft<N>,
+    base: &'a [WheelHealth; N],
+    /// The commands held over the sample.
+    u: &'a SVector<Real, N>,
+    dt: Real,
+    /// The measurement, if any.
+    z: Option<&'a SVector<Real, OS>>,
+    /// Its noise variances.
+    r: &'a SVector<Real, OS>,
+}
+
+impl<'a, const N: usize, const OS: usize> Inputs<'a, N, OS> {
+    /// The process model of a filter assuming `hypothesis`.
+    fn model(&self, hypothesis: Hypothesis) -> FilterModel<'a, N> {
+        FilterModel {
+            sc: self.sc,
+            base: self.base,
+            hypothesis,
+        }
+    }
+}
+
 /// How a bank runs its filters (every path gives the same results).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Path {
@@ -601,6 +600,20 @@ impl Path {
     const DEFAULT: Path = Path::Scalar;
 }
 
+/// What a pack of filters shares but its states and covariances: each
+/// lane's propagation, `Ac = A dt` and `g = f(x) dt` (zero where a lane's
+/// propagation holds no such thing), the process noise, and the
+/// measurement with its noise variances (the same in every lane).
+#[cfg(feature = "std")]
+struct PackInputs<'a, const SS: usize, const OS: usize> {
+    starts: [&'a Propagation<SS>; LANES],
+    ac: Mat<Pack, SS>,
+    g: [Pack; SS],
+    q: [Pack; SS],
+    z: Option<[Pack; OS]>,
+    r: [Pack; OS],
+}
+
 /// The rest of the propagation (the linearized step and the transition),
 /// the prediction and the update of a pack of filters: each lane's state
 /// and transition are formed as `Propagation::finish` forms them (the
@@ -610,18 +623,13 @@ impl Path {
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn pack_step<const SS: usize, const OS: usize>(
-    starts: &[&Propagation<SS>; LANES],
+    inputs: &PackInputs<'_, SS, OS>,
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
-    ac: &Mat<Pack, SS>,
-    g: &[Pack; SS],
-    q: &[Pack; SS],
-    z: Option<&[Pack; OS]>,
-    r: &[Pack; OS],
 ) -> Update<Pack> {
-    let mut y = lanes::linear_step(x, ac, g);
-    let mut f = lanes::transition(ac);
-    for (l, start) in starts.iter().enumerate() {
+    let mut y = lanes::linear_step(x, &inputs.ac, &inputs.g);
+    let mut f = lanes::transition(&inputs.ac);
+    for (l, start) in inputs.starts.iter().enumerate() {
         match start {
             Propagation::Linear { .. } => {}
             Propagation::Explicit { y: yl, .. } => {
@@ -640,9 +648,9 @@ fn pack_step<const SS: usize, const OS: usize>(
         }
     }
     *x = y;
-    lanes::predict_augmented(p, &f, q);
-    match z {
-        Some(z) => lanes::update_leading(x, p, z, r),
+    lanes::predict_augmented(p, &f, &inputs.q);
+    match &inputs.z {
+        Some(z) => lanes::update_leading(x, p, z, &inputs.r),
         None => Update {
             log_likelihood: Pack::splat(0.0),
             innovation_ok: lanes::all_lanes::<Pack>(),
@@ -659,16 +667,11 @@ fn pack_step<const SS: usize, const OS: usize>(
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments, unsafe_code)]
 unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
-    starts: &[&Propagation<SS>; LANES],
+    inputs: &PackInputs<'_, SS, OS>,
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
-    ac: &Mat<Pack, SS>,
-    g: &[Pack; SS],
-    q: &[Pack; SS],
-    z: Option<&[Pack; OS]>,
-    r: &[Pack; OS],
 ) -> Update<Pack> {
-    pack_step(starts, x, p, ac, g, q, z, r)
+    pack_step(inputs, x, p)
 }
 
 /// Whether the processor runs AVX2 (checked once, then cached by the
@@ -688,34 +691,72 @@ fn avx2() -> bool {
 #[allow(clippy::too_many_arguments)]
 fn pack_step_dispatch<const SS: usize, const OS: usize>(
     path: Path,
-    starts: &[&Propagation<SS>; LANES],
+    inputs: &PackInputs<'_, SS, OS>,
     x: &mut [Pack; SS],
     p: &mut Mat<Pack, SS>,
-    ac: &Mat<Pack, SS>,
-    g: &[Pack; SS],
-    q: &[Pack; SS],
-    z: Option<&[Pack; OS]>,
-    r: &[Pack; OS],
 ) -> Update<Pack> {
     #[cfg(target_arch = "x86_64")]
     if path == Path::Best && avx2() {
         // SAFETY: the processor has been found to support AVX2.
         #[allow(unsafe_code)]
-        return unsafe { pack_step_avx2(starts, x, p, ac, g, q, z, r) };
+        return unsafe { pack_step_avx2(inputs, x, p) };
     }
     let _ = path;
-    pack_step(starts, x, p, ac, g, q, z, r)
+    pack_step(inputs, x, p)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::Cause;
-    use crate::models::FaultKind;
-    use crate::sim::{ClosedLoop, Fault, Maneuver, SimConfig, Simulator};
+    use crate::models::{Cause, FaultKind, PlantState};
+    use crate::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
 
     fn r3() -> SVector<f64, 6> {
         SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3])
+    }
+
+    /// A sample's measurement vector `[gyro, tachometers]`.
+    fn measurement(s: &Sample<3>) -> SVector<f64, 6> {
+        SVector::from_iterator(
+            s.measurement
+                .gyro
+                .iter()
+                .chain(s.measurement.wheel_speed.iter())
+                .copied(),
+        )
+    }
+
+    /// EMMAE's hypotheses for the triad.
+    fn emmae_hypotheses() -> [Hypothesis; 4] {
+        core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
+        })
+    }
+
+    /// No fault and the four causes of `wheel`.
+    fn cause_hypotheses(wheel: usize) -> [Hypothesis; 5] {
+        core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::Cause {
+                wheel,
+                cause: Cause::ALL[k - 1],
+            },
+        })
+    }
+
+    /// `count` samples of the reference triad flying the sinusoidal
+    /// maneuver, the wheels starting at `wheel0` rad/s.
+    fn flown(faults: Vec<Fault>, wheel0: [f64; 3], count: usize) -> Vec<Sample<3>> {
+        let mut sim =
+            Simulator::new(Spacecraft::reference(), SimConfig::default(), faults).unwrap();
+        sim.set_state(PlantState::new(
+            crate::math::quat_identity(),
+            nalgebra::Vector3::zeros(),
+            SVector::from(wheel0),
+        ));
+        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        (0..count).map(|_| lp.step(None)).collect()
     }
 
     fn run_bank(kind: Option<FaultKind>, steps: usize) -> Bank<7, 6, 5> {
@@ -732,37 +773,11 @@ mod tests {
             .unwrap_or_default();
         let sim = Simulator::new(sc.clone(), SimConfig::default(), faults).unwrap();
         let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-        let hyps = [
-            Hypothesis::NoFault,
-            Hypothesis::Cause {
-                wheel: 0,
-                cause: Cause::MotorConstant,
-            },
-            Hypothesis::Cause {
-                wheel: 0,
-                cause: Cause::Viscous,
-            },
-            Hypothesis::Cause {
-                wheel: 0,
-                cause: Cause::Coulomb,
-            },
-            Hypothesis::Cause {
-                wheel: 0,
-                cause: Cause::Bias,
-            },
-        ];
+        let hyps = cause_hypotheses(0);
         let cfg = BankConfig::default();
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
         let s0 = lp.step(None);
-        let z = |s: &crate::sim::Sample<3>| {
-            SVector::<f64, 6>::from_iterator(
-                s.measurement
-                    .gyro
-                    .iter()
-                    .chain(s.measurement.wheel_speed.iter())
-                    .copied(),
-            )
-        };
+        let z = measurement;
         let mut bank = Bank::new(&sc, &cfg, hyps, &z(&s0), &r3(), 0.1);
         let mut u = s0.cmd;
         for _ in 0..steps {
@@ -843,37 +858,19 @@ mod tests {
         wheel0: [f64; 3],
         steps: usize,
     ) -> usize {
-        use crate::models::PlantState;
         let sc = Spacecraft::reference();
-        let mut sim = Simulator::new(sc.clone(), SimConfig::default(), faults).unwrap();
-        sim.set_state(PlantState::new(
-            crate::math::quat_identity(),
-            nalgebra::Vector3::zeros(),
-            SVector::from(wheel0),
-        ));
-        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+        let data = flown(faults, wheel0, steps + 1);
         let cfg = BankConfig::default();
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
-        let z = |s: &crate::sim::Sample<3>| {
-            SVector::<f64, 6>::from_iterator(
-                s.measurement
-                    .gyro
-                    .iter()
-                    .chain(s.measurement.wheel_speed.iter())
-                    .copied(),
-            )
-        };
-        let s0 = lp.step(None);
-        let start = Bank::<7, 6, H>::new(&sc, &cfg, hyps, &z(&s0), &r3(), 0.1);
+        let start = Bank::<7, 6, H>::new(&sc, &cfg, hyps, &measurement(&data[0]), &r3(), 0.1);
         let mut banks = [start.clone(), start.clone(), start];
         let paths = [Path::Scalar, Path::Portable, Path::Best];
-        let (mut u, mut linear) = (s0.cmd, 0);
-        for k in 0..steps {
-            let s = lp.step(None);
+        let mut linear = 0;
+        for (k, w) in data.windows(2).enumerate() {
             // every 17th sample without a measurement (a prediction only)
-            let zk = (k % 17 != 16).then(|| z(&s));
+            let zk = (k % 17 != 16).then(|| measurement(&w[1]));
             for (bank, path) in banks.iter_mut().zip(paths) {
-                bank.step_on(path, &sc, &base, &u, 0.1, zk.as_ref(), &r3())
+                bank.step_on(path, &sc, &base, &w[0].cmd, 0.1, zk.as_ref(), &r3())
                     .unwrap();
             }
             assert_eq!(
@@ -895,12 +892,11 @@ mod tests {
                     };
                     let x = banks[0].filters[j].x;
                     matches!(
-                        model.propagation(&x, &s.cmd.cast(), 0.1, cfg.substeps),
+                        model.propagation(&x, &w[1].cmd.cast(), 0.1, cfg.substeps),
                         Propagation::Linear { .. }
                     )
                 })
                 .count();
-            u = s.cmd;
         }
         linear
     }
@@ -912,10 +908,7 @@ mod tests {
         // not positive): the same error, and the same bank after it, on
         // every path
         let sc = Spacecraft::reference();
-        let hyps: [Hypothesis; 4] = core::array::from_fn(|k| match k {
-            0 => Hypothesis::NoFault,
-            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
-        });
+        let hyps = emmae_hypotheses();
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
         let z0 = SVector::from([1e-3, -2e-3, 3e-4, 150.0, -150.0, 150.0]);
         let start = Bank::<7, 6, 4>::new(&sc, &BankConfig::default(), hyps, &z0, &r3(), 0.1);
@@ -953,10 +946,7 @@ mod tests {
 
     #[test]
     fn packed_filters_equal_one_at_a_time_bit_for_bit() {
-        let emmae: [Hypothesis; 4] = core::array::from_fn(|k| match k {
-            0 => Hypothesis::NoFault,
-            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
-        });
+        let emmae = emmae_hypotheses();
         let full: [Hypothesis; 13] = core::array::from_fn(|k| match k {
             0 => Hypothesis::NoFault,
             k => Hypothesis::Cause {
@@ -984,33 +974,19 @@ mod tests {
         let linear = paths_agree(emmae, vec![], [0.0; 3], 200);
         assert!(linear < 4 * 200, "{linear} linear filter steps");
     }
-}
-/// A timing probe, not a test: the three paths of a bank step side by
-/// side in one process (`cargo test --release --lib bank_paths_timing --
-/// --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank and
-/// a 5-filter cause bank on the triad, wheels spinning at ±150 rad/s (the
-/// linearized step) and from rest (RK4 and the stiff path), 600 samples
-/// each, best of 60 runs per path.
-#[cfg(test)]
-mod probe {
-    use super::*;
-    use crate::models::{Cause, FaultKind, PlantState};
-    use crate::sim::{ClosedLoop, Fault, Maneuver, Sample, SimConfig, Simulator};
 
+    /// A timing probe, not a test: the three paths of a bank step side by
+    /// side in one process (`cargo test --release --lib bank_paths_timing
+    /// -- --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank
+    /// and a 5-filter cause bank on the triad, wheels spinning at ±150 rad/s
+    /// (the linearized step) and from rest (RK4 and the stiff path), 600
+    /// samples each, best of 60 runs per path, the paths interleaved four
+    /// times.
     /// Best per-step time of `H` filters over `data` on each path, the
     /// paths interleaved four times.
     fn time_paths<const H: usize>(label: &str, hyps: [Hypothesis; H], data: &[Sample<3>]) {
         let sc = Spacecraft::reference();
-        let z = |s: &Sample<3>| {
-            SVector::<f64, 6>::from_iterator(
-                s.measurement
-                    .gyro
-                    .iter()
-                    .chain(s.measurement.wheel_speed.iter())
-                    .copied(),
-            )
-        };
-        let r = SVector::from([1e-10, 1e-10, 1e-10, 2.5e-3, 2.5e-3, 2.5e-3]);
+        let (z, r) = (measurement, r3());
         let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
         let cfg = BankConfig::default();
         for path in [Path::Scalar, Path::Portable, Path::Best].repeat(4) {
@@ -1028,36 +1004,14 @@ mod probe {
         }
     }
 
-    /// 600 samples of the sinusoidal maneuver from `wheel0`.
-    fn flown(faults: Vec<Fault>, wheel0: [f64; 3]) -> Vec<Sample<3>> {
-        let sc = Spacecraft::reference();
-        let mut sim = Simulator::new(sc, SimConfig::default(), faults).unwrap();
-        sim.set_state(PlantState::new(
-            crate::math::quat_identity(),
-            nalgebra::Vector3::zeros(),
-            SVector::from(wheel0),
-        ));
-        let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
-        (0..600).map(|_| lp.step(None)).collect()
-    }
-
     #[test]
     #[ignore = "a timing probe: run with --ignored --nocapture"]
     fn bank_paths_timing() {
-        let emmae: [Hypothesis; 4] = core::array::from_fn(|k| match k {
-            0 => Hypothesis::NoFault,
-            k => Hypothesis::DeliveredTorque { wheel: k - 1 },
-        });
-        let causes: [Hypothesis; 5] = core::array::from_fn(|k| match k {
-            0 => Hypothesis::NoFault,
-            k => Hypothesis::Cause {
-                wheel: 0,
-                cause: Cause::ALL[k - 1],
-            },
-        });
-        let spinning = flown(vec![], [150.0, -150.0, 150.0]);
+        let emmae = emmae_hypotheses();
+        let causes = cause_hypotheses(0);
+        let spinning = flown(vec![], [150.0, -150.0, 150.0], 600);
         time_paths("EMMAE, spinning", emmae, &spinning);
-        time_paths("EMMAE, from rest", emmae, &flown(vec![], [0.0; 3]));
+        time_paths("EMMAE, from rest", emmae, &flown(vec![], [0.0; 3], 600));
         time_paths("causes of RW1, spinning", causes, &spinning);
         let dead = Fault {
             wheel: 0,
@@ -1068,7 +1022,7 @@ mod probe {
         time_paths(
             "causes of RW1, dead from rest",
             causes,
-            &flown(vec![dead], [0.0; 3]),
+            &flown(vec![dead], [0.0; 3], 600),
         );
     }
 }
