@@ -18,9 +18,7 @@ use nalgebra::{SMatrix, SVector};
 use super::ekf::Ekf;
 #[cfg(feature = "std")]
 use super::lanes::{self, Lane, Mat, Pack, Update, LANES};
-#[cfg(feature = "std")]
-use super::model::Propagation;
-use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis};
+use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
 use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
@@ -299,17 +297,34 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// processor without vector units: no packs, the least stack).
     fn step_filters<const N: usize>(&mut self, s: &Inputs<'_, N, OS>) -> Result<()> {
         for k in 0..H {
-            let q = self.q(k);
-            let f = &mut self.filters[k];
-            let (xn, fm) = s
-                .model(self.hypotheses[k])
-                .propagate(&f.x, s.u, s.dt, self.substeps);
-            f.predict_augmented(xn, &fm, &q);
-            if let Some(z) = s.z {
-                self.log_likelihood[k] = f.update_leading_likelihood(z, s.r)?;
-            }
-            self.clamp(k);
+            let prop = s.model(self.hypotheses[k]).propagation(
+                &self.filters[k].x,
+                s.u,
+                s.dt,
+                self.substeps,
+            );
+            self.finish_one(k, &prop, s.z, s.r)?;
         }
+        Ok(())
+    }
+
+    /// Filter `k`'s propagation finished, its prediction and its update,
+    /// alone.
+    fn finish_one(
+        &mut self,
+        k: usize,
+        prop: &Propagation<SS>,
+        z: Option<&SVector<Real, OS>>,
+        r: &SVector<Real, OS>,
+    ) -> Result<()> {
+        let q = self.q(k);
+        let f = &mut self.filters[k];
+        let (xn, fm) = prop.finish(&f.x);
+        f.predict_augmented(xn, &fm, &q);
+        if let Some(z) = z {
+            self.log_likelihood[k] = f.update_leading_likelihood(z, r)?;
+        }
+        self.clamp(k);
         Ok(())
     }
 
@@ -348,7 +363,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             // a stiff sample's transition is its own (no shared arithmetic
             // left but the update, which a pack does not repay here)
             if let Propagation::Done(..) = prop {
-                self.finish_one(k, &prop, z, r)?;
+                self.finish_one(k, &prop, z, r).ok()?;
                 continue;
             }
             (pending[n], starts[n]) = (k, prop);
@@ -360,30 +375,9 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         }
         match n {
             0 => {}
-            1 => self.finish_one(pending[0], &starts[0], z, r)?,
+            1 => self.finish_one(pending[0], &starts[0], z, r).ok()?,
             n => self.run_pack(&pending[..n], &starts[..n], z, r, path)?,
         }
-        Some(())
-    }
-
-    /// Filter `k`'s propagation finished, prediction and update, alone;
-    /// `None` where it failed.
-    #[cfg(feature = "std")]
-    fn finish_one(
-        &mut self,
-        k: usize,
-        prop: &Propagation<SS>,
-        z: Option<&SVector<Real, OS>>,
-        r: &SVector<Real, OS>,
-    ) -> Option<()> {
-        let q = self.q(k);
-        let f = &mut self.filters[k];
-        let (xn, fm) = prop.finish(&f.x);
-        f.predict_augmented(xn, &fm, &q);
-        if let Some(z) = z {
-            self.log_likelihood[k] = f.update_leading_likelihood(z, r).ok()?;
-        }
-        self.clamp(k);
         Some(())
     }
 

@@ -140,7 +140,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     }
 
     /// The error of an update that failed (one lane's masks).
-    pub(crate) fn outcome(u: &lanes::Update<Real>) -> Result<()> {
+    fn outcome(u: &lanes::Update<Real>) -> Result<()> {
         if u.innovation_ok == 0 {
             return Err(Error::NotPositiveDefinite {
                 what: "innovation covariance",
@@ -155,13 +155,7 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
     }
 
     fn check_finite(&self) -> Result<()> {
-        if self
-            .p
-            .diagonal()
-            .iter()
-            .any(|d| !(d.is_finite() && *d >= 0.0))
-            || self.x.iter().any(|v| !v.is_finite())
-        {
+        if lanes::state_ok(&self.x.data.0[0], &self.p.data.0) == 0 {
             return Err(Error::NotPositiveDefinite {
                 what: "state covariance",
             });

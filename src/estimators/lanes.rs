@@ -300,18 +300,25 @@ pub(crate) fn update_leading<T: Lane, const SS: usize, const OS: usize>(
         quadratic = quadratic + nu * nu * inv;
         det = det.push(s);
     }
-    let mut state_ok = all_lanes::<T>();
-    for (d, col) in p.iter().enumerate() {
-        state_ok &= col[d].nonnegative_finite();
-    }
-    for v in x.iter() {
-        state_ok &= v.finite();
-    }
     Update {
         log_likelihood: T::splat(-0.5) * (quadratic + det.ln() + T::splat(OS as Real * LN_2PI)),
         innovation_ok,
-        state_ok,
+        state_ok: state_ok(x, p),
     }
+}
+
+/// Bit `l` set where lane `l`'s state is finite and its covariance's
+/// diagonal finite and not negative.
+#[inline(always)]
+pub(crate) fn state_ok<T: Lane, const SS: usize>(x: &[T; SS], p: &Mat<T, SS>) -> u32 {
+    let mut ok = all_lanes::<T>();
+    for (d, col) in p.iter().enumerate() {
+        ok &= col[d].nonnegative_finite();
+    }
+    for v in x.iter() {
+        ok &= v.finite();
+    }
+    ok
 }
 
 /// `ln Π sᵢ` of the scalar updates' variances: in `f64` one `log` of the
