@@ -232,6 +232,10 @@ fn main() -> ! {
     p.SYST.enable_counter();
     let per_kilotick = calibrate(&p.SYST);
     hprintln!("calibration {} instructions per 1000 ticks", per_kilotick);
+    hprintln!(
+        "calibration f64 routines: {}",
+        env!("MEMMAE_SOFTFLOAT_ROUTINES")
+    );
 
     let default = MemmaeConfig::default();
     let syst = &p.SYST;

@@ -1,0 +1,58 @@
+#!/bin/sh
+# Prints the directory of libgcc's double-precision routines for the
+# Cortex-M4F (thumb/v7e-m+fp/hard), extracted as object files, for the
+# firmware to link in place of compiler_builtins' generic Rust ones
+# (embedded/build.rs reads it from MEMMAE_SOFTFLOAT). Prints nothing, and
+# says why on stderr, when libgcc cannot be found or fetched: the
+# firmware then keeps compiler_builtins' routines.
+#
+# Where libgcc comes from, in this order: $MEMMAE_LIBGCC (a libgcc.a);
+# an installed arm-none-eabi-gcc; the Debian package gcc-arm-none-eabi,
+# downloaded with `apt-get download` (no root needed, nothing installed)
+# and only libgcc.a taken out of it, cached under embedded/target/.
+set -eu
+here=$(cd "$(dirname "$0")" && pwd)
+cache="$here/target/softfloat"
+multilib="thumb/v7e-m+fp/hard"
+# the members holding the AEABI double routines the core calls: add, sub,
+# mul, div, comparisons, conversions
+members="_arm_addsubdf3.o _arm_muldivdf3.o _arm_cmpdf2.o _arm_unorddf2.o _arm_fixdfsi.o _arm_fixunsdfsi.o _arm_truncdfsf2.o _arm_negdf2.o"
+
+if [ -f "$cache/ok" ]; then
+    echo "$cache"
+    exit 0
+fi
+lib=${MEMMAE_LIBGCC:-}
+if [ -z "$lib" ] && command -v arm-none-eabi-gcc >/dev/null 2>&1; then
+    lib=$(arm-none-eabi-gcc -mthumb -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -print-libgcc-file-name)
+fi
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+if [ -z "$lib" ]; then
+    if command -v apt-get >/dev/null 2>&1 && command -v dpkg-deb >/dev/null 2>&1 &&
+        (cd "$tmp" && apt-get download -q gcc-arm-none-eabi >/dev/null 2>&1); then
+        deb=$(ls "$tmp"/gcc-arm-none-eabi_*.deb)
+        dpkg-deb --fsys-tarfile "$deb" | (cd "$tmp" && tar -x --wildcards "*/$multilib/libgcc.a")
+        lib=$(find "$tmp" -path "*/$multilib/libgcc.a" | head -n 1)
+        rm -f "$deb"
+    fi
+fi
+if [ -z "$lib" ] || [ ! -f "$lib" ]; then
+    echo "softfloat: libgcc for $multilib not found (install gcc-arm-none-eabi, or set MEMMAE_LIBGCC); the firmware keeps compiler_builtins' routines" >&2
+    exit 0
+fi
+ar=$(command -v llvm-ar || command -v ar || true)
+if [ -z "$ar" ]; then
+    echo "softfloat: neither llvm-ar nor ar is installed; the firmware keeps compiler_builtins' routines" >&2
+    exit 0
+fi
+mkdir -p "$tmp/o"
+# shellcheck disable=SC2086
+(cd "$tmp/o" && "$ar" x "$lib" $members)
+rm -rf "$cache"
+mkdir -p "$cache"
+cp "$tmp"/o/*.o "$cache"/
+# which libgcc, for the firmware's report
+strings -a "$lib" 2>/dev/null | grep -m 1 -o 'GCC: ([^)]*) [0-9.]*' >"$cache/version" || echo "libgcc" >"$cache/version"
+touch "$cache/ok"
+echo "$cache"
