@@ -137,23 +137,31 @@ pub(crate) fn all_lanes<T: Lane>() -> u32 {
     T::splat(1.0).positive_finite()
 }
 
+/// `Σ term(m)` over `m` in `0..n` (`n ≥ 1`), summed in order from the
+/// first term: a sum started from zero costs one more addition, which on a
+/// processor without an `f64` unit is one more software routine (the two
+/// differ only in the sign of a sum that is exactly zero).
+#[inline(always)]
+fn dot<T: Lane>(n: usize, mut term: impl FnMut(usize) -> T) -> T {
+    let mut v = term(0);
+    for m in 1..n {
+        v = v + term(m);
+    }
+    v
+}
+
 /// `F = I + Ac + Ac²/2`, the second-order transition over a sample, for an
 /// `Ac = A dt` whose last row (the constant parameter's) is zero.
 #[inline(always)]
 pub(crate) fn transition<T: Lane, const SS: usize>(ac: &Mat<T, SS>) -> Mat<T, SS> {
-    let (zero, one, half) = (T::splat(0.0), T::splat(1.0), T::splat(0.5));
-    let mut f = [[zero; SS]; SS];
-    for (j, col) in f.iter_mut().enumerate() {
-        for (i, v) in col.iter_mut().enumerate() {
-            *v = if i == j { one } else { zero } + ac[j][i];
-        }
+    let (one, half) = (T::splat(1.0), T::splat(0.5));
+    let mut f = *ac;
+    for (d, col) in f.iter_mut().enumerate() {
+        col[d] = one + col[d];
     }
     for j in 0..SS {
         for i in 0..SS - 1 {
-            let mut v = zero;
-            for m in 0..SS - 1 {
-                v = v + ac[m][i] * ac[j][m];
-            }
+            let v = dot(SS - 1, |m| ac[m][i] * ac[j][m]);
             f[j][i] = f[j][i] + half * v;
         }
     }
@@ -170,21 +178,14 @@ pub(crate) fn linear_step<T: Lane, const SS: usize>(
     g: &[T; SS],
 ) -> [T; SS] {
     let (zero, half, sixth) = (T::splat(0.0), T::splat(0.5), T::splat(1.0 / 6.0));
-    let mut ag = [zero; SS];
-    for (i, a) in ag.iter_mut().enumerate().take(SS - 1) {
-        let mut v = zero;
-        for m in 0..SS - 1 {
-            v = v + ac[m][i] * g[m];
-        }
-        *a = v;
+    let mut w = [zero; SS];
+    for (i, w) in w.iter_mut().enumerate().take(SS - 1) {
+        let ag = dot(SS - 1, |m| ac[m][i] * g[m]);
+        *w = g[i] * half + ag * sixth;
     }
     let mut y: [T; SS] = core::array::from_fn(|i| x[i] + g[i]);
     for (i, y) in y.iter_mut().enumerate().take(SS - 1) {
-        let mut v = zero;
-        for m in 0..SS - 1 {
-            v = v + ac[m][i] * (g[m] * half + ag[m] * sixth);
-        }
-        *y = *y + v;
+        *y = *y + dot(SS - 1, |m| ac[m][i] * w[m]);
     }
     y
 }
@@ -201,11 +202,7 @@ pub(crate) fn predict_augmented<T: Lane, const SS: usize>(
     let mut fp = [[zero; SS]; SS];
     for j in 0..SS {
         for i in 0..SS - 1 {
-            let mut v = zero;
-            for k in 0..SS {
-                v = v + f[k][i] * p[j][k];
-            }
-            fp[j][i] = v;
+            fp[j][i] = dot(SS, |k| f[k][i] * p[j][k]);
         }
         fp[j][SS - 1] = p[j][SS - 1];
     }
@@ -228,11 +225,7 @@ pub(crate) fn set_fpft<T: Lane, const SS: usize>(
             let mut v = if last_row_unit && j == SS - 1 {
                 fp[SS - 1][i]
             } else {
-                let mut v = T::splat(0.0);
-                for k in 0..SS {
-                    v = v + fp[k][i] * f[k][j];
-                }
-                v
+                dot(SS, |k| fp[k][i] * f[k][j])
             };
             if i == j {
                 v = v + q[i];

@@ -248,6 +248,7 @@ impl<const N: usize> FilterModel<'_, N> {
         return Constants {
             inertia: sc.inertia(),
             body_inertia_inv: sc.body_inertia_inv(),
+            body_inertia_inv_axes: sc.body_inertia_inv_axes(),
             axes: sc.axes(),
             wheel_inertias: sc.wheel_inertias(),
         };
@@ -257,6 +258,7 @@ impl<const N: usize> FilterModel<'_, N> {
             Constants {
                 inertia: &c.inertia,
                 body_inertia_inv: &c.body_inertia_inv,
+                body_inertia_inv_axes: &c.body_inertia_inv_axes,
                 axes: &c.axes,
                 wheel_inertias: c.wheel_inertias,
             }
@@ -299,10 +301,12 @@ impl<const N: usize> FilterModel<'_, N> {
             *col = jbi * (-(wx * axis) * c.wheel_inertias[i] - axis * d_speed[i]);
             a.fixed_view_mut::<3, 1>(0, 3 + i).copy_from(col);
         }
-        // ∂(dω)/∂θ = −J_b⁻¹ a_j ∂τ_j/∂θ
+        // ∂(dω)/∂θ = −J_b⁻¹ a_j ∂τ_j/∂θ: only the hypothesis wheel's torque
+        // depends on θ (the other wheels' ∂τ/∂θ are exactly zero and would
+        // add nothing)
         let mut dw_dtheta = Vector3::zeros();
-        for i in 0..N {
-            dw_dtheta -= jbi * c.axes.column(i) * d_theta[i];
+        if let Some(j) = self.hypothesis.wheel() {
+            dw_dtheta -= c.body_inertia_inv_axes.column(j) * d_theta[j];
         }
         a.fixed_view_mut::<3, 1>(0, N + 3).copy_from(&dw_dtheta);
         // dW_i/dt = τ_i / Js_i − a_iᵀ dω/dt
@@ -514,6 +518,8 @@ pub(crate) fn linear_region(p: &crate::models::WheelParams, sign_eps: f64) -> f6
 struct Constants<'a, const N: usize> {
     inertia: &'a Matrix3<Real>,
     body_inertia_inv: &'a Matrix3<Real>,
+    /// `J_b⁻¹ a_i`, one column per wheel.
+    body_inertia_inv_axes: &'a SMatrix<Real, 3, N>,
     axes: &'a SMatrix<Real, 3, N>,
     wheel_inertias: SVector<Real, N>,
 }

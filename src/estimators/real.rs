@@ -93,6 +93,8 @@ pub struct FilterConstants<const N: usize> {
     pub body_inertia_inv: nalgebra::Matrix3<Real>,
     /// Spin axes, one column per wheel.
     pub axes: nalgebra::SMatrix<Real, 3, N>,
+    /// `J_b⁻¹ a_i`, one column per wheel, from the rounded `J_b⁻¹` and axes.
+    pub body_inertia_inv_axes: nalgebra::SMatrix<Real, 3, N>,
     /// Rotor inertias `Js`.
     pub wheel_inertias: nalgebra::SVector<Real, N>,
     /// Per wheel: `[d, ws, K, i_max, W_max]` (Stribeck excess, Stribeck
@@ -113,10 +115,14 @@ impl<const N: usize> FilterConstants<N> {
         wheels: &[crate::models::WheelParams; N],
         sign_eps: f64,
     ) -> Self {
+        let jbi: nalgebra::Matrix3<Real> = body_inertia_inv.cast();
+        let axes: nalgebra::SMatrix<Real, 3, N> =
+            nalgebra::SMatrix::from_fn(|r, c| wheels[c].axis[r] as Real);
         Self {
+            body_inertia_inv_axes: nalgebra::SMatrix::from_fn(|r, c| (jbi * axes.column(c))[r]),
             inertia: inertia.cast(),
             body_inertia_inv: body_inertia_inv.cast(),
-            axes: nalgebra::SMatrix::from_fn(|r, c| wheels[c].axis[r] as Real),
+            axes,
             wheel_inertias: nalgebra::SVector::from_fn(|i, _| wheels[i].inertia as Real),
             wheels: core::array::from_fn(|i| {
                 let p = &wheels[i];

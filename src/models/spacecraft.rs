@@ -143,6 +143,10 @@ pub struct Spacecraft<const N: usize> {
     sign_eps: f64,
     axes: SMatrix<f64, 3, N>,
     body_inertia_inv: Matrix3<f64>,
+    /// `J_b⁻¹ a_i`, one column per wheel (what a wheel's torque does to the
+    /// body's rate; the filters' Jacobian uses it).
+    #[cfg(not(feature = "f32-filters"))]
+    body_inertia_inv_axes: SMatrix<f64, 3, N>,
     distribution: SMatrix<f64, N, 3>,
     /// The filters' copy of the constants in single precision.
     #[cfg(feature = "f32-filters")]
@@ -228,6 +232,8 @@ impl<const N: usize> Spacecraft<N> {
                 &wheels,
                 sign_eps,
             ),
+            #[cfg(not(feature = "f32-filters"))]
+            body_inertia_inv_axes: SMatrix::from_fn(|r, c| (body_inertia_inv * axes.column(c))[r]),
             inertia,
             wheels,
             sign_eps,
@@ -262,6 +268,12 @@ impl<const N: usize> Spacecraft<N> {
     /// `(J - Σ Js a aᵀ)⁻¹`.
     pub fn body_inertia_inv(&self) -> &Matrix3<f64> {
         &self.body_inertia_inv
+    }
+
+    /// `J_b⁻¹ a_i`, one column per wheel.
+    #[cfg(not(feature = "f32-filters"))]
+    pub(crate) fn body_inertia_inv_axes(&self) -> &SMatrix<f64, 3, N> {
+        &self.body_inertia_inv_axes
     }
     /// Minimum-norm torque distribution `Aᵀ (A Aᵀ)⁻¹` (N × 3, the method docs: Attitude control).
     pub fn distribution(&self) -> &SMatrix<f64, N, 3> {
