@@ -18,17 +18,10 @@ use nalgebra::{SMatrix, SVector};
 use super::ekf::Ekf;
 #[cfg(feature = "std")]
 use super::lanes::{self, Lane, Mat, Pack, Update, LANES};
-
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
 use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
-
-/// The filters a pack holds where packs run ([`LANES`]); on every path it
-/// decides which filters leave a fixed parameter out (`Bank::live`).
-const PACK: usize = 4;
-#[cfg(feature = "std")]
-const _: () = assert!(PACK == LANES);
 
 /// Per-hypothesis values of the augmented parameter's tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -293,23 +286,6 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         q
     }
 
-    /// The states filter `k`'s prediction and update carry: all of them,
-    /// or all but the parameter for the no-fault filter of a bank whose
-    /// other filters fill whole packs ([`PACK`]: MEMMAE's cause banks of
-    /// 5, EMMAE's full bank of `4N + 1`). Its parameter is fixed (no prior
-    /// variance, no process noise), so its row and column of `P` are zero
-    /// and the products with them add nothing but a zero's sign (see
-    /// `lanes::predict_augmented`); such a filter runs alone, outside the
-    /// packs. Which filters leave their parameter out is the bank's own
-    /// property, the same on every path, so the paths agree bit for bit.
-    fn live(&self, k: usize) -> usize {
-        if H % PACK == 1 && self.hypotheses[k] == Hypothesis::NoFault {
-            SS - 1
-        } else {
-            SS
-        }
-    }
-
     /// Filter `k`'s parameter kept in its hypothesis' domain.
     fn clamp(&mut self, k: usize) {
         let f = &mut self.filters[k];
@@ -342,12 +318,11 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         r: &SVector<Real, OS>,
     ) -> Result<()> {
         let q = self.q(k);
-        let live = self.live(k);
         let f = &mut self.filters[k];
-        let (xn, fm) = prop.finish(&f.x, live);
-        f.predict_augmented_live(xn, &fm, &q, live);
+        let (xn, fm) = prop.finish(&f.x);
+        f.predict_augmented(xn, &fm, &q);
         if let Some(z) = z {
-            self.log_likelihood[k] = f.update_leading_likelihood_live(z, r, live)?;
+            self.log_likelihood[k] = f.update_leading_likelihood(z, r)?;
         }
         self.clamp(k);
         Ok(())
@@ -387,8 +362,7 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             let prop = model.propagation(&self.filters[k].x, s.u, s.dt, self.substeps);
             // a stiff sample's transition is its own (no shared arithmetic
             // left but the update, which a pack does not repay here)
-            // so is a filter that leaves its fixed parameter out
-            if matches!(prop, Propagation::Done(..)) || self.live(k) < SS {
+            if let Propagation::Done(..) = prop {
                 self.finish_one(k, &prop, z, r).ok()?;
                 continue;
             }
@@ -648,7 +622,7 @@ fn pack_step<const SS: usize, const OS: usize>(
     p: &mut Mat<Pack, SS>,
 ) -> Update<Pack> {
     let mut y = lanes::linear_step(x, &inputs.ac, &inputs.g);
-    let mut f = lanes::transition(&inputs.ac, SS);
+    let mut f = lanes::transition(&inputs.ac);
     for (l, start) in inputs.starts.iter().enumerate() {
         match start {
             Propagation::Linear { .. } => {}
@@ -668,9 +642,9 @@ fn pack_step<const SS: usize, const OS: usize>(
         }
     }
     *x = y;
-    lanes::predict_augmented(p, &f, &inputs.q, SS);
+    lanes::predict_augmented(p, &f, &inputs.q);
     match &inputs.z {
-        Some(z) => lanes::update_leading(x, p, z, &inputs.r, SS),
+        Some(z) => lanes::update_leading(x, p, z, &inputs.r),
         None => Update {
             log_likelihood: Pack::splat(0.0),
             innovation_ok: lanes::all_lanes::<Pack>(),

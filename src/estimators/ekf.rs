@@ -75,7 +75,6 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
             &f.data.0,
             &q.data.0[0],
             false,
-            SS,
         );
     }
 
@@ -89,21 +88,9 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         f: &SMatrix<Real, SS, SS>,
         q: &SVector<Real, SS>,
     ) {
-        self.predict_augmented_live(x_next, f, q, SS);
-    }
-
-    /// [`Self::predict_augmented`] of the first `live` states (`SS`, or
-    /// `SS - 1` for a fixed parameter: see `lanes::predict_augmented`).
-    pub(crate) fn predict_augmented_live(
-        &mut self,
-        x_next: SVector<Real, SS>,
-        f: &SMatrix<Real, SS, SS>,
-        q: &SVector<Real, SS>,
-        live: usize,
-    ) {
         debug_assert!((0..SS).all(|j| f[(SS - 1, j)] == if j == SS - 1 { 1.0 } else { 0.0 }));
         self.x = x_next;
-        lanes::predict_augmented(&mut self.p.data.0, &f.data.0, &q.data.0[0], live);
+        lanes::predict_augmented(&mut self.p.data.0, &f.data.0, &q.data.0[0]);
     }
 
     /// Measurement update when the observation is the first `OS` states,
@@ -142,23 +129,11 @@ impl<const SS: usize, const OS: usize> Ekf<SS, OS> {
         z: &SVector<Real, OS>,
         r: &SVector<Real, OS>,
     ) -> Result<Real> {
-        self.update_leading_likelihood_live(z, r, SS)
-    }
-
-    /// [`Self::update_leading_likelihood`] of the first `live` states (see
-    /// [`Self::predict_augmented_live`]).
-    pub(crate) fn update_leading_likelihood_live(
-        &mut self,
-        z: &SVector<Real, OS>,
-        r: &SVector<Real, OS>,
-        live: usize,
-    ) -> Result<Real> {
         let u = lanes::update_leading(
             &mut self.x.data.0[0],
             &mut self.p.data.0,
             &z.data.0[0],
             &r.data.0[0],
-            live,
         );
         Self::outcome(&u)?;
         Ok(u.log_likelihood)

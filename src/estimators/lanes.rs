@@ -151,16 +151,15 @@ fn dot<T: Lane>(n: usize, mut term: impl FnMut(usize) -> T) -> T {
 }
 
 /// `F = I + Ac + Ac²/2`, the second-order transition over a sample, for an
-/// `Ac = A dt` whose last row (the constant parameter's) is zero. Only the
-/// first `live` columns get their `Ac²/2` (see [`predict_augmented`]).
+/// `Ac = A dt` whose last row (the constant parameter's) is zero.
 #[inline(always)]
-pub(crate) fn transition<T: Lane, const SS: usize>(ac: &Mat<T, SS>, live: usize) -> Mat<T, SS> {
+pub(crate) fn transition<T: Lane, const SS: usize>(ac: &Mat<T, SS>) -> Mat<T, SS> {
     let (one, half) = (T::splat(1.0), T::splat(0.5));
     let mut f = *ac;
     for (d, col) in f.iter_mut().enumerate() {
         col[d] = one + col[d];
     }
-    for j in 0..live {
+    for j in 0..SS {
         for i in 0..SS - 1 {
             let v = dot(SS - 1, |m| ac[m][i] * ac[j][m]);
             f[j][i] = f[j][i] + half * v;
@@ -193,33 +192,26 @@ pub(crate) fn linear_step<T: Lane, const SS: usize>(
 
 /// `P ← F P Fᵀ + diag(q)` for an `F` whose last row is `e_last`: `F P`'s
 /// last row is `P`'s and `(F P) Fᵀ`'s last column is `F P`'s.
-///
-/// `live`: `SS`, or `SS - 1` for a filter whose parameter is fixed (no
-/// prior variance, no process noise: its row and column of `P` are zero
-/// and stay so), whose prediction and update then leave that row and
-/// column as they are and skip the products with its zeros.
 #[inline(always)]
 pub(crate) fn predict_augmented<T: Lane, const SS: usize>(
     p: &mut Mat<T, SS>,
     f: &Mat<T, SS>,
     q: &[T; SS],
-    live: usize,
 ) {
     let zero = T::splat(0.0);
     let mut fp = [[zero; SS]; SS];
-    for j in 0..live {
+    for j in 0..SS {
         for i in 0..SS - 1 {
-            fp[j][i] = dot(live, |k| f[k][i] * p[j][k]);
+            fp[j][i] = dot(SS, |k| f[k][i] * p[j][k]);
         }
         fp[j][SS - 1] = p[j][SS - 1];
     }
-    set_fpft(p, &fp, f, q, true, live);
+    set_fpft(p, &fp, f, q, true);
 }
 
 /// `P ← (F P) Fᵀ + diag(q)` from `fp = F P`: only the upper triangle
 /// (symmetric by construction), mirrored. `last_row_unit`: `F`'s last row
-/// is `e_last`, so the last column is `fp`'s. The first `live` rows and
-/// columns only (see [`predict_augmented`]).
+/// is `e_last`, so the last column is `fp`'s.
 #[inline(always)]
 pub(crate) fn set_fpft<T: Lane, const SS: usize>(
     p: &mut Mat<T, SS>,
@@ -227,10 +219,9 @@ pub(crate) fn set_fpft<T: Lane, const SS: usize>(
     f: &Mat<T, SS>,
     q: &[T; SS],
     last_row_unit: bool,
-    live: usize,
 ) {
-    for i in 0..live {
-        for j in i..live {
+    for i in 0..SS {
+        for j in i..SS {
             let mut v = if last_row_unit && j == SS - 1 {
                 fp[SS - 1][i]
             } else {
@@ -263,16 +254,13 @@ pub(crate) struct Update<T> {
 /// independent noise `diag(r)` (see `Ekf::update_leading`). A scalar
 /// filter stops at its first measurement whose innovation variance is not
 /// positive and finite (`innovation_ok == 0`, the state updated by the
-/// measurements before it); a pack stops only when every lane has. The
-/// first `live` states only (see [`predict_augmented`]: a fixed
-/// parameter's gain is zero).
+/// measurements before it); a pack stops only when every lane has.
 #[inline(always)]
 pub(crate) fn update_leading<T: Lane, const SS: usize, const OS: usize>(
     x: &mut [T; SS],
     p: &mut Mat<T, SS>,
     z: &[T; OS],
     r: &[T; OS],
-    live: usize,
 ) -> Update<T> {
     let zero = T::splat(0.0);
     let mut innovation_ok = all_lanes::<T>();
@@ -292,11 +280,11 @@ pub(crate) fn update_leading<T: Lane, const SS: usize, const OS: usize>(
         let inv = T::splat(1.0) / s;
         let col = p[i];
         let gain: [T; SS] = core::array::from_fn(|a| col[a] * inv);
-        for a in 0..live {
+        for a in 0..SS {
             x[a] = x[a] + gain[a] * nu;
         }
-        for a in 0..live {
-            for b in a..live {
+        for a in 0..SS {
+            for b in a..SS {
                 let v = p[b][a] - gain[a] * col[b];
                 p[b][a] = v;
                 p[a][b] = v;

@@ -338,7 +338,7 @@ impl<const N: usize> FilterModel<'_, N> {
         dt: Real,
         substeps: u32,
     ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
-        self.propagation(x, u, dt, substeps).finish(x, SS)
+        self.propagation(x, u, dt, substeps).finish(x)
     }
 
     /// [`Self::propagate`] without the arithmetic every filter of a bank
@@ -435,20 +435,18 @@ pub(crate) enum Propagation<const SS: usize> {
 }
 
 impl<const SS: usize> Propagation<SS> {
-    /// The state after the sample from `x` and the transition `F` (its
-    /// `Ac²/2` in the first `live` columns: see `lanes::transition`).
+    /// The state after the sample from `x` and the transition `F`.
     pub(crate) fn finish(
         &self,
         x: &SVector<Real, SS>,
-        live: usize,
     ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
         match self {
-            Propagation::Linear { ac, g } => linear(x, ac, g, live),
+            Propagation::Linear { ac, g } => linear(x, ac, g),
             // F = I + Ac + Ac²/2; the parameter is constant, so Ac's last
             // row is zero and the product skips it
             Propagation::Explicit { y, ac } => (
                 *y,
-                SMatrix::from_data(nalgebra::ArrayStorage(lanes::transition(&ac.data.0, live))),
+                SMatrix::from_data(nalgebra::ArrayStorage(lanes::transition(&ac.data.0))),
             ),
             Propagation::Done(y, f) => (*y, *f),
         }
@@ -462,10 +460,9 @@ pub(crate) fn linear<const SS: usize>(
     x: &SVector<Real, SS>,
     ac: &SMatrix<Real, SS, SS>,
     g: &SVector<Real, SS>,
-    live: usize,
 ) -> (SVector<Real, SS>, SMatrix<Real, SS, SS>) {
     let y = lanes::linear_step(&x.data.0[0], &ac.data.0, &g.data.0[0]);
-    let f = lanes::transition(&ac.data.0, live);
+    let f = lanes::transition(&ac.data.0);
     (
         SVector::from_data(nalgebra::ArrayStorage([y])),
         SMatrix::from_data(nalgebra::ArrayStorage(f)),
