@@ -226,11 +226,32 @@ impl<const N: usize> FilterModel<'_, N> {
         speed: &SVector<Real, N>,
         tau: &SVector<Real, N>,
     ) -> SVector<Real, SS> {
+        let h = self.momentum(x, speed);
+        self.derivative_at(x, tau, &h)
+    }
+
+    /// The total angular momentum `H` at `x` (what the derivative and the
+    /// Jacobian at one state share).
+    fn momentum<const SS: usize>(
+        &self,
+        x: &SVector<Real, SS>,
+        speed: &SVector<Real, N>,
+    ) -> Vector3<Real> {
+        self.constants()
+            .momentum(&Vector3::new(x[0], x[1], x[2]), speed)
+    }
+
+    /// [`Self::derivative_with`] with the momentum `h` at `x` too.
+    fn derivative_at<const SS: usize>(
+        &self,
+        x: &SVector<Real, SS>,
+        tau: &SVector<Real, N>,
+        h: &Vector3<Real>,
+    ) -> SVector<Real, SS> {
         let w = Vector3::new(x[0], x[1], x[2]);
         // body_acceleration's operations, in Real
         let c = self.constants();
-        let h = c.momentum(&w, speed);
-        let dw = c.body_inertia_inv * (Vector3::zeros() - w.cross(&h) - c.axes * tau);
+        let dw = c.body_inertia_inv * (Vector3::zeros() - w.cross(h) - c.axes * tau);
         let mut f = SVector::<Real, SS>::zeros();
         f.fixed_rows_mut::<3>(0).copy_from(&dw);
         for i in 0..N {
@@ -285,13 +306,24 @@ impl<const N: usize> FilterModel<'_, N> {
         d_speed: &SVector<Real, N>,
         d_theta: &SVector<Real, N>,
     ) -> SMatrix<Real, SS, SS> {
+        let h = self.momentum(x, speed);
+        self.jacobian_at(x, d_speed, d_theta, &h)
+    }
+
+    /// [`Self::jacobian_with`] with the momentum `h` at `x` too.
+    fn jacobian_at<const SS: usize>(
+        &self,
+        x: &SVector<Real, SS>,
+        d_speed: &SVector<Real, N>,
+        d_theta: &SVector<Real, N>,
+        h: &Vector3<Real>,
+    ) -> SMatrix<Real, SS, SS> {
         let w = Vector3::new(x[0], x[1], x[2]);
         let c = self.constants();
-        let h = c.momentum(&w, speed);
         let jbi = c.body_inertia_inv;
         let wx = skew(&w);
         // ∂(dω)/∂ω = J_b⁻¹ ([H×] − [ω×] J)
-        let dw_dw = jbi * (skew(&h) - wx * c.inertia);
+        let dw_dw = jbi * (skew(h) - wx * c.inertia);
         let mut a = SMatrix::<Real, SS, SS>::zeros();
         a.fixed_view_mut::<3, 3>(0, 0).copy_from(&dw_dw);
         // ∂(dω)/∂W_i = J_b⁻¹ (−[ω×] a_i Js_i − a_i ∂τ_i/∂W_i)
@@ -305,7 +337,8 @@ impl<const N: usize> FilterModel<'_, N> {
         // depends on θ (the other wheels' ∂τ/∂θ are exactly zero and would
         // add nothing)
         let mut dw_dtheta = Vector3::zeros();
-        if let Some(j) = self.hypothesis.wheel() {
+        let target = self.hypothesis.wheel();
+        if let Some(j) = target {
             dw_dtheta -= c.body_inertia_inv_axes.column(j) * d_theta[j];
         }
         a.fixed_view_mut::<3, 1>(0, N + 3).copy_from(&dw_dtheta);
@@ -319,7 +352,16 @@ impl<const N: usize> FilterModel<'_, N> {
                 let own = if i == k { d_speed[i] / js } else { 0.0 };
                 a[(3 + i, 3 + k)] = own - axis.dot(&dw_dspeed[k]);
             }
-            a[(3 + i, N + 3)] = d_theta[i] / js - axis.dot(&dw_dtheta);
+            // the other wheels' ∂τ/∂θ are exactly zero (0 / Js = 0), and
+            // without a hypothesis wheel the column is zero (0 − 0 = +0)
+            if target.is_some() {
+                let own = if target == Some(i) {
+                    d_theta[i] / js
+                } else {
+                    0.0
+                };
+                a[(3 + i, N + 3)] = own - axis.dot(&dw_dtheta);
+            }
         }
         a
     }
@@ -386,8 +428,15 @@ impl<const N: usize> FilterModel<'_, N> {
         (speed, tau, d_speed, d_theta): Torques<'_, N>,
     ) -> Propagation<SS> {
         let n = substeps.max(1);
-        let ac = self.jacobian_with(x, speed, d_speed, d_theta) * dt;
-        let k1 = self.derivative_with(x, speed, tau);
+        let h = self.momentum(x, speed);
+        let mut ac = self.jacobian_at(x, d_speed, d_theta, &h);
+        // the last row (the constant parameter's) is zero and stays so
+        for col in ac.data.0.iter_mut() {
+            for v in col.iter_mut().take(SS - 1) {
+                *v *= dt;
+            }
+        }
+        let k1 = self.derivative_at(x, tau, &h);
         if substeps == 0 && self.linear_over(speed, &k1, dt) {
             // the wheels' torques are linear in their speeds over the whole
             // sample, so the linearized model's step is the solution to the
@@ -580,10 +629,11 @@ impl<const N: usize> FilterModel<'_, N> {
         let at = |y: &SVector<Real, SS>, m: &mut Implicit<SS>| {
             let speed = SVector::<Real, N>::from_fn(|i, _| y[3 + i]);
             let (tau, d_speed, d_theta) = self.torques(&speed, y[N + 3], u);
-            let mut a = self.jacobian_with(y, &speed, &d_speed, &d_theta);
+            let momentum = self.momentum(y, &speed);
+            let mut a = self.jacobian_at(y, &d_speed, &d_theta, &momentum);
             a *= h;
             m.factorize(&a);
-            self.derivative_with(y, &speed, &tau) * h
+            self.derivative_at(y, &tau, &momentum) * h
         };
         let mut m = Implicit::empty();
         let mut dy = at(&y, &mut m);
