@@ -14,9 +14,12 @@ set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 cache="$here/target/softfloat"
 multilib="thumb/v7e-m+fp/hard"
-# the members holding the AEABI double routines the core calls: add, sub,
-# mul, div, comparisons, conversions
-members="_arm_addsubdf3.o _arm_muldivdf3.o _arm_cmpdf2.o _arm_unorddf2.o _arm_fixdfsi.o _arm_fixunsdfsi.o _arm_truncdfsf2.o _arm_negdf2.o"
+# the members holding the AEABI double routines taken from libgcc: add
+# and sub, mul, and the conversions. Division stays compiler_builtins'
+# (libgcc's is a shift-and-subtract loop on v7-M, about 520 instructions a
+# call: taking it made a flagged step 13 % dearer), and so do the
+# comparisons (compiler_builtins' were cheaper in the replay).
+members="_arm_addsubdf3.o _arm_muldivdf3.o _arm_fixdfsi.o _arm_fixunsdfsi.o _arm_truncdfsf2.o"
 
 if [ -f "$cache/ok" ]; then
     echo "$cache"
@@ -49,6 +52,14 @@ fi
 mkdir -p "$tmp/o"
 # shellcheck disable=SC2086
 (cd "$tmp/o" && "$ar" x "$lib" $members)
+# mul and div share an object: its division is made local (left unused)
+objcopy=$(command -v llvm-objcopy || command -v objcopy || true)
+if [ -n "$objcopy" ]; then
+    "$objcopy" --localize-symbol=__aeabi_ddiv --localize-symbol=__divdf3 "$tmp/o/_arm_muldivdf3.o"
+else
+    echo "softfloat: no objcopy to keep libgcc's division out; its multiplication is left out too" >&2
+    rm -f "$tmp/o/_arm_muldivdf3.o"
+fi
 rm -rf "$cache"
 mkdir -p "$cache"
 cp "$tmp"/o/*.o "$cache"/
