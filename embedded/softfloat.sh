@@ -31,9 +31,20 @@ if [ -z "$lib" ] && command -v arm-none-eabi-gcc >/dev/null 2>&1; then
 fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-if [ -z "$lib" ]; then
-    if command -v apt-get >/dev/null 2>&1 && command -v dpkg-deb >/dev/null 2>&1 &&
-        (cd "$tmp" && apt-get download -q gcc-arm-none-eabi >/dev/null 2>&1); then
+fetch() {
+    (cd "$tmp" && apt-get download -q gcc-arm-none-eabi >/dev/null 2>&1)
+}
+if [ -z "$lib" ] && command -v apt-get >/dev/null 2>&1 && command -v dpkg-deb >/dev/null 2>&1; then
+    # a machine whose package lists were never fetched knows no candidate
+    if ! fetch; then
+        if [ "$(id -u)" = 0 ]; then
+            apt-get update -q >/dev/null 2>&1 || true
+        elif command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then
+            sudo apt-get update -q >/dev/null 2>&1 || true
+        fi
+        fetch || true
+    fi
+    if ls "$tmp"/gcc-arm-none-eabi_*.deb >/dev/null 2>&1; then
         deb=$(ls "$tmp"/gcc-arm-none-eabi_*.deb)
         dpkg-deb --fsys-tarfile "$deb" | (cd "$tmp" && tar -x --wildcards "*/$multilib/libgcc.a")
         lib=$(find "$tmp" -path "*/$multilib/libgcc.a" | head -n 1)
