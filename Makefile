@@ -64,7 +64,7 @@ lint: dev
 	cargo fmt --all --check
 	cargo clippy --locked --all-targets -- -D warnings
 	cargo clippy --locked --lib --features python -- -D warnings
-	cargo clippy --locked --lib --features f32-filters -- -D warnings
+	cargo clippy --locked --all-targets --features f32-filters -- -D warnings
 	cd embedded && cargo fmt --check && cargo clippy --locked --release -- -D warnings
 	$(VENV)/bin/ruff check python tests tests_basilisk docs
 	$(VENV)/bin/ruff format --check python tests tests_basilisk docs

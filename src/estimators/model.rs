@@ -677,8 +677,8 @@ impl<const SS: usize> Implicit<SS> {
         }
     }
 
-    /// The operator of `a = hA`.
-    #[cfg(test)]
+    /// The operator of `a = hA` (for the tests, which are `f64`'s).
+    #[cfg(all(test, not(feature = "f32-filters")))]
     fn new(a: &SMatrix<Real, SS, SS>) -> Self {
         let mut m = Self::empty();
         m.factorize(a);
