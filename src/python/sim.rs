@@ -18,8 +18,11 @@ use crate::sim::{
     WheelAction,
 };
 
-/// A closed loop of any supported wheel count.
+/// A closed loop of any supported wheel count. Its size is the largest
+/// variant's (under 3 KB), held once inside each Python simulator object:
+/// boxing the variants would only add an indirection to every step.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
 pub enum AnyLoop {
     /// 3 wheels.
     N3(ClosedLoop<3>),
