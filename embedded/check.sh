@@ -29,7 +29,7 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
 fi
 
 # libgcc's double routines where they can be had (see softfloat.sh)
-soft=$("$here/softfloat.sh")
+soft=$("$here/softfloat.sh" || true)
 (cd "$here" && MEMMAE_SOFTFLOAT="$soft" cargo build --release --locked --quiet ${features:+--features "$features"})
 timeout 300 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic \
     -semihosting-config enable=on,target=native -icount shift=0 \

@@ -62,7 +62,10 @@ if [ -z "$ar" ]; then
 fi
 mkdir -p "$tmp/o"
 # shellcheck disable=SC2086
-(cd "$tmp/o" && "$ar" x "$lib" $members)
+if ! (cd "$tmp/o" && "$ar" x "$lib" $members) 2>/dev/null; then
+    echo "softfloat: $lib does not hold the expected members ($members); the firmware keeps compiler_builtins' routines" >&2
+    exit 0
+fi
 # mul and div share an object: its division is made local (left unused)
 objcopy=$(command -v llvm-objcopy || command -v objcopy || true)
 if [ -n "$objcopy" ]; then
