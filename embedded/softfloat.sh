@@ -21,7 +21,8 @@ multilib="thumb/v7e-m+fp/hard"
 # comparisons (compiler_builtins' were cheaper in the replay).
 members="_arm_addsubdf3.o _arm_muldivdf3.o _arm_fixdfsi.o _arm_fixunsdfsi.o _arm_truncdfsf2.o"
 
-if [ -f "$cache/ok" ]; then
+# a cache holds the members it was made with (an older list is remade)
+if [ -f "$cache/ok" ] && [ "$(cat "$cache/ok")" = "$members" ]; then
     echo "$cache"
     exit 0
 fi
@@ -79,5 +80,5 @@ mkdir -p "$cache"
 cp "$tmp"/o/*.o "$cache"/
 # which libgcc, for the firmware's report
 strings -a "$lib" 2>/dev/null | grep -m 1 -o 'GCC: ([^)]*) [0-9.]*' >"$cache/version" || echo "libgcc" >"$cache/version"
-touch "$cache/ok"
+echo "$members" >"$cache/ok"
 echo "$cache"

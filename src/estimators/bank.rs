@@ -615,7 +615,6 @@ struct PackInputs<'a, const SS: usize, const OS: usize> {
 /// lane's propagation already holds written over them).
 #[cfg(feature = "std")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn pack_step<const SS: usize, const OS: usize>(
     inputs: &PackInputs<'_, SS, OS>,
     x: &mut [Pack; SS],
@@ -659,7 +658,7 @@ fn pack_step<const SS: usize, const OS: usize>(
 /// The processor must support AVX2.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments, unsafe_code)]
+#[allow(unsafe_code)]
 unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
     inputs: &PackInputs<'_, SS, OS>,
     x: &mut [Pack; SS],
@@ -682,7 +681,6 @@ fn avx2() -> bool {
 /// runs packs only where the processor has it), the build's baseline
 /// otherwise.
 #[cfg(feature = "std")]
-#[allow(clippy::too_many_arguments)]
 fn pack_step_dispatch<const SS: usize, const OS: usize>(
     path: Path,
     inputs: &PackInputs<'_, SS, OS>,
@@ -969,13 +967,6 @@ mod tests {
         assert!(linear < 4 * 200, "{linear} linear filter steps");
     }
 
-    /// A timing probe, not a test: the three paths of a bank step side by
-    /// side in one process (`cargo test --release --lib bank_paths_timing
-    /// -- --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank
-    /// and a 5-filter cause bank on the triad, wheels spinning at ±150 rad/s
-    /// (the linearized step) and from rest (RK4 and the stiff path), 600
-    /// samples each, best of 60 runs per path, the paths interleaved four
-    /// times.
     /// Best per-step time of `H` filters over `data` on each path, the
     /// paths interleaved four times.
     fn time_paths<const H: usize>(label: &str, hyps: [Hypothesis; H], data: &[Sample<3>]) {
@@ -998,6 +989,13 @@ mod tests {
         }
     }
 
+    /// A timing probe, not a test: the three paths of a bank step side by
+    /// side in one process (`cargo test --release --lib bank_paths_timing
+    /// -- --ignored --nocapture`; see BENCHMARKS.md). EMMAE's 4-filter bank
+    /// and a 5-filter cause bank on the triad, wheels spinning at ±150 rad/s
+    /// (the linearized step) and from rest (RK4 and the stiff path), 600
+    /// samples each, best of 60 runs per path, the paths interleaved four
+    /// times.
     #[test]
     #[ignore = "a timing probe: run with --ignored --nocapture"]
     fn bank_paths_timing() {

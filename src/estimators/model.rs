@@ -428,15 +428,15 @@ impl<const N: usize> FilterModel<'_, N> {
         (speed, tau, d_speed, d_theta): Torques<'_, N>,
     ) -> Propagation<SS> {
         let n = substeps.max(1);
-        let h = self.momentum(x, speed);
-        let mut ac = self.jacobian_at(x, d_speed, d_theta, &h);
+        let momentum = self.momentum(x, speed);
+        let mut ac = self.jacobian_at(x, d_speed, d_theta, &momentum);
         // the last row (the constant parameter's) is zero and stays so
         for col in ac.data.0.iter_mut() {
             for v in col.iter_mut().take(SS - 1) {
                 *v *= dt;
             }
         }
-        let k1 = self.derivative_at(x, tau, &h);
+        let k1 = self.derivative_at(x, tau, &momentum);
         if substeps == 0 && self.linear_over(speed, &k1, dt) {
             // the wheels' torques are linear in their speeds over the whole
             // sample, so the linearized model's step is the solution to the

@@ -119,7 +119,9 @@ impl<const N: usize> FilterConstants<N> {
         let axes: nalgebra::SMatrix<Real, 3, N> =
             nalgebra::SMatrix::from_fn(|r, c| wheels[c].axis[r] as Real);
         Self {
-            body_inertia_inv_axes: nalgebra::SMatrix::from_fn(|r, c| (jbi * axes.column(c))[r]),
+            body_inertia_inv_axes: nalgebra::SMatrix::from_columns(
+                &core::array::from_fn::<_, N, _>(|c| jbi * axes.column(c)),
+            ),
             inertia: inertia.cast(),
             body_inertia_inv: body_inertia_inv.cast(),
             axes,

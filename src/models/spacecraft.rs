@@ -233,7 +233,9 @@ impl<const N: usize> Spacecraft<N> {
                 sign_eps,
             ),
             #[cfg(not(feature = "f32-filters"))]
-            body_inertia_inv_axes: SMatrix::from_fn(|r, c| (body_inertia_inv * axes.column(c))[r]),
+            body_inertia_inv_axes: SMatrix::from_columns(&core::array::from_fn::<_, N, _>(|c| {
+                body_inertia_inv * axes.column(c)
+            })),
             inertia,
             wheels,
             sign_eps,
