@@ -127,6 +127,107 @@ pub fn smooth_sign_derivative(x: f64, eps: f64) -> f64 {
     (1.0 - t * t) / eps
 }
 
+/// `a.max(b)` with one result on every target: `b` where `a < b` or `a` is
+/// NaN, else `a`. That is what `f64::max` gives on x86-64, ties included
+/// (`max(-0.0, 0.0)` is `-0.0`), but `f64::max` may return either zero of
+/// a tie and does on other targets (AArch64's `fmaxnm` orders `-0 < +0`),
+/// and where doubles are software (the Cortex-M4F) it is a call to libm's
+/// `fmax`: a NaN test, a comparison and a multiplication by one. There this
+/// is integer comparisons inline, with the same results ([`soft`]).
+#[inline(always)]
+pub fn max(a: f64, b: f64) -> f64 {
+    if SOFT_DOUBLES {
+        soft::max(a, b)
+    } else if a < b || a.is_nan() {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.min(b)` with one result on every target: `b` where `b < a` or `a` is
+/// NaN, else `a` (ties give `a`, as `f64::min` on x86-64; libm's `fmin`
+/// gives `b`). See [`max`].
+#[inline(always)]
+pub fn min(a: f64, b: f64) -> f64 {
+    if SOFT_DOUBLES {
+        soft::min(a, b)
+    } else if b < a || a.is_nan() {
+        b
+    } else {
+        a
+    }
+}
+
+/// `x.is_nan()`, inline integer operations where doubles are software
+/// (there `is_nan` is a call to `__aeabi_dcmpun`).
+#[inline(always)]
+pub fn is_nan(x: f64) -> bool {
+    if SOFT_DOUBLES {
+        soft::is_nan(x)
+    } else {
+        x.is_nan()
+    }
+}
+
+/// Whether doubles are software routines on this target (32-bit Arm: the
+/// Cortex-M4F's FPU is single precision). Only the speed of [`max`],
+/// [`min`] and [`is_nan`] depends on it, never their results.
+const SOFT_DOUBLES: bool = cfg!(target_arch = "arm");
+
+/// IEEE 754 comparisons and selections of doubles in integer arithmetic,
+/// for targets whose doubles are software. Their results equal the
+/// hardware's on every input (the tests compare them on the host).
+pub mod soft {
+    const MAGNITUDE: u64 = !(1 << 63);
+    const INFINITY: u64 = 0x7ff0_0000_0000_0000;
+
+    /// `x.is_nan()`.
+    #[inline(always)]
+    pub fn is_nan(x: f64) -> bool {
+        x.to_bits() & MAGNITUDE > INFINITY
+    }
+
+    /// A key that orders non-NaN doubles as `<` does, with both zeros equal.
+    #[inline(always)]
+    fn key(x: f64) -> i64 {
+        let b = x.to_bits();
+        let magnitude = (b & MAGNITUDE) as i64;
+        if b >> 63 == 1 {
+            -magnitude
+        } else {
+            magnitude
+        }
+    }
+
+    /// `a < b`.
+    #[inline(always)]
+    pub fn lt(a: f64, b: f64) -> bool {
+        !is_nan(a) && !is_nan(b) && key(a) < key(b)
+    }
+
+    /// [`super::max`]. A call of its own (a few instructions more than
+    /// inline, 1.8 KB less flash on the Cortex-M4F).
+    #[inline(never)]
+    pub fn max(a: f64, b: f64) -> f64 {
+        if is_nan(a) || lt(a, b) {
+            b
+        } else {
+            a
+        }
+    }
+
+    /// [`super::min`].
+    #[inline(never)]
+    pub fn min(a: f64, b: f64) -> f64 {
+        if is_nan(a) || lt(b, a) {
+            b
+        } else {
+            a
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,5 +308,81 @@ mod tests {
             let fd = (smooth_sign(x + h, 0.05) - smooth_sign(x - h, 0.05)) / (2.0 * h);
             assert_relative_eq!(smooth_sign_derivative(x, 0.05), fd, epsilon = 1e-6);
         }
+    }
+
+    /// Doubles that exercise every branch of [`soft`]: both zeros, both
+    /// infinities, NaNs of both signs and payloads, subnormals, neighbours.
+    fn awkward() -> Vec<f64> {
+        let mut v = vec![
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+            f64::from_bits(0x7ff0_0000_0000_0001),
+            f64::from_bits(0xfff8_0000_dead_beef),
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            f64::from_bits(1),
+            -f64::from_bits(1),
+            f64::MAX,
+            f64::MIN,
+            1.0,
+            -1.0,
+            1.0 + f64::EPSILON,
+            -1.0 - f64::EPSILON,
+            0.1,
+            -0.1,
+        ];
+        // and pseudo-random bit patterns (an LCG), NaNs among them
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        for _ in 0..400 {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            v.push(f64::from_bits(state));
+        }
+        v
+    }
+
+    #[test]
+    fn integer_comparisons_equal_the_hardware_ones() {
+        let v = awkward();
+        for &a in &v {
+            assert_eq!(soft::is_nan(a), a.is_nan(), "{a:e}");
+            for &b in &v {
+                assert_eq!(soft::lt(a, b), a < b, "{a:e} < {b:e}");
+                // the selections return one of their arguments: compare bits
+                let (m, n) = (soft::max(a, b), soft::min(a, b));
+                let (hm, hn) = (max(a, b), min(a, b));
+                if !(a.is_nan() && b.is_nan()) {
+                    assert_eq!(m.to_bits(), hm.to_bits(), "max({a:e}, {b:e})");
+                    assert_eq!(n.to_bits(), hn.to_bits(), "min({a:e}, {b:e})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn max_and_min_are_f64s_with_the_ties_fixed() {
+        // the values of f64::max and f64::min, NaN handling included
+        let v = awkward();
+        for &a in &v {
+            for &b in &v {
+                let (m, n) = (max(a, b), min(a, b));
+                if a == b {
+                    assert_eq!(m.to_bits(), a.to_bits(), "ties give the first");
+                    assert_eq!(n.to_bits(), a.to_bits(), "ties give the first");
+                } else if a.is_nan() && b.is_nan() {
+                    assert!(m.is_nan() && n.is_nan());
+                } else {
+                    assert_eq!(m.to_bits(), a.max(b).to_bits(), "max({a:e}, {b:e})");
+                    assert_eq!(n.to_bits(), a.min(b).to_bits(), "min({a:e}, {b:e})");
+                }
+            }
+        }
+        assert_eq!(max(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
+        assert_eq!(min(0.0, -0.0).to_bits(), 0);
     }
 }

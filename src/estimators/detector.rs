@@ -103,6 +103,7 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::error::{ensure, Result};
+use crate::math;
 use crate::models::wheel::{friction_terms, motor_torque};
 use crate::models::{Cause, Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
@@ -265,7 +266,7 @@ pub fn gaussian_tail(x: f64) -> f64 {
 /// in noise floors, `κ` per sample).
 pub fn false_alarm_bound(h: f64, kappa: f64) -> f64 {
     let phi = libm::exp(-0.5 * h * h) / libm::sqrt(2.0 * core::f64::consts::PI);
-    2.0 / kappa * (phi - h * gaussian_tail(h)).max(0.0)
+    2.0 / kappa * math::max(phi - h * gaussian_tail(h), 0.0)
 }
 
 /// The smallest `h ≥ 0` with [`false_alarm_bound`]`(h, κ) ≤ p` (bisection).
@@ -340,7 +341,7 @@ impl CauseFit {
         }
         let theta = self.phi_e / self.phi2;
         let margin = 3.0 * floor * libm::sqrt(self.var) / self.phi2;
-        libm::copysign((libm::fabs(theta) - margin).max(0.0), theta)
+        libm::copysign(math::max(libm::fabs(theta) - margin, 0.0), theta)
     }
     /// [`Self::theta_low`] shrunk further by the most the friction-model
     /// error can have moved the fit: the smallest size the data allow
@@ -350,7 +351,10 @@ impl CauseFit {
             return 0.0;
         }
         let low = self.theta_low(floor);
-        libm::copysign((libm::fabs(low) - self.phi_m / self.phi2).max(0.0), low)
+        libm::copysign(
+            math::max(libm::fabs(low) - self.phi_m / self.phi2, 0.0),
+            low,
+        )
     }
     /// Share of the residual this fit explains (`(Σφe)² / Σφ²`).
     fn explained(&self) -> f64 {
@@ -515,7 +519,7 @@ impl Calibration {
             self.within = (0..3).all(|i| {
                 libm::fabs(self.theta[i])
                     <= cfg.friction_allowance * nominal[i]
-                        + CALIBRATION_DOMAIN_SIGMAS * libm::sqrt(cov[(i, i)].max(0.0))
+                        + CALIBRATION_DOMAIN_SIGMAS * libm::sqrt(math::max(cov[(i, i)], 0.0))
             });
         }
     }
@@ -531,13 +535,13 @@ impl Calibration {
             // for the sign of an exact zero), a third fewer operations on
             // the common path
             let var = c[0] * a * a + c[3] * b * b + 2.0 * (c[1] * a * b);
-            return (a * self.theta[0] + b * self.theta[1], var.max(0.0));
+            return (a * self.theta[0] + b * self.theta[1], math::max(var, 0.0));
         }
         let var = c[0] * a * a
             + c[3] * b * b
             + c[5] * d * d
             + 2.0 * (c[1] * a * b + c[2] * a * d + c[4] * b * d);
-        (phi.dot(&self.theta), var.max(0.0))
+        (phi.dot(&self.theta), math::max(var, 0.0))
     }
 }
 
@@ -642,7 +646,7 @@ impl WheelDetector {
     pub fn sign_width(sign_eps: f64, speed_noise: f64) -> f64 {
         let s2 = 0.5 * speed_noise * speed_noise;
         let w2 = sign_eps * sign_eps - 0.5 * core::f64::consts::PI * s2;
-        libm::sqrt(w2.max(0.01 * sign_eps * sign_eps))
+        libm::sqrt(math::max(w2, 0.01 * sign_eps * sign_eps))
     }
 
     /// The noise floor `√2 Js √(σ_W² + σ_ω²)` of the integrated residual, N m s.
@@ -710,17 +714,17 @@ impl WheelDetector {
     /// over that time, as if the samples had been nominal, so a gap neither
     /// keeps old evidence fresh nor removes the relief later samples give.
     pub fn idle(&mut self, cfg: &DetectorConfig, seconds: f64) {
-        let nu = cfg.drift * self.floor * seconds.max(0.0);
-        self.up = (self.up - nu).max(0.0);
-        self.down = (self.down - nu).max(0.0);
-        self.statistic = self.up.max(self.down) / self.floor;
+        let nu = cfg.drift * self.floor * math::max(seconds, 0.0);
+        self.up = math::max(self.up - nu, 0.0);
+        self.down = math::max(self.down - nu, 0.0);
+        self.statistic = math::max(self.up, self.down) / self.floor;
     }
 
     /// The calibration's estimate of the friction-model error `[δb, δc,
     /// δd]` (N m s/rad, N m, N m) and its standard deviations.
     pub fn calibration(&self) -> ([f64; 3], [f64; 3]) {
         let c = &self.calibration;
-        let sd = |i: usize| libm::sqrt(c.cov[[0, 3, 5][i]].max(0.0));
+        let sd = |i: usize| libm::sqrt(math::max(c.cov[[0, 3, 5][i]], 0.0));
         ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
@@ -791,7 +795,7 @@ impl WheelDetector {
         if cfg.calibrates() {
             let terms = (tau_f, sign, stribeck);
             calibrated = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
-            (rise, fall) = (rise.max(calibrated.0), fall.max(calibrated.1));
+            (rise, fall) = (math::max(rise, calibrated.0), math::max(fall, calibrated.1));
         }
         // the residual and allowance the cause fits and their ruling-out
         // tests use (only while flagged: not evaluated on a nominal step):
@@ -806,9 +810,9 @@ impl WheelDetector {
                 (e, allowance)
             }
         };
-        self.up = (self.up + rise - nu).max(0.0);
-        self.down = (self.down + fall - nu).max(0.0);
-        self.statistic = self.up.max(self.down) / self.floor;
+        self.up = math::max(self.up + rise - nu, 0.0);
+        self.down = math::max(self.down + fall - nu, 0.0);
+        self.statistic = math::max(self.up, self.down) / self.floor;
         if cfg.report_estimate {
             self.update_estimate(cfg, u, e / dt + u);
         }
@@ -880,9 +884,9 @@ impl WheelDetector {
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
-            f.up = (f.up + predicted - 2.0 * allowance - nu).max(0.0);
-            f.down = (f.down - predicted - 2.0 * allowance - nu).max(0.0);
-            let mut out = f.up.max(f.down) >= bound;
+            f.up = math::max(f.up + predicted - 2.0 * allowance - nu, 0.0);
+            f.down = math::max(f.down - predicted - 2.0 * allowance - nu, 0.0);
+            let mut out = math::max(f.up, f.down) >= bound;
             // the residual test's fault: the smallest the data allow
             // whatever the friction-model error (which may have inflated the
             // fit), so with that error within its allowance now the
@@ -903,7 +907,7 @@ impl WheelDetector {
                     0.0
                 };
                 let step = libm::fabs(surely) - s * e - allowance - nu;
-                let g = (run + step).max(0.0);
+                let g = math::max(run + step, 0.0);
                 f.shortfall = s * g;
                 out |= g >= bound;
             }
@@ -977,7 +981,8 @@ impl WheelDetector {
             (f64::NEG_INFINITY, f64::NEG_INFINITY)
         };
         let away = CALIBRATION_REST * self.rest_width;
-        let quiet = !self.flagged && self.up.max(self.down) < 0.5 * self.threshold * self.floor;
+        let quiet =
+            !self.flagged && math::max(self.up, self.down) < 0.5 * self.threshold * self.floor;
         if quiet && libm::fabs(speed0) > away && libm::fabs(speed1) > away && speed0 * speed1 > 0.0
         {
             self.calibration.learn(cfg, p, -e, &phi, self.floor, dt);
@@ -998,8 +1003,8 @@ impl WheelDetector {
     /// falls below it within a few samples of the fault going away.
     fn cap(&mut self) {
         let cap = self.threshold * self.floor;
-        self.up = self.up.min(cap);
-        self.down = self.down.min(cap);
+        self.up = math::min(self.up, cap);
+        self.down = math::min(self.down, cap);
     }
 
     /// Each cause's fault signature per unit parameter over one sample,

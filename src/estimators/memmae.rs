@@ -41,6 +41,7 @@ use super::report::{
 };
 use super::screen::{Screen, ScreenConfig, ScreenCounts};
 use crate::error::{ensure, Error, Result};
+use crate::math;
 use crate::models::wheel::{commanded_current, friction_parts};
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
@@ -189,10 +190,10 @@ impl Default for Excitation {
 
 impl Excitation {
     fn add(&mut self, u: f64, w: f64) {
-        self.u_min = self.u_min.min(u);
-        self.u_max = self.u_max.max(u);
-        self.w_min = self.w_min.min(w);
-        self.w_max = self.w_max.max(w);
+        self.u_min = math::min(self.u_min, u);
+        self.u_max = math::max(self.u_max, u);
+        self.w_min = math::min(self.w_min, w);
+        self.w_max = math::max(self.w_max, w);
         self.w_abs += libm::fabs(w);
         self.count += 1.0;
     }
@@ -212,7 +213,7 @@ impl Excitation {
         let clear = 3.0 * speed_noise;
         let c_bias = self.w_min < -clear && self.w_max > clear;
         let range = self.w_max - self.w_min;
-        let b_other = range > (0.2 * self.w_abs / self.count).max(2.0 * clear);
+        let b_other = range > math::max(0.2 * self.w_abs / self.count, 2.0 * clear);
         let (k, b, c, bias) = (0, 1, 2, 3);
         let mut m = [[false; CAUSE_COUNT]; CAUSE_COUNT];
         let mut set = |x: usize, y: usize, v: bool| {
@@ -366,6 +367,8 @@ pub struct Memmae<const N: usize, const SS: usize, const OS: usize> {
     last_cmd: SVector<f64, N>,
     /// Per wheel, 2 s averages of `|u|` and `|W|` (for [`Self::model_std`]).
     excitation: [[f64; 2]; N],
+    /// Their weight per sample, `min(dt / EXCITATION_MEMORY_S, 1)`.
+    excitation_rate: f64,
     skipped: u64,
     steps: u64,
     report: Report,
@@ -412,6 +415,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             last_t: None,
             last_cmd: SVector::zeros(),
             excitation: [[0.0; 2]; N],
+            excitation_rate: math::min(cfg.dt / EXCITATION_MEMORY_S, 1.0),
             skipped: 0,
             steps: 0,
             report: Report::new(N),
@@ -652,7 +656,7 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
             self.bank_life_cycle(i, transition, &z);
         }
         if valid {
-            let a = (self.cfg.dt / EXCITATION_MEMORY_S).min(1.0);
+            let a = self.excitation_rate;
             for i in 0..N {
                 let (u, w) = (self.last_cmd[i], wheel_speed[i]);
                 let e = &mut self.excitation[i];

@@ -36,6 +36,7 @@
 use nalgebra::SVector;
 
 use crate::error::{ensure, Result};
+use crate::math;
 use crate::models::Spacecraft;
 
 /// A wheel speed beyond this multiple of the wheel's speed limit is out of range.
@@ -202,7 +203,7 @@ impl<const OS: usize> Screen<OS> {
         let stuck_after = self.cfg.stuck_samples;
         for c in 0..OS {
             let v = z[c];
-            if v.is_nan() {
+            if math::is_nan(v) {
                 // a dropout ends a run of repeats
                 self.last_raw[c] = (f64::NAN, 0);
                 continue;
