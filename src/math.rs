@@ -127,6 +127,57 @@ pub fn smooth_sign_derivative(x: f64, eps: f64) -> f64 {
     (1.0 - t * t) / eps
 }
 
+/// The smallest eigenvalue of the symmetric 3 × 3 `m`, from below: the
+/// largest shift `s` (bisected to the last bit) for which `m − s I` has a
+/// Cholesky factor. Setup code (the spacecraft's validation, the screen's
+/// acceleration bound) needs no more than this, and a Cholesky factor is
+/// small code where an eigenvalue solver is 3.9 KB of the Cortex-M4F's
+/// flash. The search starts from Gershgorin's bracket, `min_i (m_ii −
+/// Σ_j≠i |m_ij|) ≤ λ_min ≤ min_i m_ii`. NaN for a non-finite `m`.
+pub fn smallest_eigenvalue(m: &Matrix3<f64>) -> f64 {
+    if !m.iter().all(|v| v.is_finite()) {
+        return f64::NAN;
+    }
+    let row = |i: usize| {
+        m[(i, i)]
+            - (0..3)
+                .filter(|&j| j != i)
+                .map(|j| libm::fabs(m[(i, j)]))
+                .sum::<f64>()
+    };
+    let mut lo = min(min(row(0), row(1)), row(2));
+    let mut hi = min(min(m[(0, 0)], m[(1, 1)]), m[(2, 2)]);
+    let definite = |s: f64| (m - Matrix3::identity() * s).cholesky().is_some();
+    // Gershgorin's bound is one the factorization can miss by rounding:
+    // step it down until it factors
+    let mut step = f64::EPSILON * libm::fabs(lo) + f64::MIN_POSITIVE;
+    while !definite(lo) {
+        lo -= step;
+        step *= 2.0;
+        if !lo.is_finite() {
+            return f64::NAN;
+        }
+    }
+    while hi > lo {
+        let mid = lo + 0.5 * (hi - lo);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if definite(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// The largest eigenvalue of the symmetric 3 × 3 `m`, from above (see
+/// [`smallest_eigenvalue`]).
+pub fn largest_eigenvalue(m: &Matrix3<f64>) -> f64 {
+    -smallest_eigenvalue(&-m)
+}
+
 /// `a.max(b)` with one result on every target: `b` where `a < b` or `a` is
 /// NaN, else `a`. That is what `f64::max` gives on x86-64, ties included
 /// (`max(-0.0, 0.0)` is `-0.0`), but `f64::max` may return either zero of
@@ -384,5 +435,49 @@ mod tests {
         }
         assert_eq!(max(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
         assert_eq!(min(0.0, -0.0).to_bits(), 0);
+    }
+
+    #[test]
+    fn eigenvalue_bounds_equal_the_eigen_solvers_values() {
+        // random symmetric matrices (an LCG), definite and not, and the
+        // reference inertia's shapes: a diagonal, equal and near-equal moments
+        let mut state: u64 = 7;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64 - 0.5
+        };
+        let mut cases = vec![
+            Matrix3::from_diagonal(&Vector3::new(8.0, 12.0, 10.0)),
+            Matrix3::identity() * 3.0,
+            Matrix3::new(2.0, 1e-9, 0.0, 1e-9, 2.0, 0.0, 0.0, 0.0, 5.0),
+            Matrix3::from_diagonal(&Vector3::new(1e-5, 1e9, 1.0)),
+        ];
+        for k in 0..300 {
+            let a = Matrix3::from_fn(|_, _| uniform()) * 10f64.powi(k % 7 - 3);
+            cases.push(a + a.transpose());
+            cases.push(a * a.transpose() + Matrix3::identity() * 1e-3);
+        }
+        for m in &cases {
+            let eig = m.symmetric_eigenvalues();
+            let scale = m.abs().max();
+            let (lo, hi) = (smallest_eigenvalue(m), largest_eigenvalue(m));
+            assert!(
+                (lo - eig.min()).abs() <= 1e-13 * scale,
+                "{m} {lo} {}",
+                eig.min()
+            );
+            assert!(
+                (hi - eig.max()).abs() <= 1e-13 * scale,
+                "{m} {hi} {}",
+                eig.max()
+            );
+            // from below and above: m - lo I factors, m - hi I does not flip
+            assert!((m - Matrix3::identity() * lo).cholesky().is_some());
+            assert!((Matrix3::identity() * hi - m).cholesky().is_some());
+        }
+        assert!(smallest_eigenvalue(&Matrix3::from_element(f64::NAN)).is_nan());
+        assert!(smallest_eigenvalue(&Matrix3::from_element(f64::INFINITY)).is_nan());
     }
 }

@@ -157,7 +157,7 @@ impl<const OS: usize> Screen<OS> {
             p.max_torque() + p.coulomb + p.stribeck + p.viscous * p.max_speed
         };
         let total: f64 = (0..N).map(torque).sum();
-        let j_min = sc.inertia().symmetric_eigenvalues().min();
+        let j_min = math::smallest_eigenvalue(sc.inertia());
         let body_accel = ACCEL_MARGIN * total / j_min;
         let mut range = SVector::<f64, OS>::zeros();
         let mut accel = SVector::<f64, OS>::zeros();

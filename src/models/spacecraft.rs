@@ -7,6 +7,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use crate::error::{ensure, ensure_range, Error, Result};
+use crate::math;
 
 /// Parameters of one reaction wheel (the `[[wheels]]` table of the configuration docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -179,9 +180,9 @@ impl<const N: usize> Spacecraft<N> {
             0,
             "must be positive definite",
         )?;
-        let moments = inertia.symmetric_eigenvalues();
         ensure(
-            moments.min() >= 1e-5 && moments.max() <= 1e9,
+            math::smallest_eigenvalue(&inertia) >= 1e-5
+                && math::largest_eigenvalue(&inertia) <= 1e9,
             "spacecraft.inertia",
             0,
             "principal moments must be in [1e-5, 1e9] kg m^2",
@@ -204,10 +205,9 @@ impl<const N: usize> Spacecraft<N> {
             wheel_inertia += w.axis * w.axis.transpose() * w.inertia;
         }
         let aat = axes * axes.transpose();
-        let aat_inv = aat.try_inverse().filter(|_| {
-            let s = aat.symmetric_eigenvalues();
-            s.min() > 1e-9 * s.max()
-        });
+        let aat_inv = aat
+            .try_inverse()
+            .filter(|_| math::smallest_eigenvalue(&aat) > 1e-9 * math::largest_eigenvalue(&aat));
         let Some(aat_inv) = aat_inv else {
             return Err(Error::InvalidParameter {
                 name: "wheels.axis",
