@@ -196,6 +196,17 @@ pub fn max(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `max(x, 0.0)` (so `-0.0` stays `-0.0` and NaN gives `0.0`), inline
+/// integer tests where doubles are software.
+#[inline(always)]
+pub fn positive_part(x: f64) -> f64 {
+    if SOFT_DOUBLES {
+        soft::positive_part(x)
+    } else {
+        max(x, 0.0)
+    }
+}
+
 /// `a.min(b)` with one result on every target: `b` where `b < a` or `a` is
 /// NaN, else `a` (ties give `a`, as `f64::min` on x86-64; libm's `fmin`
 /// gives `b`). See [`max`].
@@ -257,14 +268,25 @@ pub mod soft {
         !is_nan(a) && !is_nan(b) && key(a) < key(b)
     }
 
-    /// [`super::max`]. A call of its own (a few instructions more than
-    /// inline, 1.8 KB less flash on the Cortex-M4F).
+    /// [`super::max`]. A call of its own: inline it is 1.8 KB more of
+    /// the Cortex-M4F's flash for 1 % fewer instructions per step.
     #[inline(never)]
     pub fn max(a: f64, b: f64) -> f64 {
         if is_nan(a) || lt(a, b) {
             b
         } else {
             a
+        }
+    }
+
+    /// [`super::positive_part`]: `0.0` for a NaN or a value below zero.
+    #[inline(always)]
+    pub fn positive_part(x: f64) -> f64 {
+        let b = x.to_bits();
+        if b & MAGNITUDE > INFINITY || (b >> 63 == 1 && b & MAGNITUDE != 0) {
+            0.0
+        } else {
+            x
         }
     }
 
@@ -406,6 +428,10 @@ mod tests {
                 assert_eq!(soft::lt(a, b), a < b, "{a:e} < {b:e}");
                 // the selections return one of their arguments: compare bits
                 let (m, n) = (soft::max(a, b), soft::min(a, b));
+                if b == 0.0 && b.is_sign_positive() {
+                    assert_eq!(soft::positive_part(a).to_bits(), max(a, b).to_bits());
+                    assert_eq!(positive_part(a).to_bits(), max(a, b).to_bits());
+                }
                 let (hm, hn) = (max(a, b), min(a, b));
                 if !(a.is_nan() && b.is_nan()) {
                     assert_eq!(m.to_bits(), hm.to_bits(), "max({a:e}, {b:e})");

@@ -266,7 +266,7 @@ pub fn gaussian_tail(x: f64) -> f64 {
 /// in noise floors, `κ` per sample).
 pub fn false_alarm_bound(h: f64, kappa: f64) -> f64 {
     let phi = libm::exp(-0.5 * h * h) / libm::sqrt(2.0 * core::f64::consts::PI);
-    2.0 / kappa * math::max(phi - h * gaussian_tail(h), 0.0)
+    2.0 / kappa * math::positive_part(phi - h * gaussian_tail(h))
 }
 
 /// The smallest `h ≥ 0` with [`false_alarm_bound`]`(h, κ) ≤ p` (bisection).
@@ -341,7 +341,7 @@ impl CauseFit {
         }
         let theta = self.phi_e / self.phi2;
         let margin = 3.0 * floor * libm::sqrt(self.var) / self.phi2;
-        libm::copysign(math::max(libm::fabs(theta) - margin, 0.0), theta)
+        libm::copysign(math::positive_part(libm::fabs(theta) - margin), theta)
     }
     /// [`Self::theta_low`] shrunk further by the most the friction-model
     /// error can have moved the fit: the smallest size the data allow
@@ -352,7 +352,7 @@ impl CauseFit {
         }
         let low = self.theta_low(floor);
         libm::copysign(
-            math::max(libm::fabs(low) - self.phi_m / self.phi2, 0.0),
+            math::positive_part(libm::fabs(low) - self.phi_m / self.phi2),
             low,
         )
     }
@@ -519,7 +519,7 @@ impl Calibration {
             self.within = (0..3).all(|i| {
                 libm::fabs(self.theta[i])
                     <= cfg.friction_allowance * nominal[i]
-                        + CALIBRATION_DOMAIN_SIGMAS * libm::sqrt(math::max(cov[(i, i)], 0.0))
+                        + CALIBRATION_DOMAIN_SIGMAS * libm::sqrt(math::positive_part(cov[(i, i)]))
             });
         }
     }
@@ -535,13 +535,16 @@ impl Calibration {
             // for the sign of an exact zero), a third fewer operations on
             // the common path
             let var = c[0] * a * a + c[3] * b * b + 2.0 * (c[1] * a * b);
-            return (a * self.theta[0] + b * self.theta[1], math::max(var, 0.0));
+            return (
+                a * self.theta[0] + b * self.theta[1],
+                math::positive_part(var),
+            );
         }
         let var = c[0] * a * a
             + c[3] * b * b
             + c[5] * d * d
             + 2.0 * (c[1] * a * b + c[2] * a * d + c[4] * b * d);
-        (phi.dot(&self.theta), math::max(var, 0.0))
+        (phi.dot(&self.theta), math::positive_part(var))
     }
 }
 
@@ -569,6 +572,8 @@ pub fn cause_domain(c: Cause, p: &WheelParams, eps: f64) -> (f64, f64) {
 pub struct WheelDetector {
     /// Noise floor `σ_D`, N m s.
     floor: f64,
+    /// `1 / σ_D` (a multiplication per sample instead of a division).
+    inv_floor: f64,
     /// Threshold `h`, noise floors.
     threshold: f64,
     speed_noise: f64,
@@ -576,6 +581,8 @@ pub struct WheelDetector {
     sign_width: f64,
     /// Speed below which the wheel counts as near rest, rad/s.
     rest_width: f64,
+    /// `0.5 / rest_width`: the near-rest sign of a sample's mean speed.
+    half_inv_rest_width: f64,
     up: f64,
     down: f64,
     statistic: f64,
@@ -615,12 +622,15 @@ impl WheelDetector {
             0,
             "must give a positive noise floor",
         )?;
+        let rest_width = sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2;
         Ok(Self {
             floor,
+            inv_floor: 1.0 / floor,
             threshold: cfg.threshold(dt),
             speed_noise,
             sign_width: Self::sign_width(sign_eps, speed_noise),
-            rest_width: sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2,
+            rest_width,
+            half_inv_rest_width: 0.5 / rest_width,
             up: 0.0,
             down: 0.0,
             statistic: 0.0,
@@ -714,17 +724,17 @@ impl WheelDetector {
     /// over that time, as if the samples had been nominal, so a gap neither
     /// keeps old evidence fresh nor removes the relief later samples give.
     pub fn idle(&mut self, cfg: &DetectorConfig, seconds: f64) {
-        let nu = cfg.drift * self.floor * math::max(seconds, 0.0);
-        self.up = math::max(self.up - nu, 0.0);
-        self.down = math::max(self.down - nu, 0.0);
-        self.statistic = math::max(self.up, self.down) / self.floor;
+        let nu = cfg.drift * self.floor * math::positive_part(seconds);
+        self.up = math::positive_part(self.up - nu);
+        self.down = math::positive_part(self.down - nu);
+        self.statistic = math::max(self.up, self.down) * self.inv_floor;
     }
 
     /// The calibration's estimate of the friction-model error `[δb, δc,
     /// δd]` (N m s/rad, N m, N m) and its standard deviations.
     pub fn calibration(&self) -> ([f64; 3], [f64; 3]) {
         let c = &self.calibration;
-        let sd = |i: usize| libm::sqrt(math::max(c.cov[[0, 3, 5][i]], 0.0));
+        let sd = |i: usize| libm::sqrt(math::positive_part(c.cov[[0, 3, 5][i]]));
         ([c.theta[0], c.theta[1], c.theta[2]], [sd(0), sd(1), sd(2)])
     }
 
@@ -810,9 +820,9 @@ impl WheelDetector {
                 (e, allowance)
             }
         };
-        self.up = math::max(self.up + rise - nu, 0.0);
-        self.down = math::max(self.down + fall - nu, 0.0);
-        self.statistic = math::max(self.up, self.down) / self.floor;
+        self.up = math::positive_part(self.up + rise - nu);
+        self.down = math::positive_part(self.down + fall - nu);
+        self.statistic = math::max(self.up, self.down) * self.inv_floor;
         if cfg.report_estimate {
             self.update_estimate(cfg, u, e / dt + u);
         }
@@ -884,8 +894,8 @@ impl WheelDetector {
                 continue;
             }
             let predicted = f.theta_low(self.floor) * basis[k];
-            f.up = math::max(f.up + predicted - 2.0 * allowance - nu, 0.0);
-            f.down = math::max(f.down - predicted - 2.0 * allowance - nu, 0.0);
+            f.up = math::positive_part(f.up + predicted - 2.0 * allowance - nu);
+            f.down = math::positive_part(f.down - predicted - 2.0 * allowance - nu);
             let mut out = math::max(f.up, f.down) >= bound;
             // the residual test's fault: the smallest the data allow
             // whatever the friction-model error (which may have inflated the
@@ -907,7 +917,7 @@ impl WheelDetector {
                     0.0
                 };
                 let step = libm::fabs(surely) - s * e - allowance - nu;
-                let g = math::max(run + step, 0.0);
+                let g = math::positive_part(run + step);
                 f.shortfall = s * g;
                 out |= g >= bound;
             }
@@ -1048,7 +1058,7 @@ impl WheelDetector {
         let eps_f = cfg.friction_allowance;
         let mut m = eps_f * libm::fabs(tau_f) + cfg.torque_allowance;
         if self.near_rest(speed0, speed1, sign) {
-            let wide = libm::tanh(0.5 * (speed0 + speed1) / self.rest_width);
+            let wide = libm::tanh((speed0 + speed1) * self.half_inv_rest_width);
             let near_rest = SIGN_BIAS + SIGN_SPREAD * (1.0 - wide * wide);
             m += (1.0 + eps_f) * (p.coulomb + p.stribeck) * near_rest;
         }
