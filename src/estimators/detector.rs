@@ -104,7 +104,6 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::error::{ensure, Result};
 use crate::math;
-use crate::models::wheel::{friction_terms, motor_torque};
 use crate::models::{Cause, Spacecraft, WheelHealth, WheelParams, CAUSE_COUNT};
 
 use super::report::CauseSet;
@@ -577,8 +576,9 @@ pub struct WheelDetector {
     /// Threshold `h`, noise floors.
     threshold: f64,
     speed_noise: f64,
-    /// Width of the smooth sign the residual uses, rad/s (sharpened).
-    sign_width: f64,
+    /// `1 / W_eps` of the smooth sign the residual uses (sharpened:
+    /// [`Self::sign_width`]), s/rad.
+    inv_sign_width: f64,
     /// Speed below which the wheel counts as near rest, rad/s.
     rest_width: f64,
     /// `0.5 / rest_width`: the near-rest sign of a sample's mean speed.
@@ -623,12 +623,13 @@ impl WheelDetector {
             "must give a positive noise floor",
         )?;
         let rest_width = sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2;
+        let sign_width = Self::sign_width(sign_eps, speed_noise);
         Ok(Self {
             floor,
             inv_floor: 1.0 / floor,
             threshold: cfg.threshold(dt),
             speed_noise,
-            sign_width: Self::sign_width(sign_eps, speed_noise),
+            inv_sign_width: 1.0 / sign_width,
             rest_width,
             half_inv_rest_width: 0.5 / rest_width,
             up: 0.0,
@@ -792,11 +793,11 @@ impl WheelDetector {
             self.idle(cfg, dt);
             return Ok(Transition::None);
         };
-        let p = &sc.wheels()[i];
-        let eps = self.sign_width;
+        let law = sc.law(i).with_inv_sign_eps(self.inv_sign_width);
+        let p = law.params();
         let mid = 0.5 * (speed + speed0);
-        let (tau_f, sign, stribeck) = friction_terms(p, p.viscous, p.coulomb, mid, eps);
-        let u = motor_torque(p, &WheelHealth::nominal(p), cmd_prev, speed0);
+        let (tau_f, sign, stribeck) = law.friction_terms(p.viscous, p.coulomb, mid);
+        let u = law.motor_torque(&WheelHealth::nominal(p), cmd_prev, speed0);
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
         let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
@@ -1217,7 +1218,8 @@ mod tests {
         }
         let ([db, dc, _], [sb, sc_, _]) = det.calibration();
         let w = run.last().unwrap().0;
-        let (f, s, _) = friction_terms(&p, p.viscous, p.coulomb, w, det.sign_width);
+        let width = WheelDetector::sign_width(0.05, 0.05);
+        let (f, s, _) = crate::models::wheel::friction_terms(&p, p.viscous, p.coulomb, w, width);
         let learned = db * w + dc * s;
         let truth = -0.35 * f;
         assert!(

@@ -42,7 +42,6 @@ use super::report::{
 use super::screen::{Screen, ScreenConfig, ScreenCounts};
 use crate::error::{ensure, Error, Result};
 use crate::math;
-use crate::models::wheel::{commanded_current, friction_parts};
 use crate::models::{Cause, Spacecraft, WheelHealth, CAUSE_COUNT};
 
 /// MEMMAE tuning.
@@ -529,10 +528,11 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
         let Hypothesis::Cause { wheel, cause } = hyp else {
             return 0.0;
         };
-        let p = &self.sc.wheels()[wheel];
+        let law = self.sc.law(wheel);
+        let p = law.params();
         let [u, w] = self.excitation[wheel];
-        let (tau_f, _, sign) = friction_parts(p, p.viscous, p.coulomb, w, self.sc.sign_eps());
-        let slope = libm::fabs(cause.torque_derivative(p, u, w, sign));
+        let (tau_f, _, sign) = law.friction_parts(p.viscous, p.coulomb, w);
+        let slope = libm::fabs(cause.torque_derivative(&law, u, w, sign));
         let err = self.cfg.detector.friction_allowance * libm::fabs(tau_f);
         if err == 0.0 {
             0.0
@@ -663,8 +663,9 @@ impl<const N: usize, const SS: usize, const OS: usize> Memmae<N, SS, OS> {
                 e[0] += a * (libm::fabs(u) - e[0]);
                 e[1] += a * (libm::fabs(w) - e[1]);
                 if self.running[i] {
-                    let p = &self.sc.wheels()[i];
-                    self.episode[i].add(p.motor_constant * commanded_current(p, u), w);
+                    let law = self.sc.law(i);
+                    let torque = law.params().motor_constant * law.commanded_current(u);
+                    self.episode[i].add(torque, w);
                 }
             }
         }

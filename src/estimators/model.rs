@@ -31,8 +31,6 @@ use super::lanes;
 use super::real::{self, real, wide, Real};
 use super::Cause;
 use crate::math::skew;
-#[cfg(not(feature = "f32-filters"))]
-use crate::models::wheel::{friction_parts, friction_terms, motor_torque};
 use crate::models::{Spacecraft, WheelHealth};
 
 /// What one filter of a bank assumes.
@@ -148,8 +146,6 @@ impl<const N: usize> FilterModel<'_, N> {
         derivatives: bool,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
         let sc = self.sc;
-        #[cfg(not(feature = "f32-filters"))]
-        let eps = sc.sign_eps();
         let target = self.hypothesis.wheel();
         let mut tau = SVector::<Real, N>::zeros();
         let mut d_speed = SVector::<Real, N>::zeros();
@@ -173,15 +169,17 @@ impl<const N: usize> FilterModel<'_, N> {
                 }
             }
             #[cfg(not(feature = "f32-filters"))]
+            let law = sc.law(i);
+            #[cfg(not(feature = "f32-filters"))]
             let (f, df, sign) = if derivatives {
-                friction_parts(p, h.viscous, h.coulomb, w, eps)
+                law.friction_parts(h.viscous, h.coulomb, w)
             } else {
-                (friction_terms(p, h.viscous, h.coulomb, w, eps).0, 0.0, 0.0)
+                (law.friction_terms(h.viscous, h.coulomb, w).0, 0.0, 0.0)
             };
             #[cfg(not(feature = "f32-filters"))]
-            let motor = motor_torque(p, &h, u[i], w);
+            let motor = law.motor_torque(&h, u[i], w);
             #[cfg(not(feature = "f32-filters"))]
-            let d_cause = |c: Cause| c.torque_derivative(p, u[i], w, sign);
+            let d_cause = |c: Cause| c.torque_derivative(&law, u[i], w, sign);
             // in single precision the wheel law is evaluated in f32 too
             // (tanhf, expf): in f64 it was most of a flagged step's cost
             #[cfg(feature = "f32-filters")]

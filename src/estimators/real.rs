@@ -263,7 +263,13 @@ mod wheel_f32 {
                         "motor at {u}, {w}"
                     );
                     for cause in crate::models::Cause::ALL {
-                        let d = cause.torque_derivative(&p, u, w, s);
+                        let inv = law::Reciprocals::new(&p);
+                        let d = cause.torque_derivative(
+                            &law::WheelLaw::new(&p, &inv, 1.0 / eps),
+                            u,
+                            w,
+                            s,
+                        );
                         let e = super::torque_derivative(cause, c, u as f32, w as f32, t);
                         assert!(
                             (d - f64::from(e)).abs() < 1e-6 * (1.0 + d.abs()),

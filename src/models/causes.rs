@@ -17,7 +17,7 @@
 
 use super::faults::WheelHealth;
 use super::spacecraft::WheelParams;
-use super::wheel::commanded_current;
+use super::wheel::WheelLaw;
 
 /// A diagnosis cause: the parameter that changed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -166,9 +166,9 @@ impl Cause {
 
     /// `∂τ/∂θ` of the wheel's net torque for command `u`, speed `w` and the
     /// smooth sign `sign = s(w)` of the friction law.
-    pub fn torque_derivative(self, p: &WheelParams, u: f64, w: f64, sign: f64) -> f64 {
+    pub fn torque_derivative(self, law: &WheelLaw<'_>, u: f64, w: f64, sign: f64) -> f64 {
         match self {
-            Cause::MotorConstant => p.motor_constant * commanded_current(p, u),
+            Cause::MotorConstant => law.params().motor_constant * law.commanded_current(u),
             Cause::Viscous => -w,
             Cause::Coulomb => -sign,
             Cause::Bias => 1.0,
@@ -204,7 +204,9 @@ mod tests {
             let d = 1e-7;
             let fd = (tau(theta + d) - tau(theta - d)) / (2.0 * d);
             let sign = crate::math::smooth_sign(w, eps);
-            let an = c.torque_derivative(&p, u, w, sign);
+            let inv = super::super::wheel::Reciprocals::new(&p);
+            let law = WheelLaw::new(&p, &inv, 1.0 / eps);
+            let an = c.torque_derivative(&law, u, w, sign);
             assert!((fd - an).abs() < 1e-6, "{c:?}: {fd} vs {an}");
         }
     }

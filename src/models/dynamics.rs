@@ -13,7 +13,6 @@ use nalgebra::{SVector, Vector3};
 
 use super::faults::WheelHealth;
 use super::spacecraft::Spacecraft;
-use super::wheel::net_torque;
 use crate::math::{omega_matrix, Quat};
 
 /// Plant state: attitude, body rate and wheel speeds.
@@ -73,15 +72,7 @@ pub fn wheel_torques<const N: usize>(
     cmd: &SVector<f64, N>,
     health: &[WheelHealth; N],
 ) -> SVector<f64, N> {
-    SVector::from_fn(|i, _| {
-        net_torque(
-            &sc.wheels()[i],
-            &health[i],
-            cmd[i],
-            wheel_speed[i],
-            sc.sign_eps(),
-        )
-    })
+    SVector::from_fn(|i, _| sc.law(i).net_torque(&health[i], cmd[i], wheel_speed[i]))
 }
 
 /// Full plant derivative.

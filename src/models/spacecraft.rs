@@ -6,6 +6,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
+use super::wheel::{Reciprocals, WheelLaw};
 use crate::error::{ensure, ensure_range, Error, Result};
 use crate::math;
 
@@ -142,6 +143,9 @@ pub struct Spacecraft<const N: usize> {
     inertia: Matrix3<f64>,
     wheels: [WheelParams; N],
     sign_eps: f64,
+    /// The wheel law's reciprocals, per wheel, and `1 / sign_eps`.
+    reciprocals: [Reciprocals; N],
+    inv_sign_eps: f64,
     axes: SMatrix<f64, 3, N>,
     body_inertia_inv: Matrix3<f64>,
     /// `J_b⁻¹ a_i`, one column per wheel (what a wheel's torque does to the
@@ -237,8 +241,10 @@ impl<const N: usize> Spacecraft<N> {
                 body_inertia_inv * axes.column(c)
             })),
             inertia,
+            reciprocals: wheels.map(|w| Reciprocals::new(&w)),
             wheels,
             sign_eps,
+            inv_sign_eps: 1.0 / sign_eps,
             axes,
             body_inertia_inv,
             distribution: axes.transpose() * aat_inv,
@@ -262,6 +268,11 @@ impl<const N: usize> Spacecraft<N> {
     /// Smooth-sign width `W_eps`, rad/s.
     pub fn sign_eps(&self) -> f64 {
         self.sign_eps
+    }
+    /// Wheel `i`'s (0-based) friction and motor law, its divisions done
+    /// once here.
+    pub fn law(&self, i: usize) -> WheelLaw<'_> {
+        WheelLaw::new(&self.wheels[i], &self.reciprocals[i], self.inv_sign_eps)
     }
     /// Spin-axis matrix `A` (3 × N).
     pub fn axes(&self) -> &SMatrix<f64, 3, N> {

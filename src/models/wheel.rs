@@ -6,13 +6,126 @@
 
 use super::faults::WheelHealth;
 use super::spacecraft::WheelParams;
-use crate::math::smooth_sign;
 
 /// `(W / ws)²` beyond which the Stribeck term is taken as zero.
 pub const STRIBECK_CUTOFF: f64 = 40.0;
 
-/// Friction torque (paper eq. 5), its derivative with respect to the
-/// speed, and the smooth sign `s(W)`, sharing one `tanh` and one `exp`.
+/// A wheel's law with its divisions done once: the friction and motor
+/// torques multiply by `1 / W_eps`, `1 / ws`, `1 / ws²` and `1 / K`
+/// instead of dividing (on the Cortex-M4F a software division costs three
+/// multiplications; the plant, the detector and the filters evaluate the
+/// law every sample). [`Spacecraft::law`](super::Spacecraft::law) holds
+/// the reciprocals; the free functions of this module build the law on
+/// the spot and give the same numbers bit for bit.
+#[derive(Debug, Clone, Copy)]
+pub struct WheelLaw<'a> {
+    p: &'a WheelParams,
+    inv: &'a Reciprocals,
+    inv_sign_eps: f64,
+}
+
+/// A wheel's `[1 / ws, 1 / ws², 1 / K]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reciprocals([f64; 3]);
+
+impl Reciprocals {
+    /// The reciprocals of wheel `p`'s parameters.
+    pub fn new(p: &WheelParams) -> Self {
+        let ws = p.stribeck_speed;
+        Self([1.0 / ws, 1.0 / (ws * ws), 1.0 / p.motor_constant])
+    }
+}
+
+impl<'a> WheelLaw<'a> {
+    /// Wheel `p`'s law with its reciprocals `inv` ([`Reciprocals::new`]
+    /// of `p`) and the smooth sign's `1 / W_eps`.
+    pub fn new(p: &'a WheelParams, inv: &'a Reciprocals, inv_sign_eps: f64) -> Self {
+        Self {
+            p,
+            inv,
+            inv_sign_eps,
+        }
+    }
+
+    /// The same law with another smooth-sign width (the detector's
+    /// sharpened one), given as `1 / W_eps`.
+    pub fn with_inv_sign_eps(self, inv_sign_eps: f64) -> Self {
+        Self {
+            inv_sign_eps,
+            ..self
+        }
+    }
+
+    /// The wheel's parameters.
+    pub fn params(&self) -> &'a WheelParams {
+        self.p
+    }
+
+    /// Friction torque (paper eq. 5), its derivative with respect to the
+    /// speed, and the smooth sign `s(W)`, sharing one `tanh` and one `exp`.
+    pub fn friction_parts(&self, viscous: f64, coulomb: f64, speed: f64) -> (f64, f64, f64) {
+        let (f, s, stribeck) = self.friction_terms(viscous, coulomb, speed);
+        let ds = (1.0 - s * s) * self.inv_sign_eps;
+        let df =
+            viscous + ds * (coulomb + stribeck) + s * stribeck * (-2.0 * speed * self.inv.0[1]);
+        (f, df, s)
+    }
+
+    /// Friction torque, the smooth sign `s(W) = tanh(W / W_eps)` and the
+    /// Stribeck excess `d exp(-(W/ws)^2)` it used, without the derivative
+    /// (what [`Self::friction_parts`] adds): the same numbers, fewer
+    /// operations where the derivative is not needed (the detector's
+    /// residual and calibration).
+    #[inline]
+    pub fn friction_terms(&self, viscous: f64, coulomb: f64, speed: f64) -> (f64, f64, f64) {
+        let s = libm::tanh(speed * self.inv_sign_eps);
+        let x = speed * self.inv.0[0];
+        // beyond 6.3 Stribeck speeds the term is below exp(-40) = 4e-18 of the
+        // static excess: zero, without the exp
+        let stribeck = if x * x > STRIBECK_CUTOFF {
+            0.0
+        } else {
+            self.p.stribeck * libm::exp(-x * x)
+        };
+        (viscous * speed + s * (coulomb + stribeck), s, stribeck)
+    }
+
+    /// Current the driver commands for a torque command, after the current
+    /// limit, A.
+    pub fn commanded_current(&self, torque_cmd: f64) -> f64 {
+        let i_max = self.p.max_current;
+        (torque_cmd * self.inv.0[2]).clamp(-i_max, i_max)
+    }
+
+    /// Motor torque delivered for a torque command, N m, with the wheel's
+    /// health (dead, gain, bias faults) and the speed limit: at `|W| >=
+    /// W_max` the motor gives no torque that would spin the wheel further.
+    pub fn motor_torque(&self, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
+        if h.dead {
+            return 0.0;
+        }
+        let p = self.p;
+        let tau = h.motor_scale * p.motor_constant * self.commanded_current(torque_cmd) + h.bias;
+        if libm::fabs(speed) >= p.max_speed && tau * speed > 0.0 {
+            0.0
+        } else {
+            tau
+        }
+    }
+
+    /// Net torque on the wheel rotor, `tau_m - tau_f`, N m.
+    pub fn net_torque(&self, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
+        self.motor_torque(h, torque_cmd, speed) - self.friction_terms(h.viscous, h.coulomb, speed).0
+    }
+}
+
+/// Runs `f` on wheel `p`'s law with smooth-sign width `sign_eps`.
+fn with_law<T>(p: &WheelParams, sign_eps: f64, f: impl FnOnce(&WheelLaw<'_>) -> T) -> T {
+    let inv = Reciprocals::new(p);
+    f(&WheelLaw::new(p, &inv, 1.0 / sign_eps))
+}
+
+/// [`WheelLaw::friction_parts`] of wheel `p` with smooth-sign width `sign_eps`.
 pub fn friction_parts(
     p: &WheelParams,
     viscous: f64,
@@ -20,19 +133,12 @@ pub fn friction_parts(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
-    let (f, s, stribeck) = friction_terms(p, viscous, coulomb, speed, sign_eps);
-    let ds = (1.0 - s * s) / sign_eps;
-    let df = viscous
-        + ds * (coulomb + stribeck)
-        + s * stribeck * (-2.0 * speed / (p.stribeck_speed * p.stribeck_speed));
-    (f, df, s)
+    with_law(p, sign_eps, |law| {
+        law.friction_parts(viscous, coulomb, speed)
+    })
 }
 
-/// Friction torque, the smooth sign `s(W)` and the Stribeck excess
-/// `d exp(-(W/ws)^2)` it used, without the derivative (what
-/// [`friction_parts`] adds): the same numbers, fewer operations where the
-/// derivative is not needed (the detector's residual and calibration).
-#[inline]
+/// [`WheelLaw::friction_terms`] of wheel `p` with smooth-sign width `sign_eps`.
 pub fn friction_terms(
     p: &WheelParams,
     viscous: f64,
@@ -40,16 +146,9 @@ pub fn friction_terms(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
-    let s = smooth_sign(speed, sign_eps);
-    let x = speed / p.stribeck_speed;
-    // beyond 6.3 Stribeck speeds the term is below exp(-40) = 4e-18 of the
-    // static excess: zero, without the exp
-    let stribeck = if x * x > STRIBECK_CUTOFF {
-        0.0
-    } else {
-        p.stribeck * libm::exp(-x * x)
-    };
-    (viscous * speed + s * (coulomb + stribeck), s, stribeck)
+    with_law(p, sign_eps, |law| {
+        law.friction_terms(viscous, coulomb, speed)
+    })
 }
 
 /// Friction torque opposing the wheel's rotation, N m (paper eq. 5).
@@ -74,27 +173,17 @@ pub fn friction_torque_derivative(
     friction_parts(p, viscous, coulomb, speed, sign_eps).1
 }
 
-/// Current the driver commands for a torque command, after the current limit, A.
+/// [`WheelLaw::commanded_current`] of wheel `p`.
 pub fn commanded_current(p: &WheelParams, torque_cmd: f64) -> f64 {
-    (torque_cmd / p.motor_constant).clamp(-p.max_current, p.max_current)
+    with_law(p, 1.0, |law| law.commanded_current(torque_cmd))
 }
 
-/// Motor torque delivered for a torque command, N m, with the wheel's health
-/// (dead, gain, bias faults) and the speed limit: at `|W| >= W_max` the motor
-/// gives no torque that would spin the wheel further.
+/// [`WheelLaw::motor_torque`] of wheel `p`.
 pub fn motor_torque(p: &WheelParams, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
-    if h.dead {
-        return 0.0;
-    }
-    let tau = h.motor_scale * p.motor_constant * commanded_current(p, torque_cmd) + h.bias;
-    if libm::fabs(speed) >= p.max_speed && tau * speed > 0.0 {
-        0.0
-    } else {
-        tau
-    }
+    with_law(p, 1.0, |law| law.motor_torque(h, torque_cmd, speed))
 }
 
-/// Net torque on the wheel rotor, `tau_m - tau_f`, N m.
+/// [`WheelLaw::net_torque`] of wheel `p` with smooth-sign width `sign_eps`.
 pub fn net_torque(
     p: &WheelParams,
     h: &WheelHealth,
@@ -102,8 +191,7 @@ pub fn net_torque(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    motor_torque(p, h, torque_cmd, speed)
-        - friction_torque(p, h.viscous, h.coulomb, speed, sign_eps)
+    with_law(p, sign_eps, |law| law.net_torque(h, torque_cmd, speed))
 }
 
 #[cfg(test)]
@@ -148,5 +236,49 @@ mod tests {
         assert_eq!(motor_torque(&p, &h, -0.05, 0.0), -0.05);
         assert_eq!(motor_torque(&p, &h, 0.05, p.max_speed), 0.0);
         assert_eq!(motor_torque(&p, &h, -0.05, p.max_speed), -0.05);
+    }
+
+    #[test]
+    fn the_law_multiplies_by_reciprocals_and_agrees_with_dividing() {
+        // the law's numbers against eq. 5 written with divisions, to a few
+        // rounding errors
+        let p = WheelParams::reference(Vector3::x());
+        let (b, c, eps) = (4e-4, 3e-3, 0.05);
+        let inv = Reciprocals::new(&p);
+        let law = WheelLaw::new(&p, &inv, 1.0 / eps);
+        for &w in &[
+            -400.0, -30.0, -4.0, -0.3, -0.02, 0.0, 0.01, 2.0, 9.0, 31.0, 600.0,
+        ] {
+            let s = (w / eps).tanh();
+            let x = w / p.stribeck_speed;
+            let st = if x * x > STRIBECK_CUTOFF {
+                0.0
+            } else {
+                p.stribeck * (-x * x).exp()
+            };
+            let f = b * w + s * (c + st);
+            let df = b
+                + (1.0 - s * s) / eps * (c + st)
+                + s * st * (-2.0 * w / (p.stribeck_speed * p.stribeck_speed));
+            let (lf, ldf, ls) = law.friction_parts(b, c, w);
+            let scale = c + p.stribeck + b * w.abs();
+            assert!((lf - f).abs() <= 1e-15 * scale, "friction at {w}");
+            assert!(
+                (ldf - df).abs() <= 1e-14 * (df.abs() + scale / eps),
+                "slope at {w}"
+            );
+            assert!((ls - s).abs() <= 1e-15, "sign at {w}");
+            // the free functions are this law, bit for bit
+            let (ff, fdf, fs) = friction_parts(&p, b, c, w, eps);
+            assert_eq!(
+                [ff, fdf, fs].map(f64::to_bits),
+                [lf, ldf, ls].map(f64::to_bits)
+            );
+            for &u in &[-1.0, -0.05, 0.0, 0.03, 0.3] {
+                let i = (u / p.motor_constant).clamp(-p.max_current, p.max_current);
+                let di = law.commanded_current(u) - i;
+                assert!(di.abs() <= 1e-15 * p.max_current, "current at {u}");
+            }
+        }
     }
 }

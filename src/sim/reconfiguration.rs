@@ -31,7 +31,6 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::controller::saturation_scale;
 use crate::estimators::{Decision, Report, WheelState};
-use crate::models::wheel::friction_torque;
 use crate::models::{Cause, Spacecraft};
 
 /// A `K` ratio below this is a dead motor: the wheel is taken out.
@@ -234,9 +233,8 @@ impl<const N: usize> Reconfiguration<N> {
                         Cause::Viscous => (value, p.coulomb),
                         _ => (p.viscous, value),
                     };
-                    let eps = sc.sign_eps();
-                    friction_torque(p, b, c, w, eps)
-                        - friction_torque(p, p.viscous, p.coulomb, w, eps)
+                    let law = sc.law(i);
+                    law.friction_terms(b, c, w).0 - law.friction_terms(p.viscous, p.coulomb, w).0
                 }
                 WheelAction::Bias(b) => -b,
                 WheelAction::Excluded => probe.map_or(0.0, |p| p[i]) - cmd[i],
@@ -482,8 +480,8 @@ mod tests {
         let tau = Vector3::zeros();
         let cmd = r.command(&sc, &tau, &speeds);
         let eps = sc.sign_eps();
-        let extra = friction_torque(&p, 4e-4, p.coulomb, 100.0, eps)
-            - friction_torque(&p, p.viscous, p.coulomb, 100.0, eps);
+        let extra = crate::models::wheel::friction_torque(&p, 4e-4, p.coulomb, 100.0, eps)
+            - crate::models::wheel::friction_torque(&p, p.viscous, p.coulomb, 100.0, eps);
         assert!((cmd[0] - extra).abs() < 1e-15 && (extra - (4e-4 - 4e-6) * 100.0).abs() < 1e-12);
         assert_eq!(cmd[1], -0.01);
         assert_eq!(cmd[2], 0.0);
