@@ -138,8 +138,7 @@ pub struct DetectorConfig {
     /// besides by the predicted fault alone.
     pub rule_out_on_residual: bool,
     /// Whether the reported `κ`, `β` estimate is computed (the test does
-    /// not use it; off, reports carry NaN and a nominal step costs a sixth
-    /// less on a processor without a double-precision FPU).
+    /// not use it; off, reports carry NaN).
     pub report_estimate: bool,
     /// Memory of the on-board friction calibration, s (0: off).
     pub calibration_memory: f64,
@@ -595,9 +594,12 @@ pub struct WheelDetector {
     fits: [CauseFit; CAUSE_COUNT],
     /// The causes ruled out since the fault last showed.
     ruled_out: CauseSet,
-    /// Information form of the reported `[κ, β]` estimate.
-    info: [f64; 3],
-    moment: Vector2<f64>,
+    /// The reported `[κ, β]`'s exponentially weighted moments, in single
+    /// precision ([`Self::estimate`]): the weight, the means of `u` and
+    /// `y`, the centred `Σ w (u − ū)²` and `Σ w (u − ū)(y − ȳ)`.
+    moments: [f32; 5],
+    /// The forgetting factor of those moments.
+    estimate_forgetting: f32,
     prev: Option<(f64, f64)>,
     /// The friction calibration.
     calibration: Calibration,
@@ -642,8 +644,8 @@ impl WheelDetector {
             hold_after: libm::ceil(HOLD_AFTER_S / dt) as u32,
             fits: [CauseFit::default(); CAUSE_COUNT],
             ruled_out: CauseSet::default(),
-            info: [0.0; 3],
-            moment: Vector2::zeros(),
+            moments: [0.0; 5],
+            estimate_forgetting: cfg.forgetting_factor as f32,
             prev: None,
             calibration: Calibration::new(cfg, p, dt),
         })
@@ -699,18 +701,32 @@ impl WheelDetector {
     }
 
     /// The reported `[κ, β]`: exponentially weighted least squares of the
-    /// measured net torque plus nominal friction on `[u, 1]`, pulled toward
-    /// `[1, 0]` by a small prior (stabilized forgetting).
+    /// measured net torque plus nominal friction `y` on `[u, 1]` (`u` the
+    /// command), pulled toward `[1, 0]` by a small prior `p` added to the
+    /// information matrix and to `Σ u y` (stabilized forgetting). From the
+    /// centred moments (weight `W`, means `ū`, `ȳ`, `S_uu`, `S_uy`) the
+    /// normal equations' solution is, exactly,
+    ///
+    /// ```text
+    /// D = (W + p)(S_uu + p) + p W ū²
+    /// κ = ((W + p)(S_uy + p) + p W ū ȳ) / D
+    /// β = W (ȳ (S_uu + p) − ū (S_uy + p)) / D
+    /// ```
+    ///
+    /// It is a report, read by plots and nothing else, so it is kept in
+    /// single precision: on a processor whose FPU is single precision (the
+    /// Cortex-M4F) it costs hardware operations instead of software `f64`
+    /// ones (about 6,000 instructions a triad step). The centred moments
+    /// keep `f32`'s seven digits where the raw sums `Σ u²`, `Σ u` of the
+    /// information form would cancel.
     pub fn estimate(&self) -> Vector2<f64> {
-        const PRIOR: f64 = 1e-6;
-        let [a, b, c] = self.info;
-        let (a, c) = (a + PRIOR, c + PRIOR);
-        let m = self.moment + Vector2::new(PRIOR, 0.0);
-        let det = a * c - b * b;
-        if det <= 0.0 || !det.is_finite() {
-            return Vector2::new(1.0, 0.0);
-        }
-        Vector2::new((c * m[0] - b * m[1]) / det, (a * m[1] - b * m[0]) / det)
+        const PRIOR: f32 = 1e-6;
+        let [w, mu, my, suu, suy] = self.moments;
+        let (wp, uu, uy, pw) = (w + PRIOR, suu + PRIOR, suy + PRIOR, PRIOR * w);
+        let d = wp * uu + pw * mu * mu;
+        let kappa = (wp * uy + pw * mu * my) / d;
+        let beta = w * (my * uu - mu * uy) / d;
+        Vector2::new(f64::from(kappa), f64::from(beta))
     }
 
     /// Forgets the previous sample (after a missing measurement).
@@ -825,7 +841,7 @@ impl WheelDetector {
         self.down = math::positive_part(self.down + fall - nu);
         self.statistic = math::max(self.up, self.down) * self.inv_floor;
         if cfg.report_estimate {
-            self.update_estimate(cfg, u, e / dt + u);
+            self.update_estimate(u, e, dt);
         }
 
         let evidence = self.statistic > self.threshold;
@@ -1098,12 +1114,19 @@ impl WheelDetector {
         }
     }
 
-    fn update_estimate(&mut self, cfg: &DetectorConfig, u: f64, y: f64) {
-        let l = cfg.forgetting_factor;
-        self.info[0] = l * self.info[0] + u * u;
-        self.info[1] = l * self.info[1] + u;
-        self.info[2] = l * self.info[2] + 1.0;
-        self.moment = self.moment * l + Vector2::new(u * y, y);
+    /// Adds a sample to the reported `[κ, β]`'s moments: command `u`, N m,
+    /// and the residual `e` over `dt`, N m s (so `y = e / dt + u`).
+    fn update_estimate(&mut self, u: f64, e: f64, dt: f64) {
+        let l = self.estimate_forgetting;
+        let u = u as f32;
+        let y = e as f32 / dt as f32 + u;
+        let [w, mu, my, suu, suy] = self.moments;
+        // West's weighted mean and co-moment updates, with forgetting
+        let w = l * w + 1.0;
+        let (du, dy) = (u - mu, y - my);
+        let r = 1.0 / w;
+        let (mu, my) = (mu + du * r, my + dy * r);
+        self.moments = [w, mu, my, l * suu + du * (u - mu), l * suy + du * (y - my)];
     }
 }
 
@@ -1349,5 +1372,57 @@ mod tests {
         assert!(det
             .plausible(&cfg, &p)
             .contains_index(Cause::MotorConstant.index()));
+    }
+
+    #[test]
+    fn the_reported_estimate_is_the_weighted_least_squares_line() {
+        // against the information form of the same fit in f64 (the normal
+        // equations with the prior added)
+        let cfg = DetectorConfig::default();
+        let p = WheelParams::reference(Vector3::x());
+        let mut det = WheelDetector::new(&cfg, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
+        let l = cfg.forgetting_factor;
+        let (kappa, beta, dt) = (0.8, -2e-3, 0.1);
+        let mut sums = [0.0f64; 5];
+        let prior = 1e-6;
+        for k in 0..300 {
+            // excited, then a command that barely varies (the prior's regime)
+            let u = if k < 200 {
+                0.02 * (0.37 * k as f64).sin() + 0.01
+            } else {
+                0.15 + 1e-5 * (0.37 * k as f64).sin()
+            };
+            let y = kappa * u + beta + 1e-4 * (1.9 * k as f64).cos();
+            det.update_estimate(u, (y - u) * dt, dt);
+            for (s, v) in sums.iter_mut().zip([u * u, u, 1.0, u * y, y]) {
+                *s = l * *s + v;
+            }
+            let [a, b, c, m0, m1] = sums;
+            let (a, c, m0) = (a + prior, c + prior, m0 + prior);
+            let d = a * c - b * b;
+            let (k_ref, b_ref) = ((c * m0 - b * m1) / d, (a * m1 - b * m0) / d);
+            let est = det.estimate();
+            assert!(
+                (est[0] - k_ref).abs() < 2e-5 * k_ref.abs(),
+                "kappa at {k}: {est} {k_ref}"
+            );
+            assert!(
+                (est[1] - b_ref).abs() < 2e-6 * (1.0 + b_ref.abs()),
+                "beta at {k}: {est} {b_ref}"
+            );
+            if k == 199 {
+                assert!((est[0] - kappa).abs() < 0.02, "{est}");
+                assert!((est[1] - beta).abs() < 1e-3, "{est}");
+            }
+        }
+        // a constant command does not tell κ from β: κ stays 1, β takes
+        // the whole offset
+        let mut det = WheelDetector::new(&cfg, &p, 0.05, 0.1, 0.05, 1e-5).unwrap();
+        for _ in 0..100 {
+            det.update_estimate(0.03, (0.8 * 0.03 - 0.03) * dt, dt);
+        }
+        let est = det.estimate();
+        assert!((est[0] - 1.0).abs() < 1e-3, "{est}");
+        assert!((est[1] - (0.8 * 0.03 - 0.03)).abs() < 2e-5, "{est}");
     }
 }

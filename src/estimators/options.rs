@@ -77,7 +77,7 @@ pub const OPTIONS: &[OptionInfo] = &[
     opt("plausible_ratio", Table::Detector, true, false, "", "a cause fit explaining this fraction of the best fit must be ruled out before clearing, in (0, 1]"),
     opt("rule_out_on_residual", Table::Detector, true, false, "", "1: a cause is also ruled out when the residual falls short of the smallest fault its fit allows by more than the threshold (plus clear_margin) over samples of one sign; 0: by its predicted fault alone"),
     opt("forgetting_factor", Table::Detector, true, false, "", "forgetting factor of the reported kappa, beta estimate, in (0, 1)"),
-    opt("report_estimate", Table::Detector, true, false, "", "1: compute the reported kappa, beta estimate (plots, the paper's figures); 0: not (NaN in reports; the test does not use it, and a nominal step costs a sixth less without a double-precision FPU)"),
+    opt("report_estimate", Table::Detector, true, false, "", "1: compute the reported kappa, beta estimate (plots, the paper's figures); 0: not (NaN in reports; the test does not use it)"),
     opt("calibration_memory", Table::Detector, true, false, "s", "memory of the on-board friction calibration that a second step-1 test uses (0: off, else at least 50 s)"),
     opt("calibrated_allowance", Table::Detector, true, false, "", "friction-model error the calibrated test still tolerates, as a fraction of the nominal friction"),
     opt("detect_only", Table::Detector, true, false, "", "1: step 1 only (the flags of both steps with clear_on_decision = 0, no cause banks, no diagnosis); 0: both steps"),
