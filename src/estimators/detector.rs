@@ -1120,6 +1120,11 @@ impl WheelDetector {
         let l = self.estimate_forgetting;
         let u = u as f32;
         let y = e as f32 / dt as f32 + u;
+        if !y.is_finite() {
+            // beyond f32's range (a sample time below 1e-38 s): the sample
+            // is left out rather than the moments lost
+            return;
+        }
         let [w, mu, my, suu, suy] = self.moments;
         // West's weighted mean and co-moment updates, with forgetting
         let w = l * w + 1.0;
@@ -1422,6 +1427,9 @@ mod tests {
             det.update_estimate(0.03, (0.8 * 0.03 - 0.03) * dt, dt);
         }
         let est = det.estimate();
+        // a sample beyond f32's range is left out
+        det.update_estimate(0.03, 1e-3, 1e-300);
+        assert_eq!(det.estimate(), est);
         assert!((est[0] - 1.0).abs() < 1e-3, "{est}");
         assert!((est[1] - (0.8 * 0.03 - 0.03)).abs() < 2e-5, "{est}");
     }
