@@ -582,6 +582,9 @@ pub struct WheelDetector {
     rest_width: f64,
     /// `0.5 / rest_width`: the near-rest sign of a sample's mean speed.
     half_inv_rest_width: f64,
+    /// The static friction with its error, `(1 + ε)(c + d)`, N m: what
+    /// friction may hold a wheel at rest with.
+    static_hold: f64,
     up: f64,
     down: f64,
     statistic: f64,
@@ -634,6 +637,7 @@ impl WheelDetector {
             inv_sign_width: 1.0 / sign_width,
             rest_width,
             half_inv_rest_width: 0.5 / rest_width,
+            static_hold: (1.0 + cfg.friction_allowance) * (p.coulomb + p.stribeck),
             up: 0.0,
             down: 0.0,
             statistic: 0.0,
@@ -815,7 +819,7 @@ impl WheelDetector {
         let (tau_f, sign, stribeck) = law.friction_terms(p.viscous, p.coulomb, mid);
         let u = law.motor_torque(&WheelHealth::nominal(p), cmd_prev, speed0);
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
-        let allowance = self.allowance(cfg, p, speed0, speed, tau_f, sign) * dt;
+        let allowance = self.allowance(cfg, speed0, speed, tau_f, sign) * dt;
         let nu = cfg.drift * self.floor * dt;
         let (mut rise, mut fall) = (e - allowance, -e - allowance);
         let mut calibrated = (f64::NEG_INFINITY, f64::NEG_INFINITY);
@@ -854,7 +858,7 @@ impl WheelDetector {
                 self.fits = [CauseFit::default(); CAUSE_COUNT];
                 self.ruled_out = CauseSet::default();
                 let (e, allowance) = ruling();
-                let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+                let slack = self.fit_slack((speed0, speed), sign, allowance, dt);
                 self.fit(mid, u, e, dt, sign, slack);
                 self.cap();
                 return Ok(Transition::Flagged);
@@ -863,7 +867,7 @@ impl WheelDetector {
         }
         let (e, allowance) = ruling();
         if evidence {
-            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+            let slack = self.fit_slack((speed0, speed), sign, allowance, dt);
             self.fit(mid, u, e, dt, sign, slack);
             self.cap();
             self.quiet = 0;
@@ -885,7 +889,7 @@ impl WheelDetector {
         // residual carries with the opposite sign; fitting it closes the
         // telescope instead of leaving the fit inflated by that noise
         if self.quiet == 1 {
-            let slack = self.fit_slack(cfg, p, (speed0, speed), sign, allowance, dt);
+            let slack = self.fit_slack((speed0, speed), sign, allowance, dt);
             self.fit(mid, u, e, dt, sign, slack);
         } else if self.quiet == 2 {
             self.end_fit_run();
@@ -1066,7 +1070,6 @@ impl WheelDetector {
     fn allowance(
         &self,
         cfg: &DetectorConfig,
-        p: &WheelParams,
         speed0: f64,
         speed1: f64,
         tau_f: f64,
@@ -1077,11 +1080,11 @@ impl WheelDetector {
         if self.near_rest(speed0, speed1, sign) {
             let wide = libm::tanh((speed0 + speed1) * self.half_inv_rest_width);
             let near_rest = SIGN_BIAS + SIGN_SPREAD * (1.0 - wide * wide);
-            m += (1.0 + eps_f) * (p.coulomb + p.stribeck) * near_rest;
+            m += self.static_hold * near_rest;
         }
         let clear = 3.0 * self.speed_noise;
         if speed0 * speed1 < 0.0 && libm::fabs(speed0) > clear && libm::fabs(speed1) > clear {
-            m += (1.0 + eps_f) * (p.coulomb + p.stribeck);
+            m += self.static_hold;
         }
         m
     }
@@ -1098,17 +1101,9 @@ impl WheelDetector {
     /// `(1 + ε)(c + d)` (a wheel that friction holds has a residual of the
     /// command's size whatever its cause, which is no evidence of the
     /// cause's size).
-    fn fit_slack(
-        &self,
-        cfg: &DetectorConfig,
-        p: &WheelParams,
-        (speed0, speed1): (f64, f64),
-        sign: f64,
-        allowance: f64,
-        dt: f64,
-    ) -> f64 {
+    fn fit_slack(&self, (speed0, speed1): (f64, f64), sign: f64, allowance: f64, dt: f64) -> f64 {
         if self.near_rest(speed0, speed1, sign) {
-            allowance + (1.0 + cfg.friction_allowance) * (p.coulomb + p.stribeck) * dt
+            allowance + self.static_hold * dt
         } else {
             allowance
         }
