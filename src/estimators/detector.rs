@@ -578,8 +578,15 @@ pub struct WheelDetector {
     /// `1 / W_eps` of the smooth sign the residual uses (sharpened:
     /// [`Self::sign_width`]), s/rad.
     inv_sign_width: f64,
-    /// Speed below which the wheel counts as near rest, rad/s.
-    rest_width: f64,
+    /// Twice the speed below which the wheel counts as near rest (the
+    /// bound on a sample's `W₀ + W₁`), rad/s.
+    rest_span: f64,
+    /// Speed beyond which the calibration learns, `CALIBRATION_REST` rest
+    /// widths, rad/s.
+    rest_away: f64,
+    /// Half the threshold in N m s, `h σ_D / 2`: the calibration learns
+    /// while both CUSUM sides stay below it.
+    quiet_level: f64,
     /// `0.5 / rest_width`: the near-rest sign of a sample's mean speed.
     half_inv_rest_width: f64,
     /// The static friction with its error, `(1 + ε)(c + d)`, N m: what
@@ -629,13 +636,16 @@ impl WheelDetector {
         )?;
         let rest_width = sign_eps + 3.0 * speed_noise * core::f64::consts::FRAC_1_SQRT_2;
         let sign_width = Self::sign_width(sign_eps, speed_noise);
+        let threshold = cfg.threshold(dt);
         Ok(Self {
             floor,
             inv_floor: 1.0 / floor,
-            threshold: cfg.threshold(dt),
+            threshold,
             speed_noise,
             inv_sign_width: 1.0 / sign_width,
-            rest_width,
+            rest_span: 2.0 * rest_width,
+            rest_away: CALIBRATION_REST * rest_width,
+            quiet_level: 0.5 * threshold * floor,
             half_inv_rest_width: 0.5 / rest_width,
             static_hold: (1.0 + cfg.friction_allowance) * (p.coulomb + p.stribeck),
             up: 0.0,
@@ -825,7 +835,7 @@ impl WheelDetector {
         let mut calibrated = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         if cfg.calibrates() {
             let terms = (tau_f, sign, stribeck);
-            calibrated = self.calibrated(cfg, p, (speed0, speed), e, terms, allowance, dt);
+            calibrated = self.calibrated(cfg, p, (speed0, speed, mid), e, terms, allowance, dt);
             (rise, fall) = (math::max(rise, calibrated.0), math::max(fall, calibrated.1));
         }
         // the residual and allowance the cause fits and their ruling-out
@@ -977,13 +987,12 @@ impl WheelDetector {
         &mut self,
         cfg: &DetectorConfig,
         p: &WheelParams,
-        (speed0, speed1): (f64, f64),
+        (speed0, speed1, mid): (f64, f64, f64),
         e: f64,
         (tau_f, sign, stribeck): (f64, f64, f64),
         allowance: f64,
         dt: f64,
     ) -> (f64, f64) {
-        let mid = 0.5 * (speed0 + speed1);
         // (beyond the Stribeck cut-off the excess is exactly zero: no division)
         let shape = if p.stribeck > 0.0 && stribeck != 0.0 {
             stribeck / p.stribeck
@@ -1011,9 +1020,8 @@ impl WheelDetector {
         } else {
             (f64::NEG_INFINITY, f64::NEG_INFINITY)
         };
-        let away = CALIBRATION_REST * self.rest_width;
-        let quiet =
-            !self.flagged && math::max(self.up, self.down) < 0.5 * self.threshold * self.floor;
+        let away = self.rest_away;
+        let quiet = !self.flagged && math::max(self.up, self.down) < self.quiet_level;
         if quiet && libm::fabs(speed0) > away && libm::fabs(speed1) > away && speed0 * speed1 > 0.0
         {
             self.calibration.learn(cfg, p, -e, &phi, self.floor, dt);
@@ -1092,7 +1100,7 @@ impl WheelDetector {
     /// Whether the sample is near zero speed, where the smooth sign is
     /// uncertain and friction may hold the wheel.
     fn near_rest(&self, speed0: f64, speed1: f64, sign: f64) -> bool {
-        sign * sign < 1.0 - 1e-9 || libm::fabs(speed0 + speed1) < 2.0 * self.rest_width
+        sign * sign < 1.0 - 1e-9 || libm::fabs(speed0 + speed1) < self.rest_span
     }
 
     /// The most the friction-model error can add to a sample's residual,
