@@ -92,6 +92,7 @@ impl<'a> WheelLaw<'a> {
 
     /// Current the driver commands for a torque command, after the current
     /// limit, A.
+    #[inline]
     pub fn commanded_current(&self, torque_cmd: f64) -> f64 {
         let i_max = self.p.max_current;
         (torque_cmd * self.inv.0[2]).clamp(-i_max, i_max)
@@ -100,6 +101,7 @@ impl<'a> WheelLaw<'a> {
     /// Motor torque delivered for a torque command, N m, with the wheel's
     /// health (dead, gain, bias faults) and the speed limit: at `|W| >=
     /// W_max` the motor gives no torque that would spin the wheel further.
+    #[inline]
     pub fn motor_torque(&self, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
         if h.dead {
             return 0.0;
@@ -114,6 +116,7 @@ impl<'a> WheelLaw<'a> {
     }
 
     /// Net torque on the wheel rotor, `tau_m - tau_f`, N m.
+    #[inline]
     pub fn net_torque(&self, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
         self.motor_torque(h, torque_cmd, speed) - self.friction_terms(h.viscous, h.coulomb, speed).0
     }
