@@ -184,7 +184,8 @@ pub fn largest_eigenvalue(m: &Matrix3<f64>) -> f64 {
 /// a tie and does on other targets (AArch64's `fmaxnm` orders `-0 < +0`),
 /// and where doubles are software (the Cortex-M4F) it is a call to libm's
 /// `fmax`: a NaN test, a comparison and a multiplication by one. There this
-/// is integer comparisons inline, with the same results ([`soft`]).
+/// is a call to integer comparisons of the bits, with the same results
+/// ([`soft`]).
 #[inline(always)]
 pub fn max(a: f64, b: f64) -> f64 {
     if SOFT_DOUBLES {
