@@ -263,13 +263,7 @@ mod wheel_f32 {
                         "motor at {u}, {w}"
                     );
                     for cause in crate::models::Cause::ALL {
-                        let inv = law::Reciprocals::new(&p);
-                        let d = cause.torque_derivative(
-                            &law::WheelLaw::new(&p, &inv, 1.0 / eps),
-                            u,
-                            w,
-                            s,
-                        );
+                        let d = cause.torque_derivative(&law::WheelLaw::of(&p, eps), u, w, s);
                         let e = super::torque_derivative(cause, c, u as f32, w as f32, t);
                         assert!(
                             (d - f64::from(e)).abs() < 1e-6 * (1.0 + d.abs()),

@@ -204,8 +204,7 @@ mod tests {
             let d = 1e-7;
             let fd = (tau(theta + d) - tau(theta - d)) / (2.0 * d);
             let sign = crate::math::smooth_sign(w, eps);
-            let inv = super::super::wheel::Reciprocals::new(&p);
-            let law = WheelLaw::new(&p, &inv, 1.0 / eps);
+            let law = WheelLaw::of(&p, eps);
             let an = c.torque_derivative(&law, u, w, sign);
             assert!((fd - an).abs() < 1e-6, "{c:?}: {fd} vs {an}");
         }

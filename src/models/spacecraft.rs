@@ -272,7 +272,7 @@ impl<const N: usize> Spacecraft<N> {
     /// Wheel `i`'s (0-based) friction and motor law, its divisions done
     /// once here.
     pub fn law(&self, i: usize) -> WheelLaw<'_> {
-        WheelLaw::new(&self.wheels[i], &self.reciprocals[i], self.inv_sign_eps)
+        WheelLaw::new(&self.wheels[i], self.reciprocals[i], self.inv_sign_eps)
     }
     /// Spin-axis matrix `A` (3 × N).
     pub fn axes(&self) -> &SMatrix<f64, 3, N> {

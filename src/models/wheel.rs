@@ -20,7 +20,7 @@ pub const STRIBECK_CUTOFF: f64 = 40.0;
 #[derive(Debug, Clone, Copy)]
 pub struct WheelLaw<'a> {
     p: &'a WheelParams,
-    inv: &'a Reciprocals,
+    inv: Reciprocals,
     inv_sign_eps: f64,
 }
 
@@ -39,12 +39,18 @@ impl Reciprocals {
 impl<'a> WheelLaw<'a> {
     /// Wheel `p`'s law with its reciprocals `inv` ([`Reciprocals::new`]
     /// of `p`) and the smooth sign's `1 / W_eps`.
-    pub fn new(p: &'a WheelParams, inv: &'a Reciprocals, inv_sign_eps: f64) -> Self {
+    pub fn new(p: &'a WheelParams, inv: Reciprocals, inv_sign_eps: f64) -> Self {
         Self {
             p,
             inv,
             inv_sign_eps,
         }
+    }
+
+    /// Wheel `p`'s law with smooth-sign width `sign_eps`, its reciprocals
+    /// computed here (four divisions: for a law evaluated once).
+    pub fn of(p: &'a WheelParams, sign_eps: f64) -> Self {
+        Self::new(p, Reciprocals::new(p), 1.0 / sign_eps)
     }
 
     /// The same law with another smooth-sign width (the detector's
@@ -122,12 +128,6 @@ impl<'a> WheelLaw<'a> {
     }
 }
 
-/// Runs `f` on wheel `p`'s law with smooth-sign width `sign_eps`.
-fn with_law<T>(p: &WheelParams, sign_eps: f64, f: impl FnOnce(&WheelLaw<'_>) -> T) -> T {
-    let inv = Reciprocals::new(p);
-    f(&WheelLaw::new(p, &inv, 1.0 / sign_eps))
-}
-
 /// [`WheelLaw::friction_parts`] of wheel `p` with smooth-sign width `sign_eps`.
 pub fn friction_parts(
     p: &WheelParams,
@@ -136,9 +136,7 @@ pub fn friction_parts(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
-    with_law(p, sign_eps, |law| {
-        law.friction_parts(viscous, coulomb, speed)
-    })
+    WheelLaw::of(p, sign_eps).friction_parts(viscous, coulomb, speed)
 }
 
 /// [`WheelLaw::friction_terms`] of wheel `p` with smooth-sign width `sign_eps`.
@@ -149,9 +147,7 @@ pub fn friction_terms(
     speed: f64,
     sign_eps: f64,
 ) -> (f64, f64, f64) {
-    with_law(p, sign_eps, |law| {
-        law.friction_terms(viscous, coulomb, speed)
-    })
+    WheelLaw::of(p, sign_eps).friction_terms(viscous, coulomb, speed)
 }
 
 /// Friction torque opposing the wheel's rotation, N m (paper eq. 5).
@@ -178,12 +174,12 @@ pub fn friction_torque_derivative(
 
 /// [`WheelLaw::commanded_current`] of wheel `p`.
 pub fn commanded_current(p: &WheelParams, torque_cmd: f64) -> f64 {
-    with_law(p, 1.0, |law| law.commanded_current(torque_cmd))
+    WheelLaw::of(p, 1.0).commanded_current(torque_cmd)
 }
 
 /// [`WheelLaw::motor_torque`] of wheel `p`.
 pub fn motor_torque(p: &WheelParams, h: &WheelHealth, torque_cmd: f64, speed: f64) -> f64 {
-    with_law(p, 1.0, |law| law.motor_torque(h, torque_cmd, speed))
+    WheelLaw::of(p, 1.0).motor_torque(h, torque_cmd, speed)
 }
 
 /// [`WheelLaw::net_torque`] of wheel `p` with smooth-sign width `sign_eps`.
@@ -194,7 +190,7 @@ pub fn net_torque(
     speed: f64,
     sign_eps: f64,
 ) -> f64 {
-    with_law(p, sign_eps, |law| law.net_torque(h, torque_cmd, speed))
+    WheelLaw::of(p, sign_eps).net_torque(h, torque_cmd, speed)
 }
 
 #[cfg(test)]
@@ -247,8 +243,7 @@ mod tests {
         // rounding errors
         let p = WheelParams::reference(Vector3::x());
         let (b, c, eps) = (4e-4, 3e-3, 0.05);
-        let inv = Reciprocals::new(&p);
-        let law = WheelLaw::new(&p, &inv, 1.0 / eps);
+        let law = WheelLaw::of(&p, eps);
         for &w in &[
             -400.0, -30.0, -4.0, -0.3, -0.02, 0.0, 0.01, 2.0, 9.0, 31.0, 600.0,
         ] {
