@@ -426,3 +426,80 @@ fn the_residual_shortfall_rules_a_small_bias_out_sooner() {
     assert!(on <= 3.0);
     assert!(off.is_none_or(|off| off > 3.0));
 }
+
+#[test]
+fn a_sweep_of_false_alarm_rates_flags_as_a_detect_only_memmae_at_each() {
+    use memmae::estimators::DetectionSweep;
+    // faults that trip, hold and clear at some settings and not others,
+    // with friction off, a missing row, NaN speeds and an outlier the
+    // screen rejects: the shared screen and residuals must not change a bit
+    let faults = vec![
+        fault(0, FaultKind::Bias(0.0015), 15.0, Some(30.0)),
+        fault(1, FaultKind::Coulomb(0.004), 40.0, None),
+    ];
+    let mut s = support::reference(Maneuver::sinusoidal_default(), faults, 80.0, 5);
+    s.remove(300); // a missing row at 30 s
+    s[500].measurement.wheel_speed[2] = f64::NAN;
+    s[501].measurement.wheel_speed[0] = f64::NAN;
+    s[650].measurement.wheel_speed[1] += 50.0;
+    let rates = [10.0, 1.0, 1e-4, 1e-12];
+    let sc = model([0.4, -0.3, 0.2]);
+    let cfg = MemmaeConfig::default();
+    let mut sweep = DetectionSweep::<3, 6>::new(sc.clone(), cfg, &rates).unwrap();
+    let mut alone: Vec<Memmae3> = rates
+        .iter()
+        .map(|&r| {
+            let mut c = cfg;
+            c.detect_only = true;
+            c.detector.false_alarm_rate = r;
+            Memmae3::new(sc.clone(), c).unwrap()
+        })
+        .collect();
+    let mut flags = [false; 12];
+    let mut flagged = [0usize; 4];
+    let mut first = [f64::NAN; 4];
+    let mut series: [Vec<bool>; 4] = Default::default();
+    for x in &s {
+        let m = &x.measurement;
+        sweep
+            .step(m.t, &m.gyro, &m.wheel_speed, &x.cmd, &mut flags)
+            .unwrap();
+        for (k, d) in alone.iter_mut().enumerate() {
+            let r = d.step(m.t, &m.gyro, &m.wheel_speed, &x.cmd).unwrap();
+            for i in 0..3 {
+                let at = format!("t {} rate {} RW{}", m.t, rates[k], i + 1);
+                assert_eq!(flags[3 * k + i], r.wheels()[i].flagged, "{at}");
+                let statistic = sweep.detector(k, i).statistic();
+                assert_eq!(
+                    statistic.to_bits(),
+                    r.wheels()[i].statistic.to_bits(),
+                    "{at}"
+                );
+                flagged[k] += usize::from(flags[3 * k + i]);
+                series[k].push(flags[3 * k + i]);
+                if flags[3 * k + i] && first[k].is_nan() {
+                    first[k] = m.t;
+                }
+            }
+        }
+    }
+    println!("wheel-samples flagged per setting: {flagged:?}, first flags at {first:?} s");
+    // the faults are seen at every setting, and the settings do differ
+    assert!(flagged.iter().all(|&f| f > 0));
+    for k in 1..4 {
+        assert_ne!(series[k - 1], series[k], "settings {} and {k}", k - 1);
+    }
+    let mut short = [false; 3];
+    let x = &s[0];
+    let err = sweep.step(
+        1e6,
+        &x.measurement.gyro,
+        &x.measurement.wheel_speed,
+        &x.cmd,
+        &mut short,
+    );
+    assert!(matches!(
+        err,
+        Err(memmae::Error::WrongLength { what: "flags", .. })
+    ));
+}

@@ -284,6 +284,25 @@ pub fn threshold_for(p: f64, kappa: f64) -> f64 {
     hi
 }
 
+/// A sample's residual against the nominal wheel and what the model's
+/// error may add to it ([`WheelDetector::residual`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Residual {
+    /// The previous and this sample's speed, rad/s, and their mean.
+    speed0: f64,
+    speed: f64,
+    mid: f64,
+    /// Nominal friction at `mid`, N m, its smooth sign and Stribeck excess.
+    tau_f: f64,
+    sign: f64,
+    stribeck: f64,
+    /// Nominal motor torque of the held command, N m.
+    u: f64,
+    /// The residual over the sample and its allowance, N m s.
+    e: f64,
+    allowance: f64,
+}
+
 /// What a detector did on one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transition {
@@ -818,11 +837,48 @@ impl WheelDetector {
         dt: f64,
         focus: CauseSet,
     ) -> Result<Transition> {
-        let prev = self.prev.replace((speed, axis_rate));
-        let Some((speed0, rate0)) = prev else {
-            self.idle(cfg, dt);
+        let Some(prev) = self.advance(cfg, speed, axis_rate, dt) else {
             return Ok(Transition::None);
         };
+        let s = self.residual(cfg, sc, i, prev, speed, axis_rate, cmd_prev, dt);
+        self.apply(cfg, &sc.wheels()[i], &s, dt, focus)
+    }
+
+    /// Takes the sample's speed and axis rate as the next one's previous:
+    /// the previous sample's, or `None` (and the evidence discounted over
+    /// `dt`) after a break in the sequence.
+    #[inline(always)]
+    pub(crate) fn advance(
+        &mut self,
+        cfg: &DetectorConfig,
+        speed: f64,
+        axis_rate: f64,
+        dt: f64,
+    ) -> Option<(f64, f64)> {
+        let prev = self.prev.replace((speed, axis_rate));
+        if prev.is_none() {
+            self.idle(cfg, dt);
+        }
+        prev
+    }
+
+    /// The sample's residual and allowance against the nominal wheel, from
+    /// the data alone: the same for every detector of the wheel that shares
+    /// this one's configuration, whatever its threshold or state (a sweep
+    /// of false-alarm rates computes it once).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn residual<const N: usize>(
+        &self,
+        cfg: &DetectorConfig,
+        sc: &Spacecraft<N>,
+        i: usize,
+        (speed0, rate0): (f64, f64),
+        speed: f64,
+        axis_rate: f64,
+        cmd_prev: f64,
+        dt: f64,
+    ) -> Residual {
         let law = sc.law(i).with_inv_sign_eps(self.inv_sign_width);
         let p = law.params();
         let mid = 0.5 * (speed + speed0);
@@ -830,6 +886,41 @@ impl WheelDetector {
         let u = law.motor_torque(&WheelHealth::nominal(p), cmd_prev, speed0);
         let e = p.inertia * ((speed - speed0) + (axis_rate - rate0)) + (tau_f - u) * dt;
         let allowance = self.allowance(cfg, speed0, speed, tau_f, sign) * dt;
+        Residual {
+            speed0,
+            speed,
+            mid,
+            tau_f,
+            sign,
+            stribeck,
+            u,
+            e,
+            allowance,
+        }
+    }
+
+    /// The test on the sample's [`Residual`] (wheel `p`): the CUSUM, the
+    /// flag and, while flagged, the cause fits and the clearing.
+    #[inline(always)]
+    pub(crate) fn apply(
+        &mut self,
+        cfg: &DetectorConfig,
+        p: &WheelParams,
+        s: &Residual,
+        dt: f64,
+        focus: CauseSet,
+    ) -> Result<Transition> {
+        let Residual {
+            speed0,
+            speed,
+            mid,
+            tau_f,
+            sign,
+            stribeck,
+            u,
+            e,
+            allowance,
+        } = *s;
         let nu = cfg.drift * self.floor * dt;
         let (mut rise, mut fall) = (e - allowance, -e - allowance);
         let mut calibrated = (f64::NEG_INFINITY, f64::NEG_INFINITY);

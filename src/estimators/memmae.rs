@@ -331,7 +331,7 @@ pub(crate) fn observation<const N: usize, const OS: usize>(
 }
 
 /// A time step longer than this many sample times has a missing row.
-const MISSING_ROW: f64 = 1.5;
+pub(crate) const MISSING_ROW: f64 = 1.5;
 
 /// MEMMAE for `N` wheels, state size `SS = N + 4`, observation size `OS = N + 3`.
 #[derive(Debug, Clone)]

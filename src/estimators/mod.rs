@@ -15,6 +15,8 @@ pub mod real;
 pub mod report;
 pub mod rls;
 pub mod screen;
+#[cfg(feature = "std")]
+pub mod sweep;
 
 pub use bank::{Bank, BankConfig, ParameterTuning};
 pub use detector::{DetectorConfig, WheelDetector};
@@ -28,6 +30,8 @@ pub use report::{
 };
 pub use rls::Rls;
 pub use screen::{Screen, ScreenConfig, ScreenCounts};
+#[cfg(feature = "std")]
+pub use sweep::DetectionSweep;
 
 /// MEMMAE for the 3-wheel triad (state 7, observation 6).
 pub type Memmae3 = Memmae<3, 7, 6>;

@@ -12,9 +12,10 @@ use pyo3::types::{PyDict, PyList};
 use super::errors::{config_error, input_error, row_error};
 use super::spacecraft::{AnySpacecraft, PySpacecraft};
 use crate::estimators::options::{option, Table, OPTIONS};
+use crate::estimators::sweep::Sweep;
 use crate::estimators::{
-    CauseSet, Decision, Diagnoser, Emmae, EmmaeConfig, EventKind, Hypothesis, Memmae, MemmaeConfig,
-    Report, Rls, BANK_SIZE,
+    CauseSet, Decision, DetectionSweep, Diagnoser, Emmae, EmmaeConfig, EventKind, Hypothesis,
+    Memmae, MemmaeConfig, Report, Rls, BANK_SIZE,
 };
 use crate::models::{Spacecraft, CAUSE_TABLE};
 
@@ -33,6 +34,33 @@ pub(crate) fn build_memmae(
     m: MemmaeConfig,
 ) -> crate::Result<Box<dyn Diagnoser + Send + Sync>> {
     build(Method::Memmae, sc, m, EmmaeConfig::default())
+}
+
+/// The ROC's detection sweep of the spacecraft's wheel count.
+fn build_sweep(
+    sc: &AnySpacecraft,
+    m: MemmaeConfig,
+    rates: &[f64],
+) -> crate::Result<Box<dyn Sweep + Send>> {
+    fn boxed<const N: usize, const OS: usize>(
+        sc: &Spacecraft<N>,
+        m: MemmaeConfig,
+        rates: &[f64],
+    ) -> crate::Result<Box<dyn Sweep + Send>> {
+        Ok(Box::new(DetectionSweep::<N, OS>::new(
+            sc.clone(),
+            m,
+            rates,
+        )?))
+    }
+    match sc {
+        AnySpacecraft::N3(s) => boxed::<3, 6>(s, m, rates),
+        AnySpacecraft::N4(s) => boxed::<4, 7>(s, m, rates),
+        AnySpacecraft::N5(s) => boxed::<5, 8>(s, m, rates),
+        AnySpacecraft::N6(s) => boxed::<6, 9>(s, m, rates),
+        AnySpacecraft::N7(s) => boxed::<7, 10>(s, m, rates),
+        AnySpacecraft::N8(s) => boxed::<8, 11>(s, m, rates),
+    }
 }
 
 fn build(
@@ -455,28 +483,33 @@ pub fn detection_sweep<'py>(
         }
     }
     let (sc, m, _) = settings(Method::Memmae, spacecraft, options)?;
-    let mut banks = Vec::with_capacity(rates.len());
     for (i, &rate) in rates.iter().enumerate() {
         let mut cfg = m;
         cfg.detect_only = true;
         cfg.set("false_alarm_rate", rate)
             .and_then(|()| cfg.validate())
             .map_err(|err| option_error(&format!("false_alarm_rates[{i}]"), err))?;
-        banks.push(build(Method::Memmae, &sc, cfg, EmmaeConfig::default())?);
     }
-    let n = banks[0].wheel_count();
+    let mut sweep = build_sweep(&sc, m, &rates)?;
+    let n = sweep.wheel_count();
     let x = Inputs::read(py, t, gyro, wheel_speeds, wheel_cmds, n)?;
     let rows = x.t.len();
+    let settings = rates.len();
     let x_ = &x;
     let out = py.detach(move || {
-        let mut flags = vec![false; banks.len() * rows * n];
+        let mut flags = vec![false; settings * rows * n];
+        let mut row = vec![false; settings * n];
         for k in 0..rows {
-            for (s, d) in banks.iter_mut().enumerate() {
-                let r = x_.step(d.as_mut(), k).map_err(|e| (k, e))?;
+            let g = [x_.gyro[[k, 0]], x_.gyro[[k, 1]], x_.gyro[[k, 2]]];
+            let (w, c) = (x_.speeds.row(k), x_.cmds.row(k));
+            // `matrix` returns standard layout: its rows are contiguous
+            let (w, c) = (w.as_slice().unwrap_or(&[]), c.as_slice().unwrap_or(&[]));
+            sweep
+                .step_slices(x_.t[k], &g, w, c, &mut row)
+                .map_err(|e| (k, e))?;
+            for (s, r) in row.chunks_exact(n).enumerate() {
                 let at = (s * rows + k) * n;
-                for (f, w) in flags[at..at + n].iter_mut().zip(r.wheels()) {
-                    *f = w.flagged;
-                }
+                flags[at..at + n].copy_from_slice(r);
             }
         }
         Ok::<_, (usize, crate::Error)>(flags)
