@@ -405,20 +405,24 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
             core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
         });
-        let ac_of = |s: &Propagation<SS>, i: usize, j: usize| match s {
-            Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac.data.0[j][i],
-            Propagation::Done(..) => 0.0,
-        };
-        let g_of = |s: &Propagation<SS>, i: usize| match s {
-            Propagation::Linear { g, .. } => g[i],
-            _ => 0.0,
-        };
+        // each lane's `Ac` and `g` (zero where its propagation holds none),
+        // matched once per lane, not once per element
+        let zero_ac = SMatrix::<Real, SS, SS>::zeros();
+        let zero_g = SVector::<Real, SS>::zeros();
+        let acl: [&SMatrix<Real, SS, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+            Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac,
+            Propagation::Done(..) => &zero_ac,
+        });
+        let gl: [&SVector<Real, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+            Propagation::Linear { g, .. } => g,
+            _ => &zero_g,
+        });
         let inputs: PackInputs<'_, SS, OS> = PackInputs {
             starts: sl,
             ac: core::array::from_fn(|j| {
-                core::array::from_fn(|i| Pack(core::array::from_fn(|l| ac_of(sl[l], i, j))))
+                core::array::from_fn(|i| Pack(core::array::from_fn(|l| acl[l].data.0[j][i])))
             }),
-            g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| g_of(sl[l], i)))),
+            g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| gl[l][i]))),
             q: core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i]))),
             z: z.map(|z| core::array::from_fn(|i| Pack::splat(z[i]))),
             r: core::array::from_fn(|i| Pack::splat(r[i])),
