@@ -28,6 +28,22 @@ pub fn omega_matrix(w: &Vector3<f64>) -> Matrix4<f64> {
     )
 }
 
+/// The attitude rate `dq/dt = ½ Ω(ω) q`, written out: the products of
+/// `Ω`'s nonzero entries in the order the matrix product sums them, so
+/// the same numbers as `omega_matrix(w) * q * 0.5` (tested bit for bit)
+/// without forming the 4 x 4 matrix or multiplying its zeros (the plant's
+/// derivative, 40 times a sample).
+#[inline]
+pub fn quat_rate(w: &Vector3<f64>, q: &Quat) -> Quat {
+    let (wx, wy, wz) = (w.x, w.y, w.z);
+    Vector4::new(
+        (wz * q[1] - wy * q[2] + wx * q[3]) * 0.5,
+        (-wz * q[0] + wx * q[2] + wy * q[3]) * 0.5,
+        (wy * q[0] - wx * q[1] + wz * q[3]) * 0.5,
+        (-wx * q[0] - wy * q[1] - wz * q[2]) * 0.5,
+    )
+}
+
 /// Quaternion product with `A(q ⊗ p) = A(q) A(p)`.
 pub fn quat_mul(q: &Quat, p: &Quat) -> Quat {
     let qv = Vector3::new(q[0], q[1], q[2]);
@@ -345,6 +361,35 @@ mod tests {
         let lhs = omega_matrix(&w) * q;
         let rhs = quat_mul(&Vector4::new(w.x, w.y, w.z, 0.0), &q);
         assert_relative_eq!(lhs, rhs, epsilon = 1e-15);
+    }
+
+    #[test]
+    fn the_attitude_rate_is_the_matrix_products_bit_for_bit() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            // signed values over many magnitudes, and exact zeros
+            let m = ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+            match (state >> 3) % 8 {
+                0 => 0.0,
+                k => m * 10f64.powi(k as i32 - 5),
+            }
+        };
+        for _ in 0..20_000 {
+            let w = Vector3::new(next(), next(), next());
+            let q = Vector4::new(next(), next(), next(), next());
+            let a = quat_rate(&w, &q);
+            let b = omega_matrix(&w) * q * 0.5;
+            for i in 0..4 {
+                // equal as numbers, zeros of either sign included
+                assert!(a[i] == b[i], "{w:?} {q:?}: {} against {}", a[i], b[i]);
+                if a[i] != 0.0 {
+                    assert_eq!(a[i].to_bits(), b[i].to_bits(), "{w:?} {q:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -13,7 +13,7 @@ use nalgebra::{SVector, Vector3};
 
 use super::faults::WheelHealth;
 use super::spacecraft::Spacecraft;
-use crate::math::{omega_matrix, Quat};
+use crate::math::{quat_rate, Quat};
 
 /// Plant state: attitude, body rate and wheel speeds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,7 +90,7 @@ pub fn derivative<const N: usize>(
         tau[i] / p.inertia - p.axis.dot(&dw)
     });
     StateDerivative {
-        dq: omega_matrix(&x.w) * x.q * 0.5,
+        dq: quat_rate(&x.w, &x.q),
         dw,
         dwheel,
     }
