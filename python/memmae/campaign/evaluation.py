@@ -111,21 +111,29 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
     run_ = simulate(spec.scenario, plant, seed=spec.sim_seed)
     sim_cpu = time.process_time() - t0
     pointing = _pointing(spec, plant, run_) if fdir and spec.scenario.faults else None
-    model = spec.model()
+    model = spec.model(plant)
     n = run_.wheel_count
     args = (run_.t, run_.gyro, run_.wheel_speed, run_.cmd)
     rows = []
     faults = spec.scenario.faults
-    # the step-1 threshold of the default detector on this spacecraft
-    first = make_estimator(model, "memmae").step(*(a[0] for a in args))
-    threshold = float(first.threshold[0])
+    results = {}
+    for method in methods:
+        t1 = time.process_time()
+        results[method] = (make_estimator(model, method).run(*args), time.process_time() - t1)
+    # the step-1 threshold of the default detector on this spacecraft (the
+    # same on every row and wheel of a MEMMAE run)
+    if "memmae" in results:
+        threshold = float(results["memmae"][0]["threshold"][0, 0])
+    else:
+        first = make_estimator(model, "memmae").step(*(a[0] for a in args))
+        threshold = float(first.threshold[0])
     truths = [_truth(run_, plant, f, threshold) for f in faults]
     for method in methods:
         t1 = time.process_time()
-        r = make_estimator(model, method).run(*args)
+        r, cpu = results[method]
         flagged = r["flagged"]
         m = detection_metrics(run_.t, flagged, run_.faulty, faults)
-        cpu = time.process_time() - t1
+        cpu += time.process_time() - t1
         per_fault = []
         for j, (f, truth) in enumerate(zip(faults, truths, strict=False)):
             sep = truth["separable"]

@@ -47,11 +47,12 @@ class RunSpec:
         """The simulated spacecraft (the preset itself)."""
         return SpacecraftConfig.preset(self.preset)
 
-    def model(self) -> SpacecraftConfig:
+    def model(self, plant: SpacecraftConfig | None = None) -> SpacecraftConfig:
         """The configuration handed to the estimator: inertia, friction and
         gyro bias off from the plant's (the plant's friction is the model's
-        times ``1 + friction_error``)."""
-        cfg = self.plant()
+        times ``1 + friction_error``); ``plant``: :meth:`plant`'s result,
+        if already built."""
+        cfg = self.plant() if plant is None else plant
         j = np.array(cfg.inertia) * np.diag(self.inertia_scale)
         wheels = tuple(
             dataclasses.replace(
