@@ -122,7 +122,10 @@ impl<const N: usize> FilterModel<'_, N> {
         theta: Real,
         u: &SVector<Real, N>,
     ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
-        self.torques_of(speed, theta, u, true)
+        #[cfg(feature = "std")]
+        return self.torques_of::<true>(speed, theta, u);
+        #[cfg(not(feature = "std"))]
+        return self.torques_any(speed, theta, u, true);
     }
 
     /// Net wheel torques only (the later RK4 stages): the same numbers as
@@ -133,12 +136,43 @@ impl<const N: usize> FilterModel<'_, N> {
         theta: Real,
         u: &SVector<Real, N>,
     ) -> SVector<Real, N> {
-        self.torques_of(speed, theta, u, false).0
+        #[cfg(feature = "std")]
+        return self.torques_of::<false>(speed, theta, u).0;
+        #[cfg(not(feature = "std"))]
+        return self.torques_any(speed, theta, u, false).0;
     }
 
-    /// [`Self::torques`], the derivatives left zero unless `derivatives`
-    /// (one body for both: on a small processor flash is short).
-    fn torques_of(
+    /// [`Self::torques_body`] compiled twice, with and without the
+    /// derivatives (a host build; the later RK4 stages' net torques then
+    /// skip the derivatives' branches and zeros: 2.5 % of a bank's
+    /// instructions).
+    #[cfg(feature = "std")]
+    #[inline(never)]
+    fn torques_of<const DERIVATIVES: bool>(
+        &self,
+        speed: &SVector<Real, N>,
+        theta: Real,
+        u: &SVector<Real, N>,
+    ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
+        self.torques_body(speed, theta, u, DERIVATIVES)
+    }
+
+    /// [`Self::torques_body`] compiled once for both (on a small processor
+    /// flash is short: a second copy costs the Cortex-M4F 552 B).
+    #[cfg(not(feature = "std"))]
+    fn torques_any(
+        &self,
+        speed: &SVector<Real, N>,
+        theta: Real,
+        u: &SVector<Real, N>,
+        derivatives: bool,
+    ) -> (SVector<Real, N>, SVector<Real, N>, SVector<Real, N>) {
+        self.torques_body(speed, theta, u, derivatives)
+    }
+
+    /// [`Self::torques`], the derivatives left zero unless `derivatives`.
+    #[inline(always)]
+    fn torques_body(
         &self,
         speed: &SVector<Real, N>,
         theta: Real,
