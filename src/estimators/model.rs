@@ -144,7 +144,7 @@ impl<const N: usize> FilterModel<'_, N> {
 
     /// [`Self::torques_body`] compiled twice, with and without the
     /// derivatives (a host build; the later RK4 stages' net torques then
-    /// skip the derivatives' branches and zeros: 2.5 % of a bank's
+    /// skip the derivatives' branches and zeros: 1-2 % of a bank's
     /// instructions).
     #[cfg(feature = "std")]
     #[inline(never)]
