@@ -395,53 +395,19 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         path: Path,
     ) -> Option<()> {
         let lane = |l: usize| l.min(which.len() - 1);
-        let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &self.filters[which[lane(l)]]);
         let ql: [SVector<Real, SS>; LANES] = core::array::from_fn(|l| self.q(which[lane(l)]));
         let sl: [&Propagation<SS>; LANES] = core::array::from_fn(|l| &starts[lane(l)]);
-        // each pack built from its lanes' values at once (not lane by lane
-        // in memory, which the vector loads that follow would stall on)
-        let mut x: [Pack; SS] =
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].x[i])));
-        let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
-        });
-        // each lane's `Ac` and `g` (zero where its propagation holds none),
-        // matched once per lane, not once per element
-        let zero_ac = SMatrix::<Real, SS, SS>::zeros();
-        let zero_g = SVector::<Real, SS>::zeros();
-        let acl: [&SMatrix<Real, SS, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
-            Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac,
-            Propagation::Done(..) => &zero_ac,
-        });
-        let gl: [&SVector<Real, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
-            Propagation::Linear { g, .. } => g,
-            _ => &zero_g,
-        });
-        let inputs: PackInputs<'_, SS, OS> = PackInputs {
-            starts: sl,
-            ac: core::array::from_fn(|j| {
-                core::array::from_fn(|i| Pack(core::array::from_fn(|l| acl[l].data.0[j][i])))
-            }),
-            g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| gl[l][i]))),
-            q: core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i]))),
-            z: z.map(|z| core::array::from_fn(|i| Pack::splat(z[i]))),
-            r: core::array::from_fn(|i| Pack::splat(r[i])),
+        let lanes = PackLanes {
+            which,
+            q: &ql,
+            starts: &sl,
+            z,
+            r,
         };
-        let u = pack_step_dispatch(path, &inputs, &mut x, &mut p);
-        if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
+        if !pack_run_dispatch(path, &lanes, &mut self.filters, &mut self.log_likelihood) {
             return None;
         }
-        for (l, &k) in which.iter().enumerate() {
-            let f = &mut self.filters[k];
-            for j in 0..SS {
-                f.x[j] = x[j].0[l];
-                for i in 0..SS {
-                    f.p.data.0[j][i] = p[j][i].0[l];
-                }
-            }
-            if z.is_some() {
-                self.log_likelihood[k] = u.log_likelihood.0[l];
-            }
+        for &k in which {
             self.clamp(k);
         }
         Some(())
@@ -598,6 +564,81 @@ impl Path {
     const DEFAULT: Path = Path::Scalar;
 }
 
+/// What [`pack_run`] takes of a bank: the filters `which` (2 to
+/// [`LANES`]; unused lanes repeat the last), each lane's process noise and
+/// propagation, and the measurement with its noise variances.
+#[cfg(feature = "std")]
+struct PackLanes<'a, const SS: usize, const OS: usize> {
+    which: &'a [usize],
+    q: &'a [SVector<Real, SS>; LANES],
+    starts: &'a [&'a Propagation<SS>; LANES],
+    z: Option<&'a SVector<Real, OS>>,
+    r: &'a SVector<Real, OS>,
+}
+
+/// The propagation's rest, prediction and update of a pack of filters,
+/// from gathering their states and covariances into lanes to writing them
+/// back (with their log-likelihoods, where there is a measurement); false,
+/// and nothing written, where a lane failed. One body for every path, so
+/// the gathers and scatters compile for AVX2 with the arithmetic.
+#[cfg(feature = "std")]
+#[inline(always)]
+fn pack_run<const SS: usize, const OS: usize, const H: usize>(
+    s: &PackLanes<'_, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+) -> bool {
+    let which = s.which;
+    let lane = |l: usize| l.min(which.len() - 1);
+    let (sl, ql) = (s.starts, s.q);
+    let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &filters[which[lane(l)]]);
+    // each pack built from its lanes' values at once (not lane by lane
+    // in memory, which the vector loads that follow would stall on)
+    let mut x: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].x[i])));
+    let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
+        core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
+    });
+    // each lane's `Ac` and `g` (zero where its propagation holds none),
+    // matched once per lane, not once per element
+    let zero_ac = SMatrix::<Real, SS, SS>::zeros();
+    let zero_g = SVector::<Real, SS>::zeros();
+    let acl: [&SMatrix<Real, SS, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+        Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac,
+        Propagation::Done(..) => &zero_ac,
+    });
+    let gl: [&SVector<Real, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+        Propagation::Linear { g, .. } => g,
+        _ => &zero_g,
+    });
+    let inputs: PackInputs<'_, SS, OS> = PackInputs {
+        starts: *sl,
+        ac: core::array::from_fn(|j| {
+            core::array::from_fn(|i| Pack(core::array::from_fn(|l| acl[l].data.0[j][i])))
+        }),
+        g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| gl[l][i]))),
+        q: core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i]))),
+        z: s.z.map(|z| core::array::from_fn(|i| Pack::splat(z[i]))),
+        r: core::array::from_fn(|i| Pack::splat(s.r[i])),
+    };
+    let u = pack_step(&inputs, &mut x, &mut p);
+    if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
+        return false;
+    }
+    for (l, &k) in which.iter().enumerate() {
+        let f = &mut filters[k];
+        for j in 0..SS {
+            f.x[j] = x[j].0[l];
+            for i in 0..SS {
+                f.p.data.0[j][i] = p[j][i].0[l];
+            }
+        }
+        if s.z.is_some() {
+            log_likelihood[k] = u.log_likelihood.0[l];
+        }
+    }
+    true
+}
+
 /// What a pack of filters shares but its states and covariances: each
 /// lane's propagation, `Ac = A dt` and `g = f(x) dt` (zero where a lane's
 /// propagation holds no such thing), the process noise, and the
@@ -663,12 +704,12 @@ fn pack_step<const SS: usize, const OS: usize>(
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 #[allow(unsafe_code)]
-unsafe fn pack_step_avx2<const SS: usize, const OS: usize>(
-    inputs: &PackInputs<'_, SS, OS>,
-    x: &mut [Pack; SS],
-    p: &mut Mat<Pack, SS>,
-) -> Update<Pack> {
-    pack_step(inputs, x, p)
+unsafe fn pack_run_avx2<const SS: usize, const OS: usize, const H: usize>(
+    s: &PackLanes<'_, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+) -> bool {
+    pack_run(s, filters, log_likelihood)
 }
 
 /// Whether the processor runs AVX2 (checked once, then cached by the
@@ -681,24 +722,24 @@ fn avx2() -> bool {
     return false;
 }
 
-/// [`pack_step`] on `path`'s instructions: AVX2 for [`Path::Best`] (which
+/// [`pack_run`] on `path`'s instructions: AVX2 for [`Path::Best`] (which
 /// runs packs only where the processor has it), the build's baseline
 /// otherwise.
 #[cfg(feature = "std")]
-fn pack_step_dispatch<const SS: usize, const OS: usize>(
+fn pack_run_dispatch<const SS: usize, const OS: usize, const H: usize>(
     path: Path,
-    inputs: &PackInputs<'_, SS, OS>,
-    x: &mut [Pack; SS],
-    p: &mut Mat<Pack, SS>,
-) -> Update<Pack> {
+    s: &PackLanes<'_, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+) -> bool {
     #[cfg(target_arch = "x86_64")]
     if path == Path::Best && avx2() {
         // SAFETY: the processor has been found to support AVX2.
         #[allow(unsafe_code)]
-        return unsafe { pack_step_avx2(inputs, x, p) };
+        return unsafe { pack_run_avx2(s, filters, log_likelihood) };
     }
     let _ = path;
-    pack_step(inputs, x, p)
+    pack_run(s, filters, log_likelihood)
 }
 
 #[cfg(test)]
