@@ -348,10 +348,12 @@ def test_a_fault_ending_under_3_s_before_the_run_ends_is_not_due_to_clear() -> N
     from memmae import FaultSpec, Maneuver, Scenario
     from memmae.campaign.evaluation import _truth
     from memmae.config import SpacecraftConfig
+    from memmae.metrics import sample_interval
 
     plant = SpacecraftConfig.reference()
     faults = (FaultSpec(1, "bias", 10.0, 25.0, 0.01), FaultSpec(2, "bias", 10.0, 28.5, 0.01))
     run = memmae.simulate(Scenario("ends", Maneuver("sinusoidal"), faults, 30.0), plant, seed=3)
     assert run.t[-1] < faults[1].end + 3.0
-    due, late = (_truth(run, plant, f, 6.0)["excited_after_end"] for f in faults)
+    dt = sample_interval(run.t)
+    due, late = (_truth(run, plant, f, 6.0, dt)["excited_after_end"] for f in faults)
     assert due is True and late is None

@@ -22,6 +22,7 @@ from memmae.metrics import (
     observability_class,
     rest_share,
     roc_counts,
+    sample_interval,
 )
 from memmae.scenarios import FaultSpec, Maneuver, Scenario
 
@@ -39,6 +40,11 @@ def test_observability_of_a_bias_on_a_fast_wheel_by_hand() -> None:
     expected = (0.01 - 0.5 * tau_f) * 10.0 / FLOOR
     assert score == pytest.approx(expected, rel=1e-9)
     assert observability_class(score) == "observable"
+    # the sample interval handed in (a campaign computes it once a run)
+    # is the one the score finds for itself, and it is what scales it
+    args = (t, fault, WHEEL, 0.05, 0.05, speed, np.zeros_like(t), 0.5)
+    assert observability(*args, dt=sample_interval(t)) == score
+    assert observability(*args, dt=0.2) == pytest.approx(2.0 * score, rel=1e-9)
 
 
 def test_a_dead_wheel_without_command_and_viscous_friction_at_rest_are_unobservable() -> None:

@@ -49,6 +49,7 @@ __all__ = [
     "observability_class",
     "rest_share",
     "roc_counts",
+    "sample_interval",
     "separable",
     "size_error",
 ]
@@ -170,6 +171,11 @@ def _window(t: np.ndarray, fault: FaultSpec) -> np.ndarray:
     return (t >= fault.onset - 1e-9) & (t < end - 1e-9)
 
 
+def sample_interval(t: np.ndarray) -> float:
+    """The median sample interval of ``t``, s (0 for fewer than two samples)."""
+    return float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+
+
 def _impulses(
     t: np.ndarray,
     inside: np.ndarray,
@@ -178,10 +184,12 @@ def _impulses(
     sign_eps: float,
     speed: np.ndarray,
     cmd: np.ndarray,
+    dt: float | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray]:
-    """On the fault's samples ``inside``: the sample interval, the true
-    speed, and the fault's impulse per sample (N m s)."""
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    """On the fault's samples ``inside``: the sample interval (``dt``, or
+    :func:`sample_interval` of ``t``), the true speed, and the fault's
+    impulse per sample (N m s)."""
+    dt = sample_interval(t) if dt is None else dt
     w = np.asarray(speed, dtype=float)[inside]
     f = fault_torque(fault, wheel, sign_eps, w, np.asarray(cmd, dtype=float)[inside]) * dt
     return dt, w, f
@@ -240,6 +248,8 @@ def observability(
     cmd: np.ndarray,
     friction_error: float,
     stiction: bool = True,
+    *,
+    dt: float | None = None,
 ) -> float:
     """The observability score of ``fault`` (the metrics docs) from the truth: the
     largest ``|int_a^b f dt| - int_a^b m dt`` over windows inside the fault,
@@ -255,12 +265,13 @@ def observability(
     friction could hold) counts as unobservable, as the metrics docs' own
     example of a dead wheel under a command near zero says. ``stiction=False``
     gives the score without that (the allowance of the moving wheel
-    everywhere), reported beside it as ``observability_literal``."""
+    everywhere), reported beside it as ``observability_literal``.
+    ``dt``: :func:`sample_interval` of ``t``, if already known."""
     t = np.asarray(t, dtype=float)
     inside = _window(t, fault)
     if not inside.any():
         return 0.0
-    dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd)
+    dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
     m = friction_error * np.abs(friction(wheel, sign_eps, w))
     if stiction:
         hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
@@ -283,6 +294,8 @@ def ideal_delay(
     speed: np.ndarray,
     cmd: np.ndarray,
     threshold: float,
+    *,
+    dt: float | None = None,
 ) -> float | None:
     """The delay of an ideal step 1: a detector that knew the wheel's
     friction exactly (no allowance), saw no noise and flagged when the
@@ -291,12 +304,13 @@ def ideal_delay(
     docs). Measured like the campaign's delays (the first sample at or
     after onset where it holds, minus the onset); ``None`` if never inside
     the fault. No real detector at that threshold flags much earlier: only
-    noise that happens to point the fault's way can make one earlier."""
+    noise that happens to point the fault's way can make one earlier.
+    ``dt``: :func:`sample_interval` of ``t``, if already known."""
     t = np.asarray(t, dtype=float)
     inside = _window(t, fault)
     if not inside.any():
         return None
-    _, _, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd)
+    _, _, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
     floor = _noise_floor(wheel, speed_noise)
     times = t[inside]
     # the fault acts over the sample interval ending at the next sample, so
@@ -533,7 +547,7 @@ def detection_metrics(
     healthy = _healthy(t, faulty, faults)
     false_alarms = int((_rising(flagged) & healthy).sum())
     healthy_samples = int(healthy.sum())
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    dt = sample_interval(t)
     healthy_hours = healthy_samples * dt / 3600.0
     # isolation accuracy
     changes = np.flatnonzero(np.any(faulty[1:] != faulty[:-1], axis=1)) + 1

@@ -26,6 +26,7 @@ from ..metrics import (
     observability_class,
     rest_share,
     roc_counts,
+    sample_interval,
     separable,
     size_error,
 )
@@ -38,10 +39,11 @@ __all__ = ["CAUSE_OF_KIND", "ROC_RATES", "evaluate", "run_chunk"]
 ROC_RATES = (10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 
 
-def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
+def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[str, Any]:
     """What the simulator's truth says of fault ``f``, whatever the method:
     observability score and class, rest share, separable cause pairs, and
-    the delay of an ideal step 1 at ``threshold`` noise floors."""
+    the delay of an ideal step 1 at ``threshold`` noise floors (``dt``: the
+    run's sample interval)."""
     wheel = plant.wheels[f.wheel - 1]
     speed = run_.wheel_speed_true[:, f.wheel - 1]
     cmd = run_.cmd[:, f.wheel - 1]
@@ -55,8 +57,8 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
         cmd,
         FRICTION_ERROR,
     )
-    score = observability(*args)
-    literal = observability(*args, stiction=False)
+    score = observability(*args, dt=dt)
+    literal = observability(*args, stiction=False, dt=dt)
     # excited after its end: the same fault, had it gone on for the 3 s
     # after its end, would have been observable on the wheel's trajectory
     # (undefined, like a persistent fault's, when those 3 s run past the
@@ -64,7 +66,7 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
     excited = None
     if f.end is not None and f.end + CLEAR_WINDOW_S <= run_.t[-1] + 1e-9:
         after = dataclasses.replace(f, onset=f.end, end=f.end + CLEAR_WINDOW_S)
-        excited = observability(run_.t, after, *args[2:]) >= OBSERVABLE
+        excited = observability(run_.t, after, *args[2:], dt=dt) >= OBSERVABLE
     return {
         "separable": separable(run_.t, f, wheel, speed, cmd),
         "observability": score,
@@ -73,7 +75,7 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float) -> dict[str, Any]:
         "observability_literal_class": observability_class(literal),
         "excited_after_end": excited,
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
-        "ideal_delay": ideal_delay(*args[:7], threshold),
+        "ideal_delay": ideal_delay(*args[:7], threshold, dt=dt),
         "persistent": f.end is None,
     }
 
@@ -127,7 +129,8 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
     else:
         first = make_estimator(model, "memmae").step(*(a[0] for a in args))
         threshold = float(first.threshold[0])
-    truths = [_truth(run_, plant, f, threshold) for f in faults]
+    dt = sample_interval(run_.t)
+    truths = [_truth(run_, plant, f, threshold, dt) for f in faults]
     for method in methods:
         t1 = time.process_time()
         r, cpu = results[method]
