@@ -459,6 +459,7 @@ fn a_sweep_of_false_alarm_rates_flags_as_a_detect_only_memmae_at_each() {
     let mut flagged = [0usize; 4];
     let mut first = [f64::NAN; 4];
     let mut series: [Vec<bool>; 4] = Default::default();
+    let mut rejected = 0;
     for x in &s {
         let m = &x.measurement;
         sweep
@@ -466,6 +467,7 @@ fn a_sweep_of_false_alarm_rates_flags_as_a_detect_only_memmae_at_each() {
             .unwrap();
         for (k, d) in alone.iter_mut().enumerate() {
             let r = d.step(m.t, &m.gyro, &m.wheel_speed, &x.cmd).unwrap();
+            rejected += usize::from(k == 0 && r.rejected);
             for i in 0..3 {
                 let at = format!("t {} rate {} RW{}", m.t, rates[k], i + 1);
                 assert_eq!(flags[3 * k + i], r.wheels()[i].flagged, "{at}");
@@ -484,7 +486,9 @@ fn a_sweep_of_false_alarm_rates_flags_as_a_detect_only_memmae_at_each() {
         }
     }
     println!("wheel-samples flagged per setting: {flagged:?}, first flags at {first:?} s");
-    // the faults are seen at every setting, and the settings do differ
+    // the outlier was rejected (and nothing else), the faults are seen at
+    // every setting, and the settings do differ
+    assert_eq!(rejected, 1, "samples the screen rejected");
     assert!(flagged.iter().all(|&f| f > 0));
     for k in 1..4 {
         assert_ne!(series[k - 1], series[k], "settings {} and {k}", k - 1);
