@@ -158,19 +158,6 @@ impl<const N: usize, const OS: usize> DetectionSweep<N, OS> {
         self.last_cmd = *wheel_cmds;
         Ok(())
     }
-
-    /// [`Self::step`] from slices (`N` wheel speeds and commands).
-    pub fn step_slices(
-        &mut self,
-        t: f64,
-        gyro: &[f64; 3],
-        wheel_speed: &[f64],
-        wheel_cmds: &[f64],
-        flags: &mut [bool],
-    ) -> Result<()> {
-        let (g, w, c) = typed_inputs::<N>(gyro, wheel_speed, wheel_cmds)?;
-        self.step(t, &g, &w, &c, flags)
-    }
 }
 
 /// A [`DetectionSweep`] of any wheel count, for callers that know it at
@@ -178,7 +165,8 @@ impl<const N: usize, const OS: usize> DetectionSweep<N, OS> {
 pub trait Sweep {
     /// Number of wheels.
     fn wheel_count(&self) -> usize;
-    /// [`DetectionSweep::step_slices`].
+    /// [`DetectionSweep::step`] from slices (as many wheel speeds and
+    /// commands as wheels).
     fn step_slices(
         &mut self,
         t: f64,
@@ -201,6 +189,7 @@ impl<const N: usize, const OS: usize> Sweep for DetectionSweep<N, OS> {
         wheel_cmds: &[f64],
         flags: &mut [bool],
     ) -> Result<()> {
-        DetectionSweep::step_slices(self, t, gyro, wheel_speed, wheel_cmds, flags)
+        let (g, w, c) = typed_inputs::<N>(gyro, wheel_speed, wheel_cmds)?;
+        self.step(t, &g, &w, &c, flags)
     }
 }
