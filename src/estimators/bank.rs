@@ -17,7 +17,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
 #[cfg(feature = "std")]
-use super::lanes::{self, Lane, Mat, Pack, Update, LANES};
+use super::lanes::{self, fill, Lane, Mat, Pack, Update, LANES};
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
@@ -594,9 +594,9 @@ fn pack_run<const SS: usize, const OS: usize, const H: usize>(
     let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &filters[which[lane(l)]]);
     // each pack built from its lanes' values at once (not lane by lane
     // in memory, which the vector loads that follow would stall on)
-    let mut x: [Pack; SS] = core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].x[i])));
-    let mut p: Mat<Pack, SS> = core::array::from_fn(|j| {
-        core::array::from_fn(|i| Pack(core::array::from_fn(|l| fl[l].p.data.0[j][i])))
+    let mut x: [Pack; SS] = fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| fl[l].x[i])));
+    let mut p: Mat<Pack, SS> = fill([Pack::splat(0.0); SS], |j| {
+        fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| fl[l].p.data.0[j][i])))
     });
     // each lane's `Ac` and `g` (zero where its propagation holds none),
     // matched once per lane, not once per element
@@ -612,13 +612,13 @@ fn pack_run<const SS: usize, const OS: usize, const H: usize>(
     });
     let inputs: PackInputs<'_, SS, OS> = PackInputs {
         starts: *sl,
-        ac: core::array::from_fn(|j| {
-            core::array::from_fn(|i| Pack(core::array::from_fn(|l| acl[l].data.0[j][i])))
+        ac: fill([Pack::splat(0.0); SS], |j| {
+            fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| acl[l].data.0[j][i])))
         }),
-        g: core::array::from_fn(|i| Pack(core::array::from_fn(|l| gl[l][i]))),
-        q: core::array::from_fn(|i| Pack(core::array::from_fn(|l| ql[l][i]))),
-        z: s.z.map(|z| core::array::from_fn(|i| Pack::splat(z[i]))),
-        r: core::array::from_fn(|i| Pack::splat(s.r[i])),
+        g: fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| gl[l][i]))),
+        q: fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| ql[l][i]))),
+        z: s.z.map(|z| fill(Pack::splat(0.0), |i| Pack::splat(z[i]))),
+        r: fill(Pack::splat(0.0), |i| Pack::splat(s.r[i])),
     };
     let u = pack_step(&inputs, &mut x, &mut p);
     if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {

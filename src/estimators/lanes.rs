@@ -24,6 +24,18 @@ use super::real::{self, Real, LN_2PI};
 /// A square matrix in column-major order, `m[column][row]`.
 pub(crate) type Mat<T, const S: usize> = [[T; S]; S];
 
+/// `[f(0), f(1), ...]`, as `core::array::from_fn` but a plain loop, which
+/// inlines into the functions compiled for AVX2 (`from_fn`'s closure
+/// adaptor was left out of line there, one call per element).
+#[inline(always)]
+pub(crate) fn fill<T: Copy, const K: usize>(seed: T, mut f: impl FnMut(usize) -> T) -> [T; K] {
+    let mut a = [seed; K];
+    for (i, v) in a.iter_mut().enumerate() {
+        *v = f(i);
+    }
+    a
+}
+
 /// What the arithmetic needs of a lane type.
 pub(crate) trait Lane:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
@@ -81,7 +93,11 @@ macro_rules! lanewise {
             type Output = Pack;
             #[inline(always)]
             fn $f(self, o: Pack) -> Pack {
-                Pack(core::array::from_fn(|l| self.0[l] $op o.0[l]))
+                let mut p = self.0;
+                for l in 0..LANES {
+                    p[l] = self.0[l] $op o.0[l];
+                }
+                Pack(p)
             }
         }
     };
@@ -183,7 +199,7 @@ pub(crate) fn linear_step<T: Lane, const SS: usize>(
         let ag = dot(SS - 1, |m| ac[m][i] * g[m]);
         *w = g[i] * half + ag * sixth;
     }
-    let mut y: [T; SS] = core::array::from_fn(|i| x[i] + g[i]);
+    let mut y: [T; SS] = fill(x[0], |i| x[i] + g[i]);
     for (i, y) in y.iter_mut().enumerate().take(SS - 1) {
         *y = *y + dot(SS - 1, |m| ac[m][i] * w[m]);
     }
@@ -279,7 +295,7 @@ pub(crate) fn update_leading<T: Lane, const SS: usize, const OS: usize>(
         }
         let inv = T::splat(1.0) / s;
         let col = p[i];
-        let gain: [T; SS] = core::array::from_fn(|a| col[a] * inv);
+        let gain: [T; SS] = fill(col[0], |a| col[a] * inv);
         for a in 0..SS {
             x[a] = x[a] + gain[a] * nu;
         }

@@ -11,8 +11,6 @@ pub(crate) mod lanes;
 pub mod memmae;
 pub mod model;
 pub mod options;
-#[cfg(all(feature = "std", not(feature = "f32-filters")))]
-pub(crate) mod pack_math;
 pub mod real;
 pub mod report;
 pub mod rls;
