@@ -19,6 +19,8 @@ use super::ekf::Ekf;
 #[cfg(feature = "std")]
 use super::lanes::{self, fill, Lane, Mat, Pack, Update, LANES};
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+use super::pack_model::{self, PackModel};
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
 use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
@@ -357,21 +359,36 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let mut pending = [0usize; LANES];
         let mut starts = [Propagation::Done(SVector::zeros(), SMatrix::zeros()); LANES];
         let mut n = 0;
-        for k in 0..H {
-            let model = s.model(self.hypotheses[k]);
-            let prop = model.propagation(&self.filters[k].x, s.u, s.dt, self.substeps);
-            // a stiff sample's transition is its own (no shared arithmetic
-            // left but the update, which a pack does not repay here)
-            if let Propagation::Done(..) = prop {
-                self.finish_one(k, &prop, z, r).ok()?;
-                continue;
+        let mut first = 0;
+        while first < H {
+            let count = (H - first).min(LANES);
+            let mut packed = [None; LANES];
+            self.propagate_lanes(s, path, first, count, &mut packed);
+            for (l, lane) in packed.iter().take(count).enumerate() {
+                let k = first + l;
+                let prop = lane.unwrap_or_else(|| {
+                    s.model(self.hypotheses[k]).propagation(
+                        &self.filters[k].x,
+                        s.u,
+                        s.dt,
+                        self.substeps,
+                    )
+                });
+                // a stiff sample's transition is its own (no shared
+                // arithmetic left but the update, which a pack does not
+                // repay here)
+                if let Propagation::Done(..) = prop {
+                    self.finish_one(k, &prop, z, r).ok()?;
+                    continue;
+                }
+                (pending[n], starts[n]) = (k, prop);
+                n += 1;
+                if n == LANES {
+                    self.run_pack(&pending, &starts, z, r, path)?;
+                    n = 0;
+                }
             }
-            (pending[n], starts[n]) = (k, prop);
-            n += 1;
-            if n == LANES {
-                self.run_pack(&pending, &starts, z, r, path)?;
-                n = 0;
-            }
+            first += count;
         }
         match n {
             0 => {}
@@ -379,6 +396,35 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
             n => self.run_pack(&pending[..n], &starts[..n], z, r, path)?,
         }
         Some(())
+    }
+
+    /// The propagations of filters `first .. first + count` (`count` up to
+    /// [`LANES`]) into `out`, computed in the lanes of a pack where there
+    /// are two or more ([`super::pack_model`]; the same results bit for bit
+    /// as one filter at a time); left `None` where a filter's sample is
+    /// stiff, or is left to the scalar model.
+    #[cfg(feature = "std")]
+    fn propagate_lanes<const N: usize>(
+        &self,
+        s: &Inputs<'_, N, OS>,
+        path: Path,
+        first: usize,
+        count: usize,
+        out: &mut [Option<Propagation<SS>>; LANES],
+    ) {
+        #[cfg(not(feature = "f32-filters"))]
+        if count >= 2 {
+            // unused lanes repeat the last filter
+            let k = |l: usize| first + l.min(count - 1);
+            let models: [FilterModel<'_, N>; LANES] =
+                core::array::from_fn(|l| s.model(self.hypotheses[k(l)]));
+            let pack = PackModel::new(core::array::from_fn(|l| &models[l]));
+            let xs = core::array::from_fn(|l| &self.filters[k(l)].x);
+            let avx2 = path == Path::Best && avx2();
+            pack_model::propagation_on(avx2, &pack, xs, s.u, s.dt, self.substeps, out);
+            return;
+        }
+        let _ = (s, path, first, count, out);
     }
 
     /// The propagation's rest, prediction and update of the filters

@@ -11,6 +11,10 @@ pub(crate) mod lanes;
 pub mod memmae;
 pub mod model;
 pub mod options;
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+pub(crate) mod pack_math;
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+pub(crate) mod pack_model;
 pub mod real;
 pub mod report;
 pub mod rls;

@@ -556,7 +556,7 @@ impl<const N: usize> FilterModel<'_, N> {
     /// speeds this sample can reach, `W ± 1.5 |dW/dt| dt`, below the speed
     /// limit: outside `max(3 ws, 20 W_eps)` of rest the friction is
     /// viscous plus a constant, and the motor torque is the held command.
-    fn linear_over<const SS: usize>(
+    pub(crate) fn linear_over<const SS: usize>(
         &self,
         speed: &SVector<Real, N>,
         rate: &SVector<Real, SS>,
@@ -624,7 +624,7 @@ type Torques<'a, const N: usize> = (
 /// Largest `|pole| dt` a sample is propagated explicitly with (see
 /// [`FilterModel::propagate`]): the second-order transition `1 + z + z²/2`
 /// decays like `exp(z)` only to about 1 (at 2 it no longer decays at all).
-const STIFF_STEP: Real = 1.0;
+pub(crate) const STIFF_STEP: Real = 1.0;
 /// Linearly implicit steps of a stiff sample (see `propagate_stiff`).
 const STIFF_IMPLICIT_STEPS: u32 = 4;
 

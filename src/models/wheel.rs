@@ -67,6 +67,13 @@ impl<'a> WheelLaw<'a> {
         self.p
     }
 
+    /// `1 / W_eps`, `1 / ws` and `1 / ws²`: what the friction law
+    /// multiplies by (for the filters' packs, which evaluate it for four
+    /// filters at once).
+    pub(crate) fn friction_reciprocals(&self) -> (f64, f64, f64) {
+        (self.inv_sign_eps, self.inv.0[0], self.inv.0[1])
+    }
+
     /// Friction torque (paper eq. 5), its derivative with respect to the
     /// speed, and the smooth sign `s(W)`, sharing one `tanh` and one `exp`.
     pub fn friction_parts(&self, viscous: f64, coulomb: f64, speed: f64) -> (f64, f64, f64) {
