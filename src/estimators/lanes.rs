@@ -147,6 +147,241 @@ impl Lane for Pack {
     }
 }
 
+/// What the filters' propagation in packs needs of a lane type beyond
+/// [`Lane`] ([`super::pack_model`]): lane access, sign and magnitude,
+/// comparisons into masks and selections by them, and `libm`'s `exp` and
+/// `tanh` lane by lane, bit for bit.
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+pub(crate) trait Vector: Lane {
+    /// A mask: a condition per lane.
+    type Mask: Copy;
+    /// The lanes given.
+    fn from_lanes(v: [Real; LANES]) -> Self;
+    /// Each lane's value.
+    fn lanes(self) -> [Real; LANES];
+    /// `-x` (a sign flip, as the scalar's).
+    fn neg(self) -> Self;
+    /// `|x|`.
+    fn abs(self) -> Self;
+    /// `f64::max(self, o)` where `o` is not NaN (`self` where it is not
+    /// NaN and larger, else `o`).
+    fn max_of(self, o: Self) -> Self;
+    /// Lanes where `self > o`.
+    fn gt(self, o: Self) -> Self::Mask;
+    /// Lanes where `self >= o`.
+    fn ge(self, o: Self) -> Self::Mask;
+    /// The lanes where `m` holds.
+    fn mask(m: [bool; LANES]) -> Self::Mask;
+    /// Both masks.
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// Either mask.
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `a` where `m`, else `b`.
+    fn pick(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// `libm::exp` of each lane.
+    fn exp(self) -> Self;
+    /// `libm::tanh` of each lane.
+    fn tanh(self) -> Self;
+}
+
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+impl Vector for Pack {
+    type Mask = [bool; LANES];
+    #[inline(always)]
+    fn from_lanes(v: [Real; LANES]) -> Self {
+        Pack(v)
+    }
+    #[inline(always)]
+    fn lanes(self) -> [Real; LANES] {
+        self.0
+    }
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Pack(fill(0.0, |l| -self.0[l]))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Pack(fill(0.0, |l| self.0[l].abs()))
+    }
+    #[inline(always)]
+    fn max_of(self, o: Self) -> Self {
+        Pack(fill(0.0, |l| o.0[l].max(self.0[l])))
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        fill(false, |l| self.0[l] > o.0[l])
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> Self::Mask {
+        fill(false, |l| self.0[l] >= o.0[l])
+    }
+    #[inline(always)]
+    fn mask(m: [bool; LANES]) -> Self::Mask {
+        m
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        fill(false, |l| a[l] && b[l])
+    }
+    #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        fill(false, |l| a[l] || b[l])
+    }
+    #[inline(always)]
+    fn pick(m: Self::Mask, a: Self, b: Self) -> Self {
+        Pack(fill(0.0, |l| if m[l] { a.0[l] } else { b.0[l] }))
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        Pack(fill(0.0, |l| libm::exp(self.0[l])))
+    }
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        Pack(fill(0.0, |l| libm::tanh(self.0[l])))
+    }
+}
+
+/// Four `f64` lanes in an AVX register: the lane type of the functions
+/// compiled for AVX2 (`bank::pack_run_avx2`, `pack_model::propagation_avx2`),
+/// each operation one AVX instruction. Used only there, which run only
+/// where the processor has been found to support AVX2.
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+#[derive(Clone, Copy)]
+#[repr(transparent)]
+pub(crate) struct Avx(core::arch::x86_64::__m256d);
+
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+#[allow(unsafe_code)]
+mod avx {
+    // SAFETY (every block below): an `Avx` exists only inside the functions
+    // compiled for AVX2, entered after the processor was found to support it.
+    use core::arch::x86_64::*;
+    use core::ops::{Add, Div, Mul, Sub};
+
+    use super::{Avx, Lane, Real, Vector, LANES};
+    use crate::estimators::pack_math::avx2;
+
+    macro_rules! op {
+        ($trait:ident, $f:ident, $i:ident) => {
+            impl $trait for Avx {
+                type Output = Avx;
+                #[inline(always)]
+                fn $f(self, o: Avx) -> Avx {
+                    Avx(unsafe { $i(self.0, o.0) })
+                }
+            }
+        };
+    }
+    op!(Add, add, _mm256_add_pd);
+    op!(Sub, sub, _mm256_sub_pd);
+    op!(Mul, mul, _mm256_mul_pd);
+    op!(Div, div, _mm256_div_pd);
+
+    impl Avx {
+        #[inline(always)]
+        fn bits(m: __m256d) -> u32 {
+            unsafe { _mm256_movemask_pd(m) as u32 }
+        }
+    }
+
+    impl Lane for Avx {
+        #[inline(always)]
+        fn splat(v: Real) -> Self {
+            Avx(unsafe { _mm256_set1_pd(v) })
+        }
+        #[inline(always)]
+        fn positive_finite(self) -> u32 {
+            // 0 < x < inf (NaN fails both)
+            unsafe {
+                let lo = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_setzero_pd());
+                let hi = _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, _mm256_set1_pd(Real::INFINITY));
+                Self::bits(_mm256_and_pd(lo, hi))
+            }
+        }
+        #[inline(always)]
+        fn nonnegative_finite(self) -> u32 {
+            unsafe {
+                let lo = _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, _mm256_setzero_pd());
+                let hi = _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, _mm256_set1_pd(Real::INFINITY));
+                Self::bits(_mm256_and_pd(lo, hi))
+            }
+        }
+        #[inline(always)]
+        fn finite(self) -> u32 {
+            // |x| < inf
+            unsafe {
+                let a = _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0);
+                Self::bits(_mm256_cmp_pd::<_CMP_LT_OQ>(a, _mm256_set1_pd(Real::INFINITY)))
+            }
+        }
+        #[inline(always)]
+        fn ln(self) -> Self {
+            let v = self.lanes();
+            Avx::from_lanes([0, 1, 2, 3].map(|l| super::real::ln(v[l])))
+        }
+    }
+
+    impl Vector for Avx {
+        type Mask = Avx;
+        #[inline(always)]
+        fn from_lanes(v: [Real; LANES]) -> Self {
+            Avx(unsafe { _mm256_loadu_pd(v.as_ptr()) })
+        }
+        #[inline(always)]
+        fn lanes(self) -> [Real; LANES] {
+            let mut v = [0.0; LANES];
+            unsafe { _mm256_storeu_pd(v.as_mut_ptr(), self.0) };
+            v
+        }
+        #[inline(always)]
+        fn neg(self) -> Self {
+            Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            Avx(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
+        }
+        #[inline(always)]
+        fn max_of(self, o: Self) -> Self {
+            // vmaxpd returns its second operand where either is NaN
+            Avx(unsafe { _mm256_max_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> Avx {
+            Avx(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn ge(self, o: Self) -> Avx {
+            Avx(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mask(m: [bool; LANES]) -> Avx {
+            let b = m.map(|v| if v { -1i64 } else { 0 });
+            Avx(unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(b[3], b[2], b[1], b[0])) })
+        }
+        #[inline(always)]
+        fn and(a: Avx, b: Avx) -> Avx {
+            Avx(unsafe { _mm256_and_pd(a.0, b.0) })
+        }
+        #[inline(always)]
+        fn or(a: Avx, b: Avx) -> Avx {
+            Avx(unsafe { _mm256_or_pd(a.0, b.0) })
+        }
+        #[inline(always)]
+        fn pick(m: Avx, a: Self, b: Self) -> Self {
+            Avx(unsafe { _mm256_blendv_pd(b.0, a.0, m.0) })
+        }
+        #[inline(always)]
+        fn exp(self) -> Self {
+            Avx(unsafe { avx2::exp(self.0) })
+        }
+        #[inline(always)]
+        fn tanh(self) -> Self {
+            Avx(unsafe { avx2::tanh(self.0) })
+        }
+    }
+}
+
 /// Every lane of `T` valid.
 #[inline(always)]
 pub(crate) fn all_lanes<T: Lane>() -> u32 {

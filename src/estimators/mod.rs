@@ -11,7 +11,7 @@ pub(crate) mod lanes;
 pub mod memmae;
 pub mod model;
 pub mod options;
-#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
 pub(crate) mod pack_math;
 #[cfg(all(feature = "std", not(feature = "f32-filters")))]
 pub(crate) mod pack_model;

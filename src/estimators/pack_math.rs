@@ -1,7 +1,8 @@
-//! `libm`'s `exp` and `tanh` for a [`Pack`] of four `f64` lanes, bit for
-//! bit, for the filters' propagation in packs ([`super::pack_model`]).
+//! `libm`'s `exp` and `tanh` for four `f64` lanes in an AVX register, bit
+//! for bit, for the filters' propagation in packs ([`super::pack_model`],
+//! through [`super::lanes::Vector`]).
 //!
-//! [`Avx2`] computes every branch of the scalar routine for every lane in
+//! Each computes every branch of the scalar routine for every lane in
 //! AVX2 instructions and selects each lane's own: straight-line code, four
 //! lanes per instruction. The operations and their order are `libm`'s
 //! (FreeBSD's `e_exp.c`, `s_expm1.c` and `s_tanh.c`: the same reduction,
@@ -10,8 +11,8 @@
 //! lane as it rounds the scalar, so each lane equals the scalar routine's
 //! result exactly (tested over every branch's range and the specials).
 //! Arguments of `exp` outside the straight-line range (beyond ±708, NaN)
-//! are handed to the scalar routine, lane by lane. [`Portable`] is `libm`
-//! lane by lane, for processors without AVX2.
+//! are handed to the scalar routine, lane by lane. (Without AVX2 a pack
+//! calls `libm` lane by lane.)
 
 use super::lanes::{Pack, LANES};
 
@@ -30,92 +31,27 @@ const Q4: f64 = 4.008_217_827_329_362_395_52e-06;
 const Q5: f64 = -2.010_992_181_836_243_713_26e-07;
 
 
-/// `f` of each lane.
-#[inline(always)]
-fn each(x: Pack, f: impl Fn(f64) -> f64) -> Pack {
-    let mut y = x;
-    for l in 0..LANES {
-        y.0[l] = f(x.0[l]);
-    }
-    y
-}
-
-/// The transcendental functions a pack's propagation asks for, `libm`'s
-/// bit for bit in each lane.
-pub(crate) trait LaneMath: Copy {
-    /// `libm::exp` of each lane.
-    fn exp(self, x: Pack) -> Pack;
-    /// `libm::tanh` of each lane.
-    fn tanh(self, x: Pack) -> Pack;
-}
-
-/// `libm` itself, lane by lane (any processor).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Portable;
-
-impl LaneMath for Portable {
-    #[inline(always)]
-    fn exp(self, x: Pack) -> Pack {
-        each(x, libm::exp)
-    }
-    #[inline(always)]
-    fn tanh(self, x: Pack) -> Pack {
-        each(x, libm::tanh)
-    }
-}
-
-/// The straight-line forms in AVX2 instructions, four lanes at once. Held
-/// only where the processor has been found to support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Avx2(());
-
-#[cfg(target_arch = "x86_64")]
-impl Avx2 {
-    /// # Safety
-    /// The processor must support AVX2.
-    #[allow(unsafe_code)]
-    pub(crate) unsafe fn new() -> Self {
-        Self(())
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
-impl LaneMath for Avx2 {
-    #[inline(always)]
-    fn exp(self, x: Pack) -> Pack {
-        // SAFETY: an `Avx2` exists only where the processor supports AVX2
-        unsafe { avx2::exp(x) }
-    }
-    #[inline(always)]
-    fn tanh(self, x: Pack) -> Pack {
-        // SAFETY: as above
-        unsafe { avx2::tanh(x) }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[allow(unsafe_code)]
-mod avx2 {
+pub(crate) mod avx2 {
     //! `libm`'s `exp`, `expm1` and `tanh` in AVX2 intrinsics, every
     //! branch for every lane, each lane's own selected (`pick`).
     use core::arch::x86_64::*;
 
     use super::*;
 
-    type V = __m256d;
+    pub(crate) type V = __m256d;
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn load(p: Pack) -> V {
+    pub(crate) fn load(p: Pack) -> V {
         // SAFETY: a Pack is four f64, 32-byte aligned
         unsafe { _mm256_load_pd(p.0.as_ptr()) }
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn store(v: V) -> Pack {
+    pub(crate) fn store(v: V) -> Pack {
         let mut p = Pack([0.0; LANES]);
         // SAFETY: as in `load`
         unsafe { _mm256_store_pd(p.0.as_mut_ptr(), v) };
@@ -212,8 +148,8 @@ mod avx2 {
     /// `libm::exp` of each lane.
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn exp(xp: Pack) -> Pack {
-        let x = load(xp);
+    pub(crate) fn exp(x: V) -> V {
+        let xp = store(x);
         let hx = high_word(x);
         let neg = negative(x);
         let rounded = trunc(add(mul(set(INVLN2), x), pick(neg, set(-0.5), set(0.5))));
@@ -234,16 +170,18 @@ mod avx2 {
         let c = sub(r, mul(xx, poly));
         let y = add(set(1.0), add(sub(div(mul(r, c), sub(set(2.0), c)), lo), hi));
         let reduced = mul(y, two_to(k));
-        let mut out = store(pick(above(hx, 0x3e30_0000), reduced, add(set(1.0), x)));
+        let y = pick(above(hx, 0x3e30_0000), reduced, add(set(1.0), x));
         let outside = _mm256_movemask_pd(above(hx, 0x4086_232b - 1));
-        if outside != 0 {
-            for l in 0..LANES {
-                if outside & (1 << l) != 0 {
-                    out.0[l] = libm::exp(xp.0[l]);
-                }
+        if outside == 0 {
+            return y;
+        }
+        let mut out = store(y);
+        for l in 0..LANES {
+            if outside & (1 << l) != 0 {
+                out.0[l] = libm::exp(xp.0[l]);
             }
         }
-        out
+        load(out)
     }
 
     /// `libm::expm1` of each lane for `|a| ≤ 40` (what `tanh` asks of it:
@@ -314,15 +252,14 @@ mod avx2 {
     #[cfg(test)]
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn expm1_pack(a: Pack) -> Pack {
+    pub(crate) fn expm1_pack(a: Pack) -> Pack {
         store(expm1_small(load(a)))
     }
 
     /// `libm::tanh` of each lane (NaN included).
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) fn tanh(xp: Pack) -> Pack {
-        let x = load(xp);
+    pub(crate) fn tanh(x: V) -> V {
         let sign = negative(x);
         let ax = _mm256_andnot_pd(set(-0.0), x);
         let w = high_word(ax);
@@ -346,7 +283,7 @@ mod avx2 {
                 pick(middle, div(e, e2), pick(normal, div(flip(e), e2), ax)),
             ),
         );
-        store(pick(sign, flip(t), t))
+        pick(sign, flip(t), t)
     }
 }
 
@@ -428,15 +365,14 @@ mod tests {
 
     #[test]
     fn lanes_equal_libm_bit_for_bit() {
-        check("portable exp", |x| Portable.exp(x), libm::exp);
-        check("portable tanh", |x| Portable.tanh(x), libm::tanh);
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor supports AVX2
             #[allow(unsafe_code)]
-            let m = unsafe { Avx2::new() };
-            check("avx2 exp", |x| m.exp(x), libm::exp);
-            check("avx2 tanh", |x| m.tanh(x), libm::tanh);
+            unsafe {
+                check("avx2 exp", |x| avx2::store(avx2::exp(avx2::load(x))), libm::exp);
+                check("avx2 tanh", |x| avx2::store(avx2::tanh(avx2::load(x))), libm::tanh);
+            }
         }
     }
 
@@ -464,3 +400,4 @@ mod tests {
         }
     }
 }
+

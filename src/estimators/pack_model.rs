@@ -1,6 +1,6 @@
 //! [`FilterModel::propagation`] for a pack of filters of a bank, one per
-//! lane of a [`Pack`]: the wheel torques with their derivatives, the
-//! momentum, the Jacobian and the RK4 stages of four filters at once.
+//! lane: the wheel torques with their derivatives, the momentum, the
+//! Jacobian and the RK4 stages of four filters at once.
 //!
 //! A bank's filters share the spacecraft, the health assumed for the
 //! wheels their hypotheses do not estimate, the command and the sample
@@ -9,108 +9,30 @@
 //! order of summation is written out here) becomes the same operation on
 //! each lane, the branches of the wheel law become selections, and the
 //! `tanh` and `exp` of the friction law are `libm`'s lane by lane
-//! ([`super::pack_math`]), so every lane's result equals the scalar
-//! propagation of its filter bit for bit (tested, and by the banks' path
-//! tests). A lane whose sample is stiff is left to the scalar model (its
-//! linearly implicit steps are its own).
+//! ([`Vector`]), so every lane's result equals the scalar propagation of
+//! its filter bit for bit (tested, here and by the banks' path tests).
+//! The lanes are AVX registers in the function compiled for AVX2
+//! ([`Avx`](super::lanes::Avx), each operation one instruction), a
+//! [`Pack`] elsewhere. A lane whose sample is stiff is left to the scalar
+//! model (its linearly implicit steps are its own).
 
 use nalgebra::{SMatrix, SVector};
 
-use super::lanes::{fill, Mat, Pack, LANES};
-use super::model::{FilterModel, Hypothesis, Propagation, STIFF_STEP};
 #[cfg(target_arch = "x86_64")]
-use super::pack_math::Avx2;
-use super::pack_math::{LaneMath, Portable};
+use super::lanes::Avx;
+use super::lanes::{fill, Mat, Pack, Vector, LANES};
+use super::model::{FilterModel, Hypothesis, Propagation, STIFF_STEP};
 use crate::models::wheel::STRIBECK_CUTOFF;
 use crate::models::{Cause, WheelHealth};
-
-#[inline(always)]
-fn lanes(mut f: impl FnMut(usize) -> f64) -> Pack {
-    let mut p = [0.0; LANES];
-    for (l, v) in p.iter_mut().enumerate() {
-        *v = f(l);
-    }
-    Pack(p)
-}
-
-#[inline(always)]
-fn splat(v: f64) -> Pack {
-    Pack([v; LANES])
-}
-
-#[inline(always)]
-fn neg(a: Pack) -> Pack {
-    lanes(|l| -a.0[l])
-}
-
-/// A mask: all ones in a lane where a condition holds, zero elsewhere
-/// (so selections are bitwise, and compile to vector instructions).
-#[derive(Clone, Copy)]
-#[repr(C, align(32))]
-struct Mask([u64; LANES]);
-
-impl Mask {
-    #[inline(always)]
-    fn of(mut f: impl FnMut(usize) -> bool) -> Self {
-        let mut m = [0u64; LANES];
-        for (l, v) in m.iter_mut().enumerate() {
-            *v = if f(l) { u64::MAX } else { 0 };
-        }
-        Mask(m)
-    }
-    #[inline(always)]
-    fn and(self, o: Mask) -> Mask {
-        Mask::from_bits(|l| self.0[l] & o.0[l])
-    }
-    #[inline(always)]
-    fn or(self, o: Mask) -> Mask {
-        Mask::from_bits(|l| self.0[l] | o.0[l])
-    }
-    #[inline(always)]
-    fn from_bits(mut f: impl FnMut(usize) -> u64) -> Self {
-        let mut m = [0u64; LANES];
-        for (l, v) in m.iter_mut().enumerate() {
-            *v = f(l);
-        }
-        Mask(m)
-    }
-    #[inline(always)]
-    fn lane(&self, l: usize) -> bool {
-        self.0[l] != 0
-    }
-}
-
-/// `a` where `m`, else `b`, lane by lane (bitwise).
-#[inline(always)]
-fn pick(m: Mask, a: Pack, b: Pack) -> Pack {
-    lanes(|l| f64::from_bits((m.0[l] & a.0[l].to_bits()) | (!m.0[l] & b.0[l].to_bits())))
-}
-
-/// Lanes where `a < b`.
-#[inline(always)]
-fn gt(a: Pack, b: Pack) -> Mask {
-    Mask::of(|l| a.0[l] > b.0[l])
-}
-
-/// Lanes where `a >= b`.
-#[inline(always)]
-fn ge(a: Pack, b: Pack) -> Mask {
-    Mask::of(|l| a.0[l] >= b.0[l])
-}
-
-#[inline(always)]
-fn abs(a: Pack) -> Pack {
-    lanes(|l| a.0[l].abs())
-}
 
 /// `nalgebra`'s `m x` for a constant 3 × C matrix (column-major) and a
 /// vector of lanes: `y = m₀ x₀`, then `y = m_j x_j + y` column by column.
 #[inline(always)]
-fn gemv<const C: usize>(m: &[[f64; 3]; C], x: &[Pack; C]) -> [Pack; 3] {
-    let mut y: [Pack; 3] = fill(x[0], |r| splat(m[0][r]) * x[0]);
+fn gemv<T: Vector, const C: usize>(m: &[[f64; 3]; C], x: &[T; C]) -> [T; 3] {
+    let mut y: [T; 3] = fill(x[0], |r| T::splat(m[0][r]) * x[0]);
     for j in 1..C {
         for r in 0..3 {
-            y[r] = splat(m[j][r]) * x[j] + y[r];
+            y[r] = T::splat(m[j][r]) * x[j] + y[r];
         }
     }
     y
@@ -118,11 +40,11 @@ fn gemv<const C: usize>(m: &[[f64; 3]; C], x: &[Pack; C]) -> [Pack; 3] {
 
 /// [`gemv`] of a matrix of lanes and a constant vector.
 #[inline(always)]
-fn gemv_lanes(m: &[[Pack; 3]; 3], x: &[f64; 3]) -> [Pack; 3] {
-    let mut y: [Pack; 3] = fill(m[0][0], |r| m[0][r] * splat(x[0]));
+fn gemv_lanes<T: Vector>(m: &[[T; 3]; 3], x: &[f64; 3]) -> [T; 3] {
+    let mut y: [T; 3] = fill(m[0][0], |r| m[0][r] * T::splat(x[0]));
     for j in 1..3 {
         for r in 0..3 {
-            y[r] = m[j][r] * splat(x[j]) + y[r];
+            y[r] = m[j][r] * T::splat(x[j]) + y[r];
         }
     }
     y
@@ -130,38 +52,78 @@ fn gemv_lanes(m: &[[Pack; 3]; 3], x: &[f64; 3]) -> [Pack; 3] {
 
 /// `nalgebra`'s dot product of 3-vectors, `(a₀b₀ + a₁b₁) + a₂b₂`.
 #[inline(always)]
-fn dot3(a: &[f64; 3], b: &[Pack; 3]) -> Pack {
-    splat(a[0]) * b[0] + splat(a[1]) * b[1] + splat(a[2]) * b[2]
+fn dot3<T: Vector>(a: &[f64; 3], b: &[T; 3]) -> T {
+    T::splat(a[0]) * b[0] + T::splat(a[1]) * b[1] + T::splat(a[2]) * b[2]
 }
 
 /// `[a ×]` as `math::skew` builds it (its zeros included), column-major.
 #[inline(always)]
-fn skew(a: &[Pack; 3]) -> [[Pack; 3]; 3] {
-    let o = splat(0.0);
-    [[o, a[2], neg(a[1])], [neg(a[2]), o, a[0]], [a[1], neg(a[0]), o]]
+fn skew<T: Vector>(a: &[T; 3]) -> [[T; 3]; 3] {
+    let o = T::splat(0.0);
+    [[o, a[2], a[1].neg()], [a[2].neg(), o, a[0]], [a[1], a[0].neg(), o]]
 }
 
 /// What each lane's hypothesis makes of one wheel.
 #[derive(Clone, Copy)]
 struct WheelLanes {
     /// The lane's hypothesis estimates this wheel.
-    target: Mask,
+    target: [bool; LANES],
     /// ... and `θ` is its delivered torque (EMMAE).
-    delivered: Mask,
+    delivered: [bool; LANES],
     /// ... and `θ` is this health parameter (MEMMAE's causes).
-    motor_scale: Mask,
-    bias: Mask,
-    viscous: Mask,
-    coulomb: Mask,
-    /// `delivered` or `bias`: `∂τ/∂θ = 1`.
-    unit: Mask,
+    motor_scale: [bool; LANES],
+    bias: [bool; LANES],
+    viscous: [bool; LANES],
+    coulomb: [bool; LANES],
     /// The wheel's health where `θ` does not replace it: the base health,
     /// or the nominal wheel on the hypothesis wheel.
-    health_motor_scale: Pack,
-    health_bias: Pack,
-    health_viscous: Pack,
-    health_coulomb: Pack,
-    dead: Mask,
+    health: [WheelHealth; LANES],
+}
+
+/// [`WheelLanes`] in the lane type `T`.
+struct WheelVectors<T: Vector> {
+    target: T::Mask,
+    delivered: T::Mask,
+    motor_scale: T::Mask,
+    viscous: T::Mask,
+    coulomb: T::Mask,
+    /// `delivered` or `bias`: `∂τ/∂θ = 1`.
+    unit: T::Mask,
+    bias: T::Mask,
+    /// Dead, or the health's parameters where `θ` does not replace them.
+    dead: T::Mask,
+    health_motor_scale: T,
+    health_bias: T,
+    health_viscous: T,
+    health_coulomb: T,
+}
+
+impl<T: Vector> Clone for WheelVectors<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T: Vector> Copy for WheelVectors<T> {}
+
+impl WheelLanes {
+    #[inline(always)]
+    fn vectors<T: Vector>(&self) -> WheelVectors<T> {
+        let h = |f: fn(&WheelHealth) -> f64| T::from_lanes(fill(0.0, |l| f(&self.health[l])));
+        WheelVectors {
+            target: T::mask(self.target),
+            delivered: T::mask(self.delivered),
+            motor_scale: T::mask(self.motor_scale),
+            viscous: T::mask(self.viscous),
+            coulomb: T::mask(self.coulomb),
+            unit: T::mask(fill(false, |l| self.delivered[l] || self.bias[l])),
+            bias: T::mask(self.bias),
+            dead: T::mask(fill(false, |l| self.health[l].dead)),
+            health_motor_scale: h(|h| h.motor_scale),
+            health_bias: h(|h| h.bias),
+            health_viscous: h(|h| h.viscous),
+            health_coulomb: h(|h| h.coulomb),
+        }
+    }
 }
 
 /// A bank's model for a pack of hypotheses, one per lane.
@@ -179,100 +141,96 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
     /// of the same spacecraft and base health).
     pub(crate) fn new(models: [&'m FilterModel<'a, N>; LANES]) -> Self {
         let sc = models[0].sc;
-        let targets: [Option<usize>; LANES] = fill(None, |l| models[l].hypothesis.wheel());
+        let on = |l: usize, i: usize| models[l].hypothesis.wheel() == Some(i);
         let cause = |l: usize| match models[l].hypothesis {
             Hypothesis::Cause { cause, .. } => Some(cause),
             _ => None,
         };
-        let delivered = Mask::of(|l| {
-            matches!(models[l].hypothesis, Hypothesis::DeliveredTorque { .. })
-        });
-        let mut wheels = [None; N];
-        for (i, w) in wheels.iter_mut().enumerate() {
-            let on = Mask::of(|l| targets[l] == Some(i));
-            let by = |c: Cause| on.and(Mask::of(|l| cause(l) == Some(c)));
-            let nominal = WheelHealth::nominal(&sc.wheels()[i]);
-            let health = |l: usize| {
-                if on.lane(l) {
-                    nominal
-                } else {
-                    models[l].base[i]
-                }
-            };
-            let bias = by(Cause::Bias);
-            *w = Some(WheelLanes {
-                target: on,
-                delivered: on.and(delivered),
+        let empty = WheelLanes {
+            target: [false; LANES],
+            delivered: [false; LANES],
+            motor_scale: [false; LANES],
+            bias: [false; LANES],
+            viscous: [false; LANES],
+            coulomb: [false; LANES],
+            health: [WheelHealth::nominal(&sc.wheels()[0]); LANES],
+        };
+        let wheels = fill(empty, |i| {
+            let by = |c: Cause| fill(false, |l| on(l, i) && cause(l) == Some(c));
+            WheelLanes {
+                target: fill(false, |l| on(l, i)),
+                delivered: fill(false, |l| {
+                    on(l, i) && matches!(models[l].hypothesis, Hypothesis::DeliveredTorque { .. })
+                }),
                 motor_scale: by(Cause::MotorConstant),
-                bias,
+                bias: by(Cause::Bias),
                 viscous: by(Cause::Viscous),
                 coulomb: by(Cause::Coulomb),
-                unit: on.and(delivered).or(bias),
-                health_motor_scale: lanes(|l| health(l).motor_scale),
-                health_bias: lanes(|l| health(l).bias),
-                health_viscous: lanes(|l| health(l).viscous),
-                health_coulomb: lanes(|l| health(l).coulomb),
-                dead: Mask::of(|l| health(l).dead),
-            });
-        }
-        Self {
-            models,
-            wheels: wheels.map(|w| w.expect("every wheel set")),
-        }
+                health: fill(empty.health[0], |l| {
+                    if on(l, i) {
+                        WheelHealth::nominal(&sc.wheels()[i])
+                    } else {
+                        models[l].base[i]
+                    }
+                }),
+            }
+        });
+        Self { models, wheels }
     }
 
     /// The net wheel torques and, with `DERIVATIVES`, their derivatives by
     /// each wheel's own speed and by `θ` (`FilterModel::torques_body`).
     #[inline(always)]
-    fn torques<const DERIVATIVES: bool>(
+    fn torques<T: Vector, const DERIVATIVES: bool>(
         &self,
-        math: impl LaneMath,
-        speed: &[Pack; N],
-        theta: Pack,
+        wheels: &[WheelVectors<T>; N],
+        speed: &[T; N],
+        theta: T,
         u: &SVector<f64, N>,
-    ) -> ([Pack; N], [Pack; N], [Pack; N]) {
+    ) -> ([T; N], [T; N], [T; N]) {
         let sc = self.models[0].sc;
-        let mut tau = [splat(0.0); N];
-        let mut d_speed = [splat(0.0); N];
-        let mut d_theta = [splat(0.0); N];
+        let zero = T::splat(0.0);
+        let mut tau = [zero; N];
+        let mut d_speed = [zero; N];
+        let mut d_theta = [zero; N];
         for i in 0..N {
-            let wl = &self.wheels[i];
+            let wl = &wheels[i];
             let p = &sc.wheels()[i];
             let law = sc.law(i);
             let (inv_eps, inv_ws, inv_ws2) = law.friction_reciprocals();
             let w = speed[i];
-            let viscous = pick(wl.viscous, theta, wl.health_viscous);
-            let coulomb = pick(wl.coulomb, theta, wl.health_coulomb);
+            let viscous = T::pick(wl.viscous, theta, wl.health_viscous);
+            let coulomb = T::pick(wl.coulomb, theta, wl.health_coulomb);
             // friction (WheelLaw::friction_terms, friction_parts)
-            let s = math.tanh(w * splat(inv_eps));
-            let x = w * splat(inv_ws);
-            let cut = gt(x * x, splat(STRIBECK_CUTOFF));
-            let e = math.exp(pick(cut, splat(0.0), neg(x) * x));
-            let stribeck = pick(cut, splat(0.0), splat(p.stribeck) * e);
+            let s = (w * T::splat(inv_eps)).tanh();
+            let x = w * T::splat(inv_ws);
+            let cut = (x * x).gt(T::splat(STRIBECK_CUTOFF));
+            let e = T::pick(cut, zero, x.neg() * x).exp();
+            let stribeck = T::pick(cut, zero, T::splat(p.stribeck) * e);
             let f = viscous * w + s * (coulomb + stribeck);
             // motor (WheelLaw::motor_torque): the command's current is the
             // same in every lane
             let current = law.commanded_current(u[i]);
-            let motor_scale = pick(wl.motor_scale, theta, wl.health_motor_scale);
-            let bias = pick(wl.bias, theta, wl.health_bias);
-            let m = motor_scale * splat(p.motor_constant) * splat(current) + bias;
-            let limited = ge(abs(w), splat(p.max_speed)).and(gt(m * w, splat(0.0)));
-            let motor = pick(wl.dead.or(limited), splat(0.0), m);
-            tau[i] = pick(wl.delivered, theta, motor) - f;
+            let motor_scale = T::pick(wl.motor_scale, theta, wl.health_motor_scale);
+            let bias = T::pick(wl.bias, theta, wl.health_bias);
+            let m = motor_scale * T::splat(p.motor_constant) * T::splat(current) + bias;
+            let limited = T::and(w.abs().ge(T::splat(p.max_speed)), (m * w).gt(zero));
+            let motor = T::pick(T::or(wl.dead, limited), zero, m);
+            tau[i] = T::pick(wl.delivered, theta, motor) - f;
             if DERIVATIVES {
-                let ds = (splat(1.0) - s * s) * splat(inv_eps);
+                let ds = (T::splat(1.0) - s * s) * T::splat(inv_eps);
                 let df = viscous
                     + ds * (coulomb + stribeck)
-                    + s * stribeck * (splat(-2.0) * w * splat(inv_ws2));
-                d_speed[i] = neg(df);
-                let gain = splat(p.motor_constant * current);
-                d_theta[i] = pick(
+                    + s * stribeck * (T::splat(-2.0) * w * T::splat(inv_ws2));
+                d_speed[i] = df.neg();
+                let gain = T::splat(p.motor_constant * current);
+                d_theta[i] = T::pick(
                     wl.unit,
-                    splat(1.0),
-                    pick(
+                    T::splat(1.0),
+                    T::pick(
                         wl.motor_scale,
                         gain,
-                        pick(wl.viscous, neg(w), pick(wl.coulomb, neg(s), splat(0.0))),
+                        T::pick(wl.viscous, w.neg(), T::pick(wl.coulomb, s.neg(), zero)),
                     ),
                 );
             }
@@ -282,11 +240,11 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
 
     /// `H = J ω + A (Js ∘ W)`.
     #[inline(always)]
-    fn momentum(&self, w: &[Pack; 3], speed: &[Pack; N]) -> [Pack; 3] {
+    fn momentum<T: Vector>(&self, w: &[T; 3], speed: &[T; N]) -> [T; 3] {
         let sc = self.models[0].sc;
         let js = sc.wheel_inertias();
         let a = gemv(&sc.inertia().data.0, w);
-        let stored: [Pack; N] = fill(splat(0.0), |i| splat(js[i]) * speed[i]);
+        let stored: [T; N] = fill(speed[0], |i| T::splat(js[i]) * speed[i]);
         let b = gemv(&sc.axes().data.0, &stored);
         fill(a[0], |r| a[r] + b[r])
     }
@@ -294,14 +252,15 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
     /// `dx/dt` at `x` from its torques and momentum
     /// (`FilterModel::derivative_at`).
     #[inline(always)]
-    fn derivative_at<const SS: usize>(
+    fn derivative_at<T: Vector, const SS: usize>(
         &self,
-        x: &[Pack; SS],
-        tau: &[Pack; N],
-        h: &[Pack; 3],
-    ) -> [Pack; SS] {
+        x: &[T; SS],
+        tau: &[T; N],
+        h: &[T; 3],
+    ) -> [T; SS] {
         let sc = self.models[0].sc;
         let (axes, js) = (&sc.axes().data.0, sc.wheel_inertias());
+        let zero = T::splat(0.0);
         let w = [x[0], x[1], x[2]];
         let cross = [
             w[1] * h[2] - w[2] * h[1],
@@ -309,110 +268,100 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
             w[0] * h[1] - w[1] * h[0],
         ];
         let at = gemv(axes, tau);
-        let mut v = [splat(0.0); 3];
-        for r in 0..3 {
-            v[r] = splat(0.0) - cross[r] - at[r];
-        }
+        let v: [T; 3] = fill(zero, |r| zero - cross[r] - at[r]);
         let dw = gemv(&sc.body_inertia_inv().data.0, &v);
-        let mut f = [splat(0.0); SS];
+        let mut f = [zero; SS];
         f[..3].copy_from_slice(&dw);
         for i in 0..N {
-            f[3 + i] = tau[i] / splat(js[i]) - dot3(&axes[i], &dw);
+            f[3 + i] = tau[i] / T::splat(js[i]) - dot3(&axes[i], &dw);
         }
         f
     }
 
     /// `∂f/∂x` (`FilterModel::jacobian_at`), column-major.
     #[inline(always)]
-    fn jacobian_at<const SS: usize>(
+    fn jacobian_at<T: Vector, const SS: usize>(
         &self,
-        x: &[Pack; SS],
-        d_speed: &[Pack; N],
-        d_theta: &[Pack; N],
-        h: &[Pack; 3],
-    ) -> Mat<Pack, SS> {
+        wheels: &[WheelVectors<T>; N],
+        x: &[T; SS],
+        d_speed: &[T; N],
+        d_theta: &[T; N],
+        h: &[T; 3],
+    ) -> Mat<T, SS> {
         let sc = self.models[0].sc;
         let (axes, js) = (&sc.axes().data.0, sc.wheel_inertias());
         let jbi = &sc.body_inertia_inv().data.0;
         let inertia = &sc.inertia().data.0;
         let biax = &sc.body_inertia_inv_axes().data.0;
+        let zero = T::splat(0.0);
         let w = [x[0], x[1], x[2]];
         let wx = skew(&w);
         let sh = skew(h);
         // J_b⁻¹ ([H×] − [ω×] J), column by column
-        let mut dw_dw = [[splat(0.0); 3]; 3];
+        let mut dw_dw = [[zero; 3]; 3];
         for j in 0..3 {
             let wj = gemv_lanes(&wx, &inertia[j]);
-            let mut m = [splat(0.0); 3];
-            for r in 0..3 {
-                m[r] = sh[j][r] - wj[r];
-            }
+            let m: [T; 3] = fill(zero, |r| sh[j][r] - wj[r]);
             dw_dw[j] = gemv(jbi, &m);
         }
-        let mut a = [[splat(0.0); SS]; SS];
+        let mut a = [[zero; SS]; SS];
         for c in 0..3 {
             a[c][..3].copy_from_slice(&dw_dw[c]);
         }
-        let mut dw_dspeed = [[splat(0.0); 3]; N];
+        // J_b⁻¹ (−[ω×] a_i Js_i − a_i ∂τ_i/∂W_i)
+        let mut dw_dspeed = [[zero; 3]; N];
         for i in 0..N {
             let axis = &axes[i];
             let t = gemv_lanes(&wx, axis);
-            let mut v = [splat(0.0); 3];
-            for r in 0..3 {
-                v[r] = neg(t[r]) * splat(js[i]) - splat(axis[r]) * d_speed[i];
-            }
+            let v: [T; 3] = fill(zero, |r| {
+                t[r].neg() * T::splat(js[i]) - T::splat(axis[r]) * d_speed[i]
+            });
             dw_dspeed[i] = gemv(jbi, &v);
-        }
-        for i in 0..N {
             a[3 + i][..3].copy_from_slice(&dw_dspeed[i]);
         }
         // −J_b⁻¹ a_j ∂τ_j/∂θ for each lane's hypothesis wheel j (zero
         // where there is none)
-        let mut has_target = Mask::of(|_| false);
-        let mut dw_dtheta = [splat(0.0); 3];
+        let mut has_target = T::mask([false; LANES]);
+        let mut dw_dtheta = [zero; 3];
         for j in 0..N {
-            let on = self.wheels[j].target;
-            has_target = has_target.or(on);
+            let on = wheels[j].target;
+            has_target = T::or(has_target, on);
             for r in 0..3 {
-                let v = splat(0.0) - splat(biax[j][r]) * d_theta[j];
-                dw_dtheta[r] = pick(on, v, dw_dtheta[r]);
+                let v = zero - T::splat(biax[j][r]) * d_theta[j];
+                dw_dtheta[r] = T::pick(on, v, dw_dtheta[r]);
             }
         }
         a[N + 3][..3].copy_from_slice(&dw_dtheta);
         for i in 0..N {
             let axis = &axes[i];
             for c in 0..3 {
-                a[c][3 + i] = neg(dot3(axis, &dw_dw[c]));
+                a[c][3 + i] = dot3(axis, &dw_dw[c]).neg();
             }
             for k in 0..N {
                 let own = if i == k {
-                    d_speed[i] / splat(js[i])
+                    d_speed[i] / T::splat(js[i])
                 } else {
-                    splat(0.0)
+                    zero
                 };
                 a[3 + k][3 + i] = own - dot3(axis, &dw_dspeed[k]);
             }
-            let own = pick(
-                self.wheels[i].target,
-                d_theta[i] / splat(js[i]),
-                splat(0.0),
-            );
+            let own = T::pick(wheels[i].target, d_theta[i] / T::splat(js[i]), zero);
             let entry = own - dot3(axis, &dw_dtheta);
-            a[N + 3][3 + i] = pick(has_target, entry, splat(0.0));
+            a[N + 3][3 + i] = T::pick(has_target, entry, zero);
         }
         a
     }
 
     /// `dx/dt` at `x` (`FilterModel::derivative`).
     #[inline(always)]
-    fn derivative<const SS: usize>(
+    fn derivative<T: Vector, const SS: usize>(
         &self,
-        math: impl LaneMath,
-        x: &[Pack; SS],
+        wheels: &[WheelVectors<T>; N],
+        x: &[T; SS],
         u: &SVector<f64, N>,
-    ) -> [Pack; SS] {
-        let speed: [Pack; N] = fill(x[3], |i| x[3 + i]);
-        let (tau, _, _) = self.torques::<false>(math, &speed, x[N + 3], u);
+    ) -> [T; SS] {
+        let speed: [T; N] = fill(x[3], |i| x[3 + i]);
+        let (tau, _, _) = self.torques::<T, false>(wheels, &speed, x[N + 3], u);
         let h = self.momentum(&[x[0], x[1], x[2]], &speed);
         self.derivative_at(x, &tau, &h)
     }
@@ -420,9 +369,8 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
     /// Each lane's [`FilterModel::propagation`] from its state `xs[l]`,
     /// into `out[l]`: `None` where the sample is stiff.
     #[inline(always)]
-    pub(crate) fn propagation<const SS: usize>(
+    pub(crate) fn propagation<T: Vector, const SS: usize>(
         &self,
-        math: impl LaneMath,
         xs: [&SVector<f64, SS>; LANES],
         u: &SVector<f64, N>,
         dt: f64,
@@ -432,96 +380,91 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
         const { assert!(SS == N + 4) };
         let sc = self.models[0].sc;
         let js = sc.wheel_inertias();
-        let x: [Pack; SS] = fill(splat(0.0), |i| lanes(|l| xs[l][i]));
-        let speed: [Pack; N] = fill(x[3], |i| x[3 + i]);
-        let (tau, d_speed, d_theta) = self.torques::<true>(math, &speed, x[N + 3], u);
-        let mut pole = splat(0.0);
+        let wheels: [WheelVectors<T>; N] = {
+            let first = self.wheels[0].vectors::<T>();
+            fill(first, |i| self.wheels[i].vectors::<T>())
+        };
+        let x: [T; SS] = fill(T::splat(0.0), |i| T::from_lanes(fill(0.0, |l| xs[l][i])));
+        let speed: [T; N] = fill(x[3], |i| x[3 + i]);
+        let (tau, d_speed, d_theta) = self.torques::<T, true>(&wheels, &speed, x[N + 3], u);
+        let mut pole = T::splat(0.0);
         for i in 0..N {
-            pole = lanes(|l| pole.0[l].max(d_speed[i].0[l].abs() / js[i]));
+            pole = (d_speed[i].abs() / T::splat(js[i])).max_of(pole);
         }
-        let stiff: [bool; LANES] = fill(false, |l| pole.0[l] * dt > STIFF_STEP);
-        let w = [x[0], x[1], x[2]];
-        let h = self.momentum(&w, &speed);
-        let mut ac = self.jacobian_at(&x, &d_speed, &d_theta, &h);
+        let pole = pole.lanes();
+        let stiff: [bool; LANES] = fill(false, |l| pole[l] * dt > STIFF_STEP);
+        let h = self.momentum(&[x[0], x[1], x[2]], &speed);
+        let mut ac = self.jacobian_at(&wheels, &x, &d_speed, &d_theta, &h);
         for col in ac.iter_mut() {
             for v in col.iter_mut().take(SS - 1) {
-                *v = *v * splat(dt);
+                *v = *v * T::splat(dt);
             }
         }
         let k1 = self.derivative_at(&x, &tau, &h);
-        let lane_vector = |v: &[Pack; SS], l: usize| {
-            let mut o = SVector::<f64, SS>::zeros();
-            for i in 0..SS {
-                o[i] = v[i].0[l];
-            }
-            o
-        };
+        let k1l: [[f64; LANES]; SS] = fill([0.0; LANES], |i| k1[i].lanes());
         let linear: [bool; LANES] = fill(false, |l| {
             substeps == 0 && !stiff[l] && {
                 let mut sp = SVector::<f64, N>::zeros();
+                let mut rate = SVector::<f64, SS>::zeros();
                 for i in 0..N {
-                    sp[i] = speed[i].0[l];
+                    sp[i] = xs[l][3 + i];
                 }
-                self.models[l].linear_over(&sp, &lane_vector(&k1, l), dt)
+                for i in 0..SS {
+                    rate[i] = k1l[i][l];
+                }
+                self.models[l].linear_over(&sp, &rate, dt)
             }
         });
-        let ac_of = |l: usize| {
-            let mut o = SMatrix::<f64, SS, SS>::zeros();
-            for c in 0..SS {
-                for r in 0..SS {
-                    o.data.0[c][r] = ac[c][r].0[l];
-                }
-            }
-            o
-        };
         let mut y = x;
         if (0..LANES).any(|l| !stiff[l] && !linear[l]) {
             let n = substeps.max(1);
             let hstep = dt / f64::from(n);
-            let (half, sixth) = (splat(hstep / 2.0), splat(hstep / 6.0));
-            let along = |y: &[Pack; SS], k: &[Pack; SS], s: Pack| -> [Pack; SS] {
-                fill(y[0], |i| y[i] + k[i] * s)
-            };
+            let (half, sixth) = (T::splat(hstep / 2.0), T::splat(hstep / 6.0));
+            let along =
+                |y: &[T; SS], k: &[T; SS], s: T| -> [T; SS] { fill(y[0], |i| y[i] + k[i] * s) };
             for step in 0..n {
                 let k1 = if step == 0 {
                     k1
                 } else {
-                    self.derivative(math, &y, u)
+                    self.derivative(&wheels, &y, u)
                 };
-                let k2 = self.derivative(math, &along(&y, &k1, half), u);
-                let k3 = self.derivative(math, &along(&y, &k2, half), u);
-                let k4 = self.derivative(math, &along(&y, &k3, splat(hstep)), u);
+                let k2 = self.derivative(&wheels, &along(&y, &k1, half), u);
+                let k3 = self.derivative(&wheels, &along(&y, &k2, half), u);
+                let k4 = self.derivative(&wheels, &along(&y, &k3, T::splat(hstep)), u);
                 for i in 0..SS {
-                    y[i] = y[i] + (k1[i] + (k2[i] + k3[i]) * splat(2.0) + k4[i]) * sixth;
+                    y[i] = y[i] + (k1[i] + (k2[i] + k3[i]) * T::splat(2.0) + k4[i]) * sixth;
                 }
             }
         }
+        let yl: [[f64; LANES]; SS] = fill([0.0; LANES], |i| y[i].lanes());
+        let acl: Mat<[f64; LANES], SS> = fill([[0.0; LANES]; SS], |c| fill([0.0; LANES], |r| ac[c][r].lanes()));
         for (l, o) in out.iter_mut().enumerate() {
+            let mut acm = SMatrix::<f64, SS, SS>::zeros();
+            for c in 0..SS {
+                for r in 0..SS {
+                    acm.data.0[c][r] = acl[c][r][l];
+                }
+            }
             *o = if stiff[l] {
                 None
             } else if linear[l] {
-                Some(Propagation::Linear {
-                    ac: ac_of(l),
-                    g: {
-                        let mut g = SVector::<f64, SS>::zeros();
-                        for i in 0..SS {
-                            g[i] = k1[i].0[l] * dt;
-                        }
-                        g
-                    },
-                })
+                let mut g = SVector::<f64, SS>::zeros();
+                for i in 0..SS {
+                    g[i] = k1l[i][l] * dt;
+                }
+                Some(Propagation::Linear { ac: acm, g })
             } else {
-                Some(Propagation::Explicit {
-                    y: lane_vector(&y, l),
-                    ac: ac_of(l),
-                })
+                let mut yv = SVector::<f64, SS>::zeros();
+                for i in 0..SS {
+                    yv[i] = yl[i][l];
+                }
+                Some(Propagation::Explicit { y: yv, ac: acm })
             };
         }
     }
 }
 
-/// [`PackModel::propagation`] compiled for AVX2 (four `f64` lanes per
-/// instruction).
+/// [`PackModel::propagation`] compiled for AVX2, its lanes AVX registers.
 ///
 /// # Safety
 /// The processor must support AVX2.
@@ -536,9 +479,7 @@ unsafe fn propagation_avx2<const N: usize, const SS: usize>(
     substeps: u32,
     out: &mut PackPropagation<SS>,
 ) {
-    // SAFETY: this function runs only where the processor supports AVX2
-    let math = unsafe { Avx2::new() };
-    model.propagation(math, xs, u, dt, substeps, out)
+    model.propagation::<Avx, SS>(xs, u, dt, substeps, out)
 }
 
 /// [`PackModel::propagation`] on AVX2 where `avx2` (the caller has found
@@ -560,5 +501,133 @@ pub(crate) fn propagation_on<const N: usize, const SS: usize>(
         return unsafe { propagation_avx2(model, xs, u, dt, substeps, out) };
     }
     let _ = avx2;
-    model.propagation(Portable, xs, u, dt, substeps, out)
+    model.propagation::<Pack, SS>(xs, u, dt, substeps, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::Spacecraft;
+    use rand::{RngExt, SeedableRng};
+
+    /// The bits of a propagation (`None`: stiff).
+    fn bits<const SS: usize>(p: &Option<Propagation<SS>>) -> Vec<u64> {
+        let m = |v: &SMatrix<f64, SS, SS>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let v = |v: &SVector<f64, SS>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        match p {
+            None => vec![],
+            Some(Propagation::Linear { ac, g }) => [vec![1], m(ac), v(g)].concat(),
+            Some(Propagation::Explicit { y, ac }) => [vec![2], v(y), m(ac)].concat(),
+            Some(Propagation::Done(y, f)) => [vec![3], v(y), m(f)].concat(),
+        }
+    }
+
+    /// Random states of every kind a filter meets: wheels at rest, in the
+    /// Stribeck and smooth-sign ranges, far from rest and at the speed
+    /// limit; parameters from nominal to large (stiff Coulomb levels).
+    fn state<const N: usize, const SS: usize>(
+        rng: &mut impl rand::Rng,
+        sc: &Spacecraft<N>,
+        h: Hypothesis,
+    ) -> SVector<f64, SS> {
+        let mut x = SVector::<f64, SS>::zeros();
+        for i in 0..3 {
+            x[i] = rng.random_range(-0.05..0.05);
+        }
+        // one state in four has every wheel where its torque is linear
+        let linear = rng.random_range(0..4) == 0;
+        for i in 0..N {
+            let max = sc.wheels()[i].max_speed;
+            let band = if linear { 7 } else { rng.random_range(0..7) };
+            x[3 + i] = match band {
+                0 => 0.0,
+                1 => rng.random_range(-0.1..0.1),
+                2 => rng.random_range(-2.0..2.0),
+                3 => rng.random_range(-30.0..30.0),
+                4 => rng.random_range(-max..max),
+                5 => max * if rng.random::<bool>() { 1.0 } else { -1.0 },
+                6 => rng.random_range(-1e-3..1e-3),
+                _ => rng.random_range(100.0..0.8 * max) * if rng.random::<bool>() { 1.0 } else { -1.0 },
+            };
+        }
+        let nominal = h.nominal_parameter(sc);
+        x[N + 3] = match rng.random_range(0..3) {
+            0 => nominal,
+            1 => nominal * rng.random_range(0.0..3.0) + rng.random_range(-1e-3..1e-3),
+            _ => rng.random_range(-0.05..0.05),
+        };
+        x
+    }
+
+    fn check<const N: usize, const SS: usize>(sc: &Spacecraft<N>, seed: u64) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut hyps = vec![Hypothesis::NoFault];
+        for wheel in 0..N {
+            hyps.push(Hypothesis::DeliveredTorque { wheel });
+            for cause in Cause::ALL {
+                hyps.push(Hypothesis::Cause { wheel, cause });
+            }
+        }
+        let (mut stiff, mut linear, mut explicit) = (0, 0, 0);
+        for round in 0..3000 {
+            let base: [WheelHealth; N] = core::array::from_fn(|i| {
+                let mut h = WheelHealth::nominal(&sc.wheels()[i]);
+                match rng.random_range(0..6) {
+                    0 => h.dead = true,
+                    1 => h.coulomb *= 4.0,
+                    2 => h.motor_scale = 0.5,
+                    3 => h.bias = 2e-3,
+                    _ => {}
+                }
+                h
+            });
+            let lanes: [Hypothesis; LANES] =
+                core::array::from_fn(|_| hyps[rng.random_range(0..hyps.len())]);
+            let models: [FilterModel<'_, N>; LANES] = core::array::from_fn(|l| FilterModel {
+                sc,
+                base: &base,
+                hypothesis: lanes[l],
+            });
+            let xs: [SVector<f64, SS>; LANES] =
+                core::array::from_fn(|l| state::<N, SS>(&mut rng, sc, lanes[l]));
+            let u = SVector::<f64, N>::from_fn(|_, _| rng.random_range(-0.1..0.1));
+            let substeps = [0, 0, 1, 3][round % 4];
+            let dt = [0.1, 0.05, 0.5][round % 3];
+            let pack = PackModel::new(core::array::from_fn(|l| &models[l]));
+            let xr = core::array::from_fn(|l| &xs[l]);
+            let mut paths: Vec<PackPropagation<SS>> = Vec::new();
+            let mut out = [None; LANES];
+            pack.propagation::<Pack, SS>(xr, &u, dt, substeps, &mut out);
+            paths.push(out);
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") {
+                let mut out = [None; LANES];
+                propagation_on(true, &pack, xr, &u, dt, substeps, &mut out);
+                paths.push(out);
+            }
+            for l in 0..LANES {
+                let scalar = models[l].propagation(&xs[l], &u, dt, substeps);
+                match scalar {
+                    Propagation::Done(..) => stiff += 1,
+                    Propagation::Linear { .. } => linear += 1,
+                    Propagation::Explicit { .. } => explicit += 1,
+                }
+                let want = match scalar {
+                    Propagation::Done(..) => None,
+                    p => Some(p),
+                };
+                for got in &paths {
+                    assert_eq!(bits(&got[l]), bits(&want), "lane {l} of {lanes:?} at {:?}", xs[l]);
+                }
+            }
+        }
+        // every kind of sample was met
+        assert!(stiff > 100 && linear > 100 && explicit > 1000, "{stiff} {linear} {explicit}");
+    }
+
+    #[test]
+    fn a_pack_propagates_each_lane_as_its_filter_alone_bit_for_bit() {
+        check::<3, 7>(&Spacecraft::reference(), 1);
+        check::<4, 8>(&Spacecraft::pyramid4(), 2);
+    }
 }
