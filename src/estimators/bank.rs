@@ -17,7 +17,9 @@ use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
 #[cfg(feature = "std")]
-use super::lanes::{self, fill, Lane, Mat, Pack, Update, LANES};
+use super::lanes::{self, fill, Lanes4, Mat, Pack, Update, LANES};
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+use super::lanes::Avx;
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
 #[cfg(all(feature = "std", not(feature = "f32-filters")))]
 use super::pack_model::{self, PackModel};
@@ -629,7 +631,7 @@ struct PackLanes<'a, const SS: usize, const OS: usize> {
 /// the gathers and scatters compile for AVX2 with the arithmetic.
 #[cfg(feature = "std")]
 #[inline(always)]
-fn pack_run<const SS: usize, const OS: usize, const H: usize>(
+fn pack_run<T: Lanes4, const SS: usize, const OS: usize, const H: usize>(
     s: &PackLanes<'_, SS, OS>,
     filters: &mut [Ekf<SS, OS>; H],
     log_likelihood: &mut [Real; H],
@@ -637,49 +639,53 @@ fn pack_run<const SS: usize, const OS: usize, const H: usize>(
     let which = s.which;
     let lane = |l: usize| l.min(which.len() - 1);
     let (sl, ql) = (s.starts, s.q);
-    let fl: [&Ekf<SS, OS>; LANES] = core::array::from_fn(|l| &filters[which[lane(l)]]);
+    let fl: [&Ekf<SS, OS>; LANES] = fill(&filters[which[0]], |l| &filters[which[lane(l)]]);
+    let zero = T::splat(0.0);
     // each pack built from its lanes' values at once (not lane by lane
     // in memory, which the vector loads that follow would stall on)
-    let mut x: [Pack; SS] = fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| fl[l].x[i])));
-    let mut p: Mat<Pack, SS> = fill([Pack::splat(0.0); SS], |j| {
-        fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| fl[l].p.data.0[j][i])))
+    let mut x: [T; SS] = fill(zero, |i| T::from_lanes(fill(0.0, |l| fl[l].x[i])));
+    let mut p: Mat<T, SS> = fill([zero; SS], |j| {
+        fill(zero, |i| T::from_lanes(fill(0.0, |l| fl[l].p.data.0[j][i])))
     });
     // each lane's `Ac` and `g` (zero where its propagation holds none),
     // matched once per lane, not once per element
     let zero_ac = SMatrix::<Real, SS, SS>::zeros();
     let zero_g = SVector::<Real, SS>::zeros();
-    let acl: [&SMatrix<Real, SS, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+    let acl: [&SMatrix<Real, SS, SS>; LANES] = fill(&zero_ac, |l| match sl[l] {
         Propagation::Linear { ac, .. } | Propagation::Explicit { ac, .. } => ac,
         Propagation::Done(..) => &zero_ac,
     });
-    let gl: [&SVector<Real, SS>; LANES] = core::array::from_fn(|l| match sl[l] {
+    let gl: [&SVector<Real, SS>; LANES] = fill(&zero_g, |l| match sl[l] {
         Propagation::Linear { g, .. } => g,
         _ => &zero_g,
     });
-    let inputs: PackInputs<'_, SS, OS> = PackInputs {
+    let inputs: PackInputs<'_, T, SS, OS> = PackInputs {
         starts: *sl,
-        ac: fill([Pack::splat(0.0); SS], |j| {
-            fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| acl[l].data.0[j][i])))
+        ac: fill([zero; SS], |j| {
+            fill(zero, |i| T::from_lanes(fill(0.0, |l| acl[l].data.0[j][i])))
         }),
-        g: fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| gl[l][i]))),
-        q: fill(Pack::splat(0.0), |i| Pack(fill(0.0, |l| ql[l][i]))),
-        z: s.z.map(|z| fill(Pack::splat(0.0), |i| Pack::splat(z[i]))),
-        r: fill(Pack::splat(0.0), |i| Pack::splat(s.r[i])),
+        g: fill(zero, |i| T::from_lanes(fill(0.0, |l| gl[l][i]))),
+        q: fill(zero, |i| T::from_lanes(fill(0.0, |l| ql[l][i]))),
+        z: s.z.map(|z| fill(zero, |i| T::splat(z[i]))),
+        r: fill(zero, |i| T::splat(s.r[i])),
     };
     let u = pack_step(&inputs, &mut x, &mut p);
-    if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<Pack>() {
+    if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<T>() {
         return false;
     }
+    let xl: [[Real; LANES]; SS] = fill([0.0; LANES], |i| x[i].lanes());
+    let pl: Mat<[Real; LANES], SS> = fill([[0.0; LANES]; SS], |j| fill([0.0; LANES], |i| p[j][i].lanes()));
+    let ll = u.log_likelihood.lanes();
     for (l, &k) in which.iter().enumerate() {
         let f = &mut filters[k];
         for j in 0..SS {
-            f.x[j] = x[j].0[l];
+            f.x[j] = xl[j][l];
             for i in 0..SS {
-                f.p.data.0[j][i] = p[j][i].0[l];
+                f.p.data.0[j][i] = pl[j][i][l];
             }
         }
         if s.z.is_some() {
-            log_likelihood[k] = u.log_likelihood.0[l];
+            log_likelihood[k] = ll[l];
         }
     }
     true
@@ -690,13 +696,13 @@ fn pack_run<const SS: usize, const OS: usize, const H: usize>(
 /// propagation holds no such thing), the process noise, and the
 /// measurement with its noise variances (the same in every lane).
 #[cfg(feature = "std")]
-struct PackInputs<'a, const SS: usize, const OS: usize> {
+struct PackInputs<'a, T, const SS: usize, const OS: usize> {
     starts: [&'a Propagation<SS>; LANES],
-    ac: Mat<Pack, SS>,
-    g: [Pack; SS],
-    q: [Pack; SS],
-    z: Option<[Pack; OS]>,
-    r: [Pack; OS],
+    ac: Mat<T, SS>,
+    g: [T; SS],
+    q: [T; SS],
+    z: Option<[T; OS]>,
+    r: [T; OS],
 }
 
 /// The rest of the propagation (the linearized step and the transition),
@@ -706,29 +712,46 @@ struct PackInputs<'a, const SS: usize, const OS: usize> {
 /// lane's propagation already holds written over them).
 #[cfg(feature = "std")]
 #[inline(always)]
-fn pack_step<const SS: usize, const OS: usize>(
-    inputs: &PackInputs<'_, SS, OS>,
-    x: &mut [Pack; SS],
-    p: &mut Mat<Pack, SS>,
-) -> Update<Pack> {
+fn pack_step<T: Lanes4, const SS: usize, const OS: usize>(
+    inputs: &PackInputs<'_, T, SS, OS>,
+    x: &mut [T; SS],
+    p: &mut Mat<T, SS>,
+) -> Update<T> {
     let mut y = lanes::linear_step(x, &inputs.ac, &inputs.g);
     let mut f = lanes::transition(&inputs.ac);
-    for (l, start) in inputs.starts.iter().enumerate() {
-        match start {
-            Propagation::Linear { .. } => {}
-            Propagation::Explicit { y: yl, .. } => {
-                for i in 0..SS {
-                    y[i].0[l] = yl[i];
-                }
-            }
-            Propagation::Done(yl, fl) => {
-                for j in 0..SS {
-                    y[j].0[l] = yl[j];
+    let explicit = inputs
+        .starts
+        .iter()
+        .any(|s| !matches!(s, Propagation::Linear { .. }));
+    if explicit {
+        let mut yl: [[Real; LANES]; SS] = fill([0.0; LANES], |i| y[i].lanes());
+        let done = inputs.starts.iter().any(|s| matches!(s, Propagation::Done(..)));
+        let mut fl: Mat<[Real; LANES], SS> = if done {
+            fill([[0.0; LANES]; SS], |j| fill([0.0; LANES], |i| f[j][i].lanes()))
+        } else {
+            [[[0.0; LANES]; SS]; SS]
+        };
+        for (l, start) in inputs.starts.iter().enumerate() {
+            match start {
+                Propagation::Linear { .. } => {}
+                Propagation::Explicit { y: ys, .. } => {
                     for i in 0..SS {
-                        f[j][i].0[l] = fl.data.0[j][i];
+                        yl[i][l] = ys[i];
+                    }
+                }
+                Propagation::Done(ys, fs) => {
+                    for j in 0..SS {
+                        yl[j][l] = ys[j];
+                        for i in 0..SS {
+                            fl[j][i][l] = fs.data.0[j][i];
+                        }
                     }
                 }
             }
+        }
+        y = fill(y[0], |i| T::from_lanes(yl[i]));
+        if done {
+            f = fill(f[0], |j| fill(f[0][0], |i| T::from_lanes(fl[j][i])));
         }
     }
     *x = y;
@@ -736,9 +759,9 @@ fn pack_step<const SS: usize, const OS: usize>(
     match &inputs.z {
         Some(z) => lanes::update_leading(x, p, z, &inputs.r),
         None => Update {
-            log_likelihood: Pack::splat(0.0),
-            innovation_ok: lanes::all_lanes::<Pack>(),
-            state_ok: lanes::all_lanes::<Pack>(),
+            log_likelihood: T::splat(0.0),
+            innovation_ok: lanes::all_lanes::<T>(),
+            state_ok: lanes::all_lanes::<T>(),
         },
     }
 }
@@ -755,7 +778,10 @@ unsafe fn pack_run_avx2<const SS: usize, const OS: usize, const H: usize>(
     filters: &mut [Ekf<SS, OS>; H],
     log_likelihood: &mut [Real; H],
 ) -> bool {
-    pack_run(s, filters, log_likelihood)
+    #[cfg(not(feature = "f32-filters"))]
+    return pack_run::<Avx, SS, OS, H>(s, filters, log_likelihood);
+    #[cfg(feature = "f32-filters")]
+    return pack_run::<Pack, SS, OS, H>(s, filters, log_likelihood);
 }
 
 /// Whether the processor runs AVX2 (checked once, then cached by the
@@ -785,7 +811,7 @@ fn pack_run_dispatch<const SS: usize, const OS: usize, const H: usize>(
         return unsafe { pack_run_avx2(s, filters, log_likelihood) };
     }
     let _ = path;
-    pack_run(s, filters, log_likelihood)
+    pack_run::<Pack, SS, OS, H>(s, filters, log_likelihood)
 }
 
 #[cfg(test)]

@@ -147,18 +147,36 @@ impl Lane for Pack {
     }
 }
 
-/// What the filters' propagation in packs needs of a lane type beyond
-/// [`Lane`] ([`super::pack_model`]): lane access, sign and magnitude,
-/// comparisons into masks and selections by them, and `libm`'s `exp` and
-/// `tanh` lane by lane, bit for bit.
-#[cfg(all(feature = "std", not(feature = "f32-filters")))]
-pub(crate) trait Vector: Lane {
-    /// A mask: a condition per lane.
-    type Mask: Copy;
+/// A lane type of [`LANES`] lanes that can be built from and read back
+/// into its lanes' values (a bank's packs: [`Pack`], or an AVX register).
+#[cfg(feature = "std")]
+pub(crate) trait Lanes4: Lane {
     /// The lanes given.
     fn from_lanes(v: [Real; LANES]) -> Self;
     /// Each lane's value.
     fn lanes(self) -> [Real; LANES];
+}
+
+#[cfg(feature = "std")]
+impl Lanes4 for Pack {
+    #[inline(always)]
+    fn from_lanes(v: [Real; LANES]) -> Self {
+        Pack(v)
+    }
+    #[inline(always)]
+    fn lanes(self) -> [Real; LANES] {
+        self.0
+    }
+}
+
+/// What the filters' propagation in packs needs of a lane type beyond
+/// [`Lanes4`] ([`super::pack_model`]): sign and magnitude,
+/// comparisons into masks and selections by them, and `libm`'s `exp` and
+/// `tanh` lane by lane, bit for bit.
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+pub(crate) trait Vector: Lanes4 {
+    /// A mask: a condition per lane.
+    type Mask: Copy;
     /// `-x` (a sign flip, as the scalar's).
     fn neg(self) -> Self;
     /// `|x|`.
@@ -178,6 +196,8 @@ pub(crate) trait Vector: Lane {
     fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// `a` where `m`, else `b`.
     fn pick(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether `m` holds in every lane.
+    fn all(m: Self::Mask) -> bool;
     /// `libm::exp` of each lane.
     fn exp(self) -> Self;
     /// `libm::tanh` of each lane.
@@ -187,14 +207,6 @@ pub(crate) trait Vector: Lane {
 #[cfg(all(feature = "std", not(feature = "f32-filters")))]
 impl Vector for Pack {
     type Mask = [bool; LANES];
-    #[inline(always)]
-    fn from_lanes(v: [Real; LANES]) -> Self {
-        Pack(v)
-    }
-    #[inline(always)]
-    fn lanes(self) -> [Real; LANES] {
-        self.0
-    }
     #[inline(always)]
     fn neg(self) -> Self {
         Pack(fill(0.0, |l| -self.0[l]))
@@ -232,6 +244,10 @@ impl Vector for Pack {
         Pack(fill(0.0, |l| if m[l] { a.0[l] } else { b.0[l] }))
     }
     #[inline(always)]
+    fn all(m: Self::Mask) -> bool {
+        m.iter().all(|&v| v)
+    }
+    #[inline(always)]
     fn exp(self) -> Self {
         Pack(fill(0.0, |l| libm::exp(self.0[l])))
     }
@@ -258,7 +274,7 @@ mod avx {
     use core::arch::x86_64::*;
     use core::ops::{Add, Div, Mul, Sub};
 
-    use super::{Avx, Lane, Real, Vector, LANES};
+    use super::{Avx, Lane, Lanes4, Real, Vector, LANES};
     use crate::estimators::pack_math::avx2;
 
     macro_rules! op {
@@ -321,8 +337,7 @@ mod avx {
         }
     }
 
-    impl Vector for Avx {
-        type Mask = Avx;
+    impl Lanes4 for Avx {
         #[inline(always)]
         fn from_lanes(v: [Real; LANES]) -> Self {
             Avx(unsafe { _mm256_loadu_pd(v.as_ptr()) })
@@ -333,6 +348,10 @@ mod avx {
             unsafe { _mm256_storeu_pd(v.as_mut_ptr(), self.0) };
             v
         }
+    }
+
+    impl Vector for Avx {
+        type Mask = Avx;
         #[inline(always)]
         fn neg(self) -> Self {
             Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
@@ -370,6 +389,10 @@ mod avx {
         #[inline(always)]
         fn pick(m: Avx, a: Self, b: Self) -> Self {
             Avx(unsafe { _mm256_blendv_pd(b.0, a.0, m.0) })
+        }
+        #[inline(always)]
+        fn all(m: Avx) -> bool {
+            Avx::bits(m.0) == 0b1111
         }
         #[inline(always)]
         fn exp(self) -> Self {

@@ -16,19 +16,20 @@
 
 use super::lanes::{Pack, LANES};
 
-const LN2HI: f64 = 6.931_471_803_691_238_164_90e-01;
-const LN2LO: f64 = 1.908_214_929_270_587_700_02e-10;
-const INVLN2: f64 = 1.442_695_040_888_963_387_00e+00;
-const P1: f64 = 1.666_666_666_666_660_190_37e-01;
-const P2: f64 = -2.777_777_777_701_559_338_42e-03;
-const P3: f64 = 6.613_756_321_437_934_361_17e-05;
-const P4: f64 = -1.653_390_220_546_525_153_90e-06;
-const P5: f64 = 4.138_136_797_057_238_460_39e-08;
-const Q1: f64 = -3.333_333_333_333_313_164_28e-02;
-const Q2: f64 = 1.587_301_587_254_814_601_65e-03;
-const Q3: f64 = -7.936_507_578_674_879_424_73e-05;
-const Q4: f64 = 4.008_217_827_329_362_395_52e-06;
-const Q5: f64 = -2.010_992_181_836_243_713_26e-07;
+// libm's constants, by their bits (as its sources give them)
+const LN2HI: f64 = f64::from_bits(0x3fe62e42_fee00000);
+const LN2LO: f64 = f64::from_bits(0x3dea39ef_35793c76);
+const INVLN2: f64 = f64::from_bits(0x3ff71547_652b82fe);
+const P1: f64 = f64::from_bits(0x3fc55555_5555553e);
+const P2: f64 = f64::from_bits(0xbf66c16c_16bebd93);
+const P3: f64 = f64::from_bits(0x3f11566a_af25de2c);
+const P4: f64 = f64::from_bits(0xbebbbd41_c5d26bf1);
+const P5: f64 = f64::from_bits(0x3e663769_72bea4d0);
+const Q1: f64 = f64::from_bits(0xbfa11111_111110f4);
+const Q2: f64 = f64::from_bits(0x3f5a01a0_19fe5585);
+const Q3: f64 = f64::from_bits(0xbf14ce19_9eaadbb7);
+const Q4: f64 = f64::from_bits(0x3ed0cfca_86e65239);
+const Q5: f64 = f64::from_bits(0xbe8afdb7_6e09c32d);
 
 
 #[cfg(target_arch = "x86_64")]
@@ -267,6 +268,12 @@ pub(crate) mod avx2 {
         let large = above(w, 0x3fe1_93ea);
         let middle = above(w, 0x3fd0_58ae);
         let normal = above(w, 0x0010_0000 - 1);
+        let at_saturation = sub(set(1.0), div(_mm256_setzero_pd(), ax));
+        // the common case, every lane beyond 20 (a spinning wheel's smooth
+        // sign): no expm1 to compute
+        if _mm256_movemask_pd(saturated) == 0b1111 {
+            return pick(sign, flip(at_saturation), at_saturation);
+        }
         let a = pick(
             saturated,
             _mm256_setzero_pd(),
@@ -274,13 +281,15 @@ pub(crate) mod avx2 {
         );
         let e = expm1_small(a);
         let e2 = add(e, set(2.0));
+        // (−e)/(e + 2) is −(e/(e + 2)) exactly: one division for both
+        let q = div(e, e2);
         let t = pick(
             saturated,
-            sub(set(1.0), div(_mm256_setzero_pd(), ax)),
+            at_saturation,
             pick(
                 large,
                 sub(set(1.0), div(set(2.0), e2)),
-                pick(middle, div(e, e2), pick(normal, div(flip(e), e2), ax)),
+                pick(middle, q, pick(normal, flip(q), ax)),
             ),
         );
         pick(sign, flip(t), t)
@@ -347,7 +356,12 @@ mod tests {
     }
 
     fn check(name: &str, lanes: impl Fn(Pack) -> Pack, scalar: impl Fn(f64) -> f64) {
-        let xs = arguments(400_000);
+        let mut xs = arguments(400_000);
+        // and packs whose lanes share a branch (the straight-line code's
+        // shortcuts where every lane is saturated or beyond the cutoff)
+        let (big, small): (Vec<f64>, Vec<f64>) = xs.iter().partition(|x| x.abs() > 20.0);
+        xs.extend(big);
+        xs.extend(small);
         for chunk in xs.chunks_exact(LANES) {
             let got = lanes(Pack(core::array::from_fn(|l| chunk[l])));
             for l in 0..LANES {

@@ -56,6 +56,12 @@ fn dot3<T: Vector>(a: &[f64; 3], b: &[T; 3]) -> T {
     T::splat(a[0]) * b[0] + T::splat(a[1]) * b[1] + T::splat(a[2]) * b[2]
 }
 
+/// `y + k s`, element by element.
+#[inline(always)]
+fn along<T: Vector, const SS: usize>(y: &[T; SS], k: &[T; SS], s: T) -> [T; SS] {
+    fill(y[0], |i| y[i] + k[i] * s)
+}
+
 /// `[a ×]` as `math::skew` builds it (its zeros included), column-major.
 #[inline(always)]
 fn skew<T: Vector>(a: &[T; 3]) -> [[T; 3]; 3] {
@@ -205,8 +211,14 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
             let s = (w * T::splat(inv_eps)).tanh();
             let x = w * T::splat(inv_ws);
             let cut = (x * x).gt(T::splat(STRIBECK_CUTOFF));
-            let e = T::pick(cut, zero, x.neg() * x).exp();
-            let stribeck = T::pick(cut, zero, T::splat(p.stribeck) * e);
+            // beyond the cutoff in every lane (a spinning wheel) the exp
+            // is not needed
+            let stribeck = if T::all(cut) {
+                zero
+            } else {
+                let e = T::pick(cut, zero, x.neg() * x).exp();
+                T::pick(cut, zero, T::splat(p.stribeck) * e)
+            };
             let f = viscous * w + s * (coulomb + stribeck);
             // motor (WheelLaw::motor_torque): the command's current is the
             // same in every lane
@@ -420,8 +432,6 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
             let n = substeps.max(1);
             let hstep = dt / f64::from(n);
             let (half, sixth) = (T::splat(hstep / 2.0), T::splat(hstep / 6.0));
-            let along =
-                |y: &[T; SS], k: &[T; SS], s: T| -> [T; SS] { fill(y[0], |i| y[i] + k[i] * s) };
             for step in 0..n {
                 let k1 = if step == 0 {
                     k1
