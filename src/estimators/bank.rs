@@ -16,13 +16,15 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::ekf::Ekf;
-#[cfg(feature = "std")]
-use super::lanes::{self, fill, Lanes4, Mat, Pack, Update, LANES};
 #[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
 use super::lanes::Avx;
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+use super::lanes::Vector;
+#[cfg(feature = "std")]
+use super::lanes::{self, fill, Lanes4, Mat, Pack, Update, LANES};
 use super::model::{assert_obs, assert_sizes, FilterModel, Hypothesis, Propagation};
 #[cfg(all(feature = "std", not(feature = "f32-filters")))]
-use super::pack_model::{self, PackModel};
+use super::pack_model::PackModel;
 use super::real::{self, real, wide, Real};
 use crate::error::{ensure, Result};
 use crate::models::{Spacecraft, WheelHealth, CAUSE_COUNT, CAUSE_TABLE};
@@ -364,8 +366,20 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         let mut first = 0;
         while first < H {
             let count = (H - first).min(LANES);
+            #[cfg_attr(feature = "f32-filters", allow(unused_mut))]
             let mut packed = [None; LANES];
-            self.propagate_lanes(s, path, first, count, &mut packed);
+            #[cfg(not(feature = "f32-filters"))]
+            if count >= 2 {
+                match self.step_group(s, path, first, count, &mut packed) {
+                    Group::Stepped => {
+                        first += count;
+                        continue;
+                    }
+                    Group::Failed => return None,
+                    // `packed` holds the group's propagations
+                    Group::Stiff => {}
+                }
+            }
             for (l, lane) in packed.iter().take(count).enumerate() {
                 let k = first + l;
                 let prop = lane.unwrap_or_else(|| {
@@ -400,33 +414,49 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Some(())
     }
 
-    /// The propagations of filters `first .. first + count` (`count` up to
-    /// [`LANES`]) into `out`, computed in the lanes of a pack where there
-    /// are two or more ([`super::pack_model`]; the same results bit for bit
-    /// as one filter at a time); left `None` where a filter's sample is
-    /// stiff, or is left to the scalar model.
-    #[cfg(feature = "std")]
-    fn propagate_lanes<const N: usize>(
-        &self,
+    /// Filters `first .. first + count` (2 to [`LANES`]) propagated,
+    /// predicted and updated in the lanes of a pack from start to end
+    /// ([`super::pack_model`], then `lanes`; the same results bit for bit
+    /// as one filter at a time), their parameters clamped. Where a
+    /// filter's sample is stiff nothing is written and `out` holds the
+    /// others' propagations.
+    #[cfg(all(feature = "std", not(feature = "f32-filters")))]
+    fn step_group<const N: usize>(
+        &mut self,
         s: &Inputs<'_, N, OS>,
         path: Path,
         first: usize,
         count: usize,
         out: &mut [Option<Propagation<SS>>; LANES],
-    ) {
-        #[cfg(not(feature = "f32-filters"))]
-        if count >= 2 {
-            // unused lanes repeat the last filter
-            let k = |l: usize| first + l.min(count - 1);
-            let models: [FilterModel<'_, N>; LANES] =
-                core::array::from_fn(|l| s.model(self.hypotheses[k(l)]));
-            let pack = PackModel::new(core::array::from_fn(|l| &models[l]));
-            let xs = core::array::from_fn(|l| &self.filters[k(l)].x);
-            let avx2 = path == Path::Best && avx2();
-            pack_model::propagation_on(avx2, &pack, xs, s.u, s.dt, self.substeps, out);
-            return;
+    ) -> Group {
+        // unused lanes repeat the last filter
+        let which: [usize; LANES] = fill(first, |l| first + l.min(count - 1));
+        let models: [FilterModel<'_, N>; LANES] =
+            core::array::from_fn(|l| s.model(self.hypotheses[which[l]]));
+        let group = GroupLanes {
+            model: PackModel::new(core::array::from_fn(|l| &models[l])),
+            which,
+            count,
+            q: fill(SVector::zeros(), |l| self.q(which[l])),
+            u: s.u,
+            dt: s.dt,
+            substeps: self.substeps,
+            z: s.z,
+            r: s.r,
+        };
+        let outcome = group_dispatch(
+            path == Path::Best && avx2(),
+            &group,
+            &mut self.filters,
+            &mut self.log_likelihood,
+            out,
+        );
+        if let Group::Stepped = outcome {
+            for k in first..first + count {
+                self.clamp(k);
+            }
         }
-        let _ = (s, path, first, count, out);
+        outcome
     }
 
     /// The propagation's rest, prediction and update of the filters
@@ -674,7 +704,9 @@ fn pack_run<T: Lanes4, const SS: usize, const OS: usize, const H: usize>(
         return false;
     }
     let xl: [[Real; LANES]; SS] = fill([0.0; LANES], |i| x[i].lanes());
-    let pl: Mat<[Real; LANES], SS> = fill([[0.0; LANES]; SS], |j| fill([0.0; LANES], |i| p[j][i].lanes()));
+    let pl: Mat<[Real; LANES], SS> = fill([[0.0; LANES]; SS], |j| {
+        fill([0.0; LANES], |i| p[j][i].lanes())
+    });
     let ll = u.log_likelihood.lanes();
     for (l, &k) in which.iter().enumerate() {
         let f = &mut filters[k];
@@ -725,9 +757,14 @@ fn pack_step<T: Lanes4, const SS: usize, const OS: usize>(
         .any(|s| !matches!(s, Propagation::Linear { .. }));
     if explicit {
         let mut yl: [[Real; LANES]; SS] = fill([0.0; LANES], |i| y[i].lanes());
-        let done = inputs.starts.iter().any(|s| matches!(s, Propagation::Done(..)));
+        let done = inputs
+            .starts
+            .iter()
+            .any(|s| matches!(s, Propagation::Done(..)));
         let mut fl: Mat<[Real; LANES], SS> = if done {
-            fill([[0.0; LANES]; SS], |j| fill([0.0; LANES], |i| f[j][i].lanes()))
+            fill([[0.0; LANES]; SS], |j| {
+                fill([0.0; LANES], |i| f[j][i].lanes())
+            })
         } else {
             [[[0.0; LANES]; SS]; SS]
         };
@@ -764,6 +801,141 @@ fn pack_step<T: Lanes4, const SS: usize, const OS: usize>(
             state_ok: lanes::all_lanes::<T>(),
         },
     }
+}
+
+/// What became of a group of filters stepped in a pack ([`Bank::step_group`]).
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+enum Group {
+    /// Propagated, predicted and updated.
+    Stepped,
+    /// A lane failed (an innovation or a state not positive and finite).
+    Failed,
+    /// A lane's sample is stiff: nothing written.
+    Stiff,
+}
+
+/// What [`group_run`] takes of a bank: the pack's model, the filters of
+/// its lanes (`count` of them; unused lanes repeat the last), their process
+/// noise, and the sample's inputs.
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+struct GroupLanes<'m, 'a, 's, const N: usize, const SS: usize, const OS: usize> {
+    model: PackModel<'m, 'a, N>,
+    which: [usize; LANES],
+    count: usize,
+    q: [SVector<Real, SS>; LANES],
+    u: &'s SVector<Real, N>,
+    dt: Real,
+    substeps: u32,
+    z: Option<&'s SVector<Real, OS>>,
+    r: &'s SVector<Real, OS>,
+}
+
+/// A group of filters from their states to their updates in the lanes of
+/// a pack: the propagation (`PackModel::lanes_propagation`), then what
+/// [`pack_step`] does with the propagation's results, each lane's state
+/// the linearized step's or RK4's, selected; each filter then written
+/// back. Where a lane is stiff nothing is written and `out` gets the
+/// lanes' propagations.
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+#[inline(always)]
+fn group_run<T: Vector, const N: usize, const SS: usize, const OS: usize, const H: usize>(
+    g: &GroupLanes<'_, '_, '_, N, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+    out: &mut [Option<Propagation<SS>>; LANES],
+) -> Group {
+    let fl: [&Ekf<SS, OS>; LANES] = fill(&filters[g.which[0]], |l| &filters[g.which[l]]);
+    let zero = T::splat(0.0);
+    let x: [T; SS] = fill(zero, |i| T::from_lanes(fill(0.0, |l| fl[l].x[i])));
+    let prop = g.model.lanes_propagation(&x, g.u, g.dt, g.substeps);
+    if prop.stiff.iter().any(|&v| v) {
+        prop.unpack(g.dt, out);
+        return Group::Stiff;
+    }
+    let mut p: Mat<T, SS> = fill([zero; SS], |j| {
+        fill(zero, |i| T::from_lanes(fill(0.0, |l| fl[l].p.data.0[j][i])))
+    });
+    // the linearized step's start `g = f(x) dt` (its state is kept only
+    // in the lanes that take it)
+    let dt = T::splat(g.dt);
+    let step: [T; SS] = fill(zero, |i| prop.k1[i] * dt);
+    let linear = lanes::linear_step(&x, &prop.ac, &step);
+    let f = lanes::transition(&prop.ac);
+    let take = T::mask(prop.linear);
+    let mut x: [T; SS] = fill(zero, |i| T::pick(take, linear[i], prop.y[i]));
+    let q: [T; SS] = fill(zero, |i| T::from_lanes(fill(0.0, |l| g.q[l][i])));
+    lanes::predict_augmented(&mut p, &f, &q);
+    let u = match g.z {
+        Some(z) => {
+            let z: [T; OS] = fill(zero, |i| T::splat(z[i]));
+            let r: [T; OS] = fill(zero, |i| T::splat(g.r[i]));
+            lanes::update_leading(&mut x, &mut p, &z, &r)
+        }
+        None => Update {
+            log_likelihood: zero,
+            innovation_ok: lanes::all_lanes::<T>(),
+            state_ok: lanes::all_lanes::<T>(),
+        },
+    };
+    if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<T>() {
+        return Group::Failed;
+    }
+    let xl: [[Real; LANES]; SS] = fill([0.0; LANES], |i| x[i].lanes());
+    let pl: Mat<[Real; LANES], SS> = fill([[0.0; LANES]; SS], |j| {
+        fill([0.0; LANES], |i| p[j][i].lanes())
+    });
+    let ll = u.log_likelihood.lanes();
+    for l in 0..g.count {
+        let k = g.which[l];
+        let f = &mut filters[k];
+        for j in 0..SS {
+            f.x[j] = xl[j][l];
+            for i in 0..SS {
+                f.p.data.0[j][i] = pl[j][i][l];
+            }
+        }
+        if g.z.is_some() {
+            log_likelihood[k] = ll[l];
+        }
+    }
+    Group::Stepped
+}
+
+/// [`group_run`] compiled for AVX2, its lanes AVX registers.
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[allow(unsafe_code)]
+unsafe fn group_avx2<const N: usize, const SS: usize, const OS: usize, const H: usize>(
+    g: &GroupLanes<'_, '_, '_, N, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+    out: &mut [Option<Propagation<SS>>; LANES],
+) -> Group {
+    group_run::<Avx, N, SS, OS, H>(g, filters, log_likelihood, out)
+}
+
+/// [`group_run`] on AVX2 where `avx2` (the caller has found the processor
+/// to support it), else on the build's baseline target with [`Pack`]s.
+#[cfg(all(feature = "std", not(feature = "f32-filters")))]
+#[inline(never)]
+fn group_dispatch<const N: usize, const SS: usize, const OS: usize, const H: usize>(
+    avx2: bool,
+    g: &GroupLanes<'_, '_, '_, N, SS, OS>,
+    filters: &mut [Ekf<SS, OS>; H],
+    log_likelihood: &mut [Real; H],
+    out: &mut [Option<Propagation<SS>>; LANES],
+) -> Group {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the caller has found the processor to support AVX2.
+        #[allow(unsafe_code)]
+        return unsafe { group_avx2(g, filters, log_likelihood, out) };
+    }
+    let _ = avx2;
+    group_run::<Pack, N, SS, OS, H>(g, filters, log_likelihood, out)
 }
 
 /// [`pack_step`] compiled for AVX2 (four `f64` lanes per instruction).

@@ -327,7 +327,10 @@ mod avx {
             // |x| < inf
             unsafe {
                 let a = _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0);
-                Self::bits(_mm256_cmp_pd::<_CMP_LT_OQ>(a, _mm256_set1_pd(Real::INFINITY)))
+                Self::bits(_mm256_cmp_pd::<_CMP_LT_OQ>(
+                    a,
+                    _mm256_set1_pd(Real::INFINITY),
+                ))
             }
         }
         #[inline(always)]

@@ -31,7 +31,6 @@ const Q3: f64 = f64::from_bits(0xbf14ce19_9eaadbb7);
 const Q4: f64 = f64::from_bits(0x3ed0cfca_86e65239);
 const Q5: f64 = f64::from_bits(0xbe8afdb7_6e09c32d);
 
-
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 pub(crate) mod avx2 {
@@ -166,7 +165,13 @@ pub(crate) mod avx2 {
         let xx = mul(r, r);
         let poly = add(
             set(P1),
-            mul(xx, add(set(P2), mul(xx, add(set(P3), mul(xx, add(set(P4), mul(xx, set(P5)))))))),
+            mul(
+                xx,
+                add(
+                    set(P2),
+                    mul(xx, add(set(P3), mul(xx, add(set(P4), mul(xx, set(P5)))))),
+                ),
+            ),
         );
         let c = sub(r, mul(xx, poly));
         let y = add(set(1.0), add(sub(div(mul(r, c), sub(set(2.0), c)), lo), hi));
@@ -209,7 +214,13 @@ pub(crate) mod avx2 {
         let hxs = mul(x, hfx);
         let q = add(
             set(Q1),
-            mul(hxs, add(set(Q2), mul(hxs, add(set(Q3), mul(hxs, add(set(Q4), mul(hxs, set(Q5)))))))),
+            mul(
+                hxs,
+                add(
+                    set(Q2),
+                    mul(hxs, add(set(Q3), mul(hxs, add(set(Q4), mul(hxs, set(Q5)))))),
+                ),
+            ),
         );
         let r1 = add(set(1.0), mul(hxs, q));
         let t3 = sub(set(3.0), mul(r1, hfx));
@@ -384,8 +395,16 @@ mod tests {
             // SAFETY: the processor supports AVX2
             #[allow(unsafe_code)]
             unsafe {
-                check("avx2 exp", |x| avx2::store(avx2::exp(avx2::load(x))), libm::exp);
-                check("avx2 tanh", |x| avx2::store(avx2::tanh(avx2::load(x))), libm::tanh);
+                check(
+                    "avx2 exp",
+                    |x| avx2::store(avx2::exp(avx2::load(x))),
+                    libm::exp,
+                );
+                check(
+                    "avx2 tanh",
+                    |x| avx2::store(avx2::tanh(avx2::load(x))),
+                    libm::tanh,
+                );
             }
         }
     }
@@ -409,9 +428,13 @@ mod tests {
             #[allow(unsafe_code)]
             let got = unsafe { avx2::expm1_pack(Pack(a)) };
             for l in 0..LANES {
-                assert_eq!(got.0[l].to_bits(), libm::expm1(a[l]).to_bits(), "expm1({:e})", a[l]);
+                assert_eq!(
+                    got.0[l].to_bits(),
+                    libm::expm1(a[l]).to_bits(),
+                    "expm1({:e})",
+                    a[l]
+                );
             }
         }
     }
 }
-

@@ -13,14 +13,18 @@
 //! its filter bit for bit (tested, here and by the banks' path tests).
 //! The lanes are AVX registers in the function compiled for AVX2
 //! ([`Avx`](super::lanes::Avx), each operation one instruction), a
-//! [`Pack`] elsewhere. A lane whose sample is stiff is left to the scalar
-//! model (its linearly implicit steps are its own).
+//! [`Pack`](super::lanes::Pack) elsewhere. A bank steps a pack from its
+//! filters' states to their updates in lane form (`bank::group_run`); a
+//! lane whose sample is stiff is left to the scalar model (its linearly
+//! implicit steps are its own).
 
 use nalgebra::{SMatrix, SVector};
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 use super::lanes::Avx;
-use super::lanes::{fill, Mat, Pack, Vector, LANES};
+#[cfg(test)]
+use super::lanes::Pack;
+use super::lanes::{fill, Mat, Vector, LANES};
 use super::model::{FilterModel, Hypothesis, Propagation, STIFF_STEP};
 use crate::models::wheel::STRIBECK_CUTOFF;
 use crate::models::{Cause, WheelHealth};
@@ -66,7 +70,11 @@ fn along<T: Vector, const SS: usize>(y: &[T; SS], k: &[T; SS], s: T) -> [T; SS] 
 #[inline(always)]
 fn skew<T: Vector>(a: &[T; 3]) -> [[T; 3]; 3] {
     let o = T::splat(0.0);
-    [[o, a[2], a[1].neg()], [a[2].neg(), o, a[0]], [a[1], a[0].neg(), o]]
+    [
+        [o, a[2], a[1].neg()],
+        [a[2].neg(), o, a[0]],
+        [a[1], a[0].neg(), o],
+    ]
 }
 
 /// What each lane's hypothesis makes of one wheel.
@@ -378,17 +386,19 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
         self.derivative_at(x, &tau, &h)
     }
 
-    /// Each lane's [`FilterModel::propagation`] from its state `xs[l]`,
-    /// into `out[l]`: `None` where the sample is stiff.
+    /// Each lane's [`FilterModel::propagation`] from its state `x` (lane
+    /// `l` filter `l`'s), in lane form: which lanes are stiff (their
+    /// results are to be ignored) and which take the linearized step,
+    /// `Ac`, `k₁ = f(x)` and, where any lane takes RK4, its state after
+    /// the sample (`x` where none does).
     #[inline(always)]
-    pub(crate) fn propagation<T: Vector, const SS: usize>(
+    pub(crate) fn lanes_propagation<T: Vector, const SS: usize>(
         &self,
-        xs: [&SVector<f64, SS>; LANES],
+        x: &[T; SS],
         u: &SVector<f64, N>,
         dt: f64,
         substeps: u32,
-        out: &mut PackPropagation<SS>,
-    ) {
+    ) -> LaneProp<T, SS> {
         const { assert!(SS == N + 4) };
         let sc = self.models[0].sc;
         let js = sc.wheel_inertias();
@@ -396,7 +406,6 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
             let first = self.wheels[0].vectors::<T>();
             fill(first, |i| self.wheels[i].vectors::<T>())
         };
-        let x: [T; SS] = fill(T::splat(0.0), |i| T::from_lanes(fill(0.0, |l| xs[l][i])));
         let speed: [T; N] = fill(x[3], |i| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques::<T, true>(&wheels, &speed, x[N + 3], u);
         let mut pole = T::splat(0.0);
@@ -406,28 +415,33 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
         let pole = pole.lanes();
         let stiff: [bool; LANES] = fill(false, |l| pole[l] * dt > STIFF_STEP);
         let h = self.momentum(&[x[0], x[1], x[2]], &speed);
-        let mut ac = self.jacobian_at(&wheels, &x, &d_speed, &d_theta, &h);
+        let mut ac = self.jacobian_at(&wheels, x, &d_speed, &d_theta, &h);
         for col in ac.iter_mut() {
             for v in col.iter_mut().take(SS - 1) {
                 *v = *v * T::splat(dt);
             }
         }
-        let k1 = self.derivative_at(&x, &tau, &h);
-        let k1l: [[f64; LANES]; SS] = fill([0.0; LANES], |i| k1[i].lanes());
-        let linear: [bool; LANES] = fill(false, |l| {
-            substeps == 0 && !stiff[l] && {
-                let mut sp = SVector::<f64, N>::zeros();
-                let mut rate = SVector::<f64, SS>::zeros();
-                for i in 0..N {
-                    sp[i] = xs[l][3 + i];
+        let k1 = self.derivative_at(x, &tau, &h);
+        let linear: [bool; LANES] = if substeps == 0 {
+            let spl: [[f64; LANES]; N] = fill([0.0; LANES], |i| speed[i].lanes());
+            let k1l: [[f64; LANES]; SS] = fill([0.0; LANES], |i| k1[i].lanes());
+            fill(false, |l| {
+                !stiff[l] && {
+                    let mut sp = SVector::<f64, N>::zeros();
+                    let mut rate = SVector::<f64, SS>::zeros();
+                    for i in 0..N {
+                        sp[i] = spl[i][l];
+                    }
+                    for i in 0..SS {
+                        rate[i] = k1l[i][l];
+                    }
+                    self.models[l].linear_over(&sp, &rate, dt)
                 }
-                for i in 0..SS {
-                    rate[i] = k1l[i][l];
-                }
-                self.models[l].linear_over(&sp, &rate, dt)
-            }
-        });
-        let mut y = x;
+            })
+        } else {
+            [false; LANES]
+        };
+        let mut y = *x;
         if (0..LANES).any(|l| !stiff[l] && !linear[l]) {
             let n = substeps.max(1);
             let hstep = dt / f64::from(n);
@@ -446,8 +460,57 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
                 }
             }
         }
+        LaneProp {
+            stiff,
+            linear,
+            ac,
+            k1,
+            y,
+        }
+    }
+
+    /// Each lane's [`FilterModel::propagation`] from its state `xs[l]`,
+    /// into `out[l]`: `None` where the sample is stiff (for the tests; a
+    /// bank steps its packs from state to update in lane form).
+    #[cfg(test)]
+    #[inline(always)]
+    pub(crate) fn propagation<T: Vector, const SS: usize>(
+        &self,
+        xs: [&SVector<f64, SS>; LANES],
+        u: &SVector<f64, N>,
+        dt: f64,
+        substeps: u32,
+        out: &mut PackPropagation<SS>,
+    ) {
+        let x: [T; SS] = fill(T::splat(0.0), |i| T::from_lanes(fill(0.0, |l| xs[l][i])));
+        self.lanes_propagation(&x, u, dt, substeps).unpack(dt, out);
+    }
+}
+
+/// [`PackModel::lanes_propagation`]'s results.
+pub(crate) struct LaneProp<T, const SS: usize> {
+    /// Lanes whose sample is stiff (the rest of these results not theirs).
+    pub(crate) stiff: [bool; LANES],
+    /// Lanes that take the linearized step.
+    pub(crate) linear: [bool; LANES],
+    /// `Ac = A dt`, the last row zero.
+    pub(crate) ac: Mat<T, SS>,
+    /// `f(x)`.
+    pub(crate) k1: [T; SS],
+    /// The RK4 lanes' state after the sample.
+    pub(crate) y: [T; SS],
+}
+
+impl<T: Vector, const SS: usize> LaneProp<T, SS> {
+    /// Each lane's [`Propagation`] (`None` where stiff).
+    #[inline(always)]
+    pub(crate) fn unpack(&self, dt: f64, out: &mut PackPropagation<SS>) {
+        let (ac, k1, y) = (&self.ac, &self.k1, &self.y);
         let yl: [[f64; LANES]; SS] = fill([0.0; LANES], |i| y[i].lanes());
-        let acl: Mat<[f64; LANES], SS> = fill([[0.0; LANES]; SS], |c| fill([0.0; LANES], |r| ac[c][r].lanes()));
+        let k1l: [[f64; LANES]; SS] = fill([0.0; LANES], |i| k1[i].lanes());
+        let acl: Mat<[f64; LANES], SS> = fill([[0.0; LANES]; SS], |c| {
+            fill([0.0; LANES], |r| ac[c][r].lanes())
+        });
         for (l, o) in out.iter_mut().enumerate() {
             let mut acm = SMatrix::<f64, SS, SS>::zeros();
             for c in 0..SS {
@@ -455,9 +518,9 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
                     acm.data.0[c][r] = acl[c][r][l];
                 }
             }
-            *o = if stiff[l] {
+            *o = if self.stiff[l] {
                 None
-            } else if linear[l] {
+            } else if self.linear[l] {
                 let mut g = SVector::<f64, SS>::zeros();
                 for i in 0..SS {
                     g[i] = k1l[i][l] * dt;
@@ -478,7 +541,7 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
 ///
 /// # Safety
 /// The processor must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(test, target_arch = "x86_64"))]
 #[target_feature(enable = "avx2")]
 #[allow(unsafe_code)]
 unsafe fn propagation_avx2<const N: usize, const SS: usize>(
@@ -494,6 +557,7 @@ unsafe fn propagation_avx2<const N: usize, const SS: usize>(
 
 /// [`PackModel::propagation`] on AVX2 where `avx2` (the caller has found
 /// the processor to support it), else on the build's baseline target.
+#[cfg(test)]
 #[inline(never)]
 pub(crate) fn propagation_on<const N: usize, const SS: usize>(
     avx2: bool,
@@ -557,7 +621,10 @@ mod tests {
                 4 => rng.random_range(-max..max),
                 5 => max * if rng.random::<bool>() { 1.0 } else { -1.0 },
                 6 => rng.random_range(-1e-3..1e-3),
-                _ => rng.random_range(100.0..0.8 * max) * if rng.random::<bool>() { 1.0 } else { -1.0 },
+                _ => {
+                    rng.random_range(100.0..0.8 * max)
+                        * if rng.random::<bool>() { 1.0 } else { -1.0 }
+                }
             };
         }
         let nominal = h.nominal_parameter(sc);
@@ -627,12 +694,20 @@ mod tests {
                     p => Some(p),
                 };
                 for got in &paths {
-                    assert_eq!(bits(&got[l]), bits(&want), "lane {l} of {lanes:?} at {:?}", xs[l]);
+                    assert_eq!(
+                        bits(&got[l]),
+                        bits(&want),
+                        "lane {l} of {lanes:?} at {:?}",
+                        xs[l]
+                    );
                 }
             }
         }
         // every kind of sample was met
-        assert!(stiff > 100 && linear > 100 && explicit > 1000, "{stiff} {linear} {explicit}");
+        assert!(
+            stiff > 100 && linear > 100 && explicit > 1000,
+            "{stiff} {linear} {explicit}"
+        );
     }
 
     #[test]

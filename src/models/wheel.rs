@@ -70,6 +70,7 @@ impl<'a> WheelLaw<'a> {
     /// `1 / W_eps`, `1 / ws` and `1 / ws²`: what the friction law
     /// multiplies by (for the filters' packs, which evaluate it for four
     /// filters at once).
+    #[cfg(all(feature = "std", not(feature = "f32-filters")))]
     pub(crate) fn friction_reciprocals(&self) -> (f64, f64, f64) {
         (self.inv_sign_eps, self.inv.0[0], self.inv.0[1])
     }
