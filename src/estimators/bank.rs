@@ -302,7 +302,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     /// Predicts and updates every filter, one after the other (on a
     /// processor without vector units: no packs, the least stack).
     fn step_filters<const N: usize>(&mut self, s: &Inputs<'_, N, OS>) -> Result<()> {
-        for k in 0..H {
+        self.step_filters_from(s, 0)
+    }
+
+    /// [`Self::step_filters`] of filters `first..H` alone.
+    fn step_filters_from<const N: usize>(
+        &mut self,
+        s: &Inputs<'_, N, OS>,
+        first: usize,
+    ) -> Result<()> {
+        for k in first..H {
             let prop = s.model(self.hypotheses[k]).propagation(
                 &self.filters[k].x,
                 s.u,
@@ -334,55 +343,84 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         Ok(())
     }
 
-    /// [`Self::step_filters`] with the filters whose sample is not stiff
-    /// (the linearized step, or RK4) finished [`LANES`] at a time, one per
-    /// lane of a [`Pack`] ([`super::lanes`]): the same operations in the
-    /// same order for each, so the same results bit for bit. Should any filter fail (an
-    /// innovation or a state that is not positive and finite), the bank is
-    /// put back as it was and stepped one filter at a time, so an error
-    /// leaves it as [`Self::step_filters`] would.
+    /// [`Self::step_filters`] with the filters stepped [`LANES`] at a time,
+    /// one per lane of a pack ([`super::lanes`], [`super::pack_model`]): the
+    /// same operations in the same order for each, so the same results bit
+    /// for bit. A group of filters is stepped whole in lanes and written
+    /// only where every lane succeeded, so the filters before a failing
+    /// group are as one at a time would leave them, and the failing group
+    /// on is stepped one filter at a time: an error leaves the bank as
+    /// [`Self::step_filters`] would (no copy of the bank is made for it).
+    /// From a group with a stiff sample on, the stiff filters are stepped
+    /// alone and the others in packs; should one of those fail, that part
+    /// of the bank is put back and stepped one filter at a time.
     #[cfg(feature = "std")]
     fn step_filters_packed<const N: usize>(
         &mut self,
         s: &Inputs<'_, N, OS>,
         path: Path,
     ) -> Result<()> {
+        #[cfg_attr(feature = "f32-filters", allow(unused_mut))]
+        let mut first = 0;
+        #[cfg_attr(feature = "f32-filters", allow(unused_mut))]
+        let mut packed = [None; LANES];
+        #[cfg(not(feature = "f32-filters"))]
+        while H - first >= 2 {
+            let count = (H - first).min(LANES);
+            match self.step_group(s, path, first, count, &mut packed) {
+                Group::Stepped => first += count,
+                Group::Failed => return self.step_filters_from(s, first),
+                // `packed` holds the group's propagations
+                Group::Stiff => break,
+            }
+        }
+        if first == H {
+            return Ok(());
+        }
         let (filters, log_likelihood) = (self.filters.clone(), self.log_likelihood);
-        if self.try_packed(s, path).is_none() {
+        if self.try_packed(s, path, first, packed).is_none() {
             (self.filters, self.log_likelihood) = (filters, log_likelihood);
-            self.step_filters(s)?;
+            self.step_filters_from(s, first)?;
         }
         Ok(())
     }
 
-    /// [`Self::step_filters_packed`] but for its fallback: `None` where a
-    /// filter failed (the bank then half stepped).
+    /// Filters `first..H` stepped, the stiff ones alone and the others
+    /// [`LANES`] at a time; `lanes`, where not `None`, the propagations of
+    /// the group from `first` (as [`Self::step_group`] leaves them). `None`
+    /// where a filter failed (the bank then half stepped).
     #[cfg(feature = "std")]
-    fn try_packed<const N: usize>(&mut self, s: &Inputs<'_, N, OS>, path: Path) -> Option<()> {
+    fn try_packed<const N: usize>(
+        &mut self,
+        s: &Inputs<'_, N, OS>,
+        path: Path,
+        mut first: usize,
+        mut lanes: [Option<Propagation<SS>>; LANES],
+    ) -> Option<()> {
         let (z, r) = (s.z, s.r);
         let mut pending = [0usize; LANES];
         let mut starts = [Propagation::Done(SVector::zeros(), SMatrix::zeros()); LANES];
         let mut n = 0;
-        let mut first = 0;
+        #[cfg_attr(feature = "f32-filters", allow(unused_variables))]
+        let start = first;
         while first < H {
             let count = (H - first).min(LANES);
-            #[cfg_attr(feature = "f32-filters", allow(unused_mut))]
-            let mut packed = [None; LANES];
+            // the groups after the first, whole in lanes where they can be
             #[cfg(not(feature = "f32-filters"))]
-            if count >= 2 {
-                match self.step_group(s, path, first, count, &mut packed) {
+            if first > start && count >= 2 {
+                lanes = [None; LANES];
+                match self.step_group(s, path, first, count, &mut lanes) {
                     Group::Stepped => {
                         first += count;
                         continue;
                     }
                     Group::Failed => return None,
-                    // `packed` holds the group's propagations
                     Group::Stiff => {}
                 }
             }
-            for (l, lane) in packed.iter().take(count).enumerate() {
+            for l in 0..count {
                 let k = first + l;
-                let prop = lane.unwrap_or_else(|| {
+                let prop = lanes[l].take().unwrap_or_else(|| {
                     s.model(self.hypotheses[k]).propagation(
                         &self.filters[k].x,
                         s.u,
@@ -1180,6 +1218,55 @@ mod tests {
                 .count();
         }
         linear
+    }
+
+    #[test]
+    fn a_filter_failing_after_packed_groups_leaves_the_bank_as_one_at_a_time() {
+        // thirteen filters (groups of four, four, four and one): one filter
+        // whose covariance is not finite fails, after groups that stepped
+        // whole in lanes; and the same with the first group stiff (a
+        // resting wheel under a large Coulomb level), where the rest is
+        // stepped in the fallback's packs
+        let sc = Spacecraft::reference();
+        let full: [Hypothesis; 13] = core::array::from_fn(|k| match k {
+            0 => Hypothesis::NoFault,
+            k => Hypothesis::Cause {
+                wheel: (k - 1) / 4,
+                cause: Cause::ALL[(k - 1) % 4],
+            },
+        });
+        let base = core::array::from_fn(|i| WheelHealth::nominal(&sc.wheels()[i]));
+        let u = SVector::from([1e-3, -2e-3, 5e-4]);
+        for (speeds, stiff) in [
+            ([150.0, -150.0, 150.0], false),
+            ([0.0, -150.0, 150.0], true),
+        ] {
+            let z0 = SVector::from([1e-3, -2e-3, 3e-4, speeds[0], speeds[1], speeds[2]]);
+            let start = Bank::<7, 6, 13>::new(&sc, &BankConfig::default(), full, &z0, &r3(), 0.1);
+            for failing in [1, 5, 9, 12] {
+                let mut bad = start.clone();
+                if stiff {
+                    // RW1's Coulomb filter (index 3) at a large level
+                    bad.filters[3].x[6] = 0.5;
+                }
+                bad.filters[failing].p[(6, 6)] = f64::NAN;
+                let mut banks = [bad.clone(), bad.clone(), bad.clone()];
+                let errors: Vec<_> = banks
+                    .iter_mut()
+                    .zip([Path::Scalar, Path::Portable, Path::Best])
+                    .map(|(b, path)| b.step_on(path, &sc, &base, &u, 0.1, Some(&z0), &r3()))
+                    .collect();
+                assert!(errors[0].is_err(), "filter {failing} should fail");
+                assert_eq!(errors[0], errors[1]);
+                assert_eq!(errors[0], errors[2]);
+                assert_eq!(
+                    bits(&banks[0]),
+                    bits(&banks[1]),
+                    "{failing}: baseline packs"
+                );
+                assert_eq!(bits(&banks[0]), bits(&banks[2]), "{failing}: best packs");
+            }
+        }
     }
 
     #[test]
