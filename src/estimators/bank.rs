@@ -1249,7 +1249,7 @@ mod tests {
                     // RW1's Coulomb filter (index 3) at a large level
                     bad.filters[3].x[6] = 0.5;
                 }
-                bad.filters[failing].p[(6, 6)] = f64::NAN;
+                bad.filters[failing].p[(6, 6)] = Real::NAN;
                 let mut banks = [bad.clone(), bad.clone(), bad.clone()];
                 let errors: Vec<_> = banks
                     .iter_mut()
