@@ -155,11 +155,16 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
     /// of the same spacecraft and base health).
     pub(crate) fn new(models: [&'m FilterModel<'a, N>; LANES]) -> Self {
         let sc = models[0].sc;
-        let on = |l: usize, i: usize| models[l].hypothesis.wheel() == Some(i);
-        let cause = |l: usize| match models[l].hypothesis {
+        // each lane's hypothesis wheel, and what θ is there
+        let target: [Option<usize>; LANES] = fill(None, |l| models[l].hypothesis.wheel());
+        let cause: [Option<Cause>; LANES] = fill(None, |l| match models[l].hypothesis {
             Hypothesis::Cause { cause, .. } => Some(cause),
             _ => None,
-        };
+        });
+        let delivered: [bool; LANES] = fill(false, |l| {
+            matches!(models[l].hypothesis, Hypothesis::DeliveredTorque { .. })
+        });
+        let nominal = WheelHealth::nominal(&sc.wheels()[0]);
         let empty = WheelLanes {
             target: [false; LANES],
             delivered: [false; LANES],
@@ -167,26 +172,20 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
             bias: [false; LANES],
             viscous: [false; LANES],
             coulomb: [false; LANES],
-            health: [WheelHealth::nominal(&sc.wheels()[0]); LANES],
+            health: [nominal; LANES],
         };
         let wheels = fill(empty, |i| {
-            let by = |c: Cause| fill(false, |l| on(l, i) && cause(l) == Some(c));
+            let on: [bool; LANES] = fill(false, |l| target[l] == Some(i));
+            let by = |c: Cause| fill(false, |l| on[l] && cause[l] == Some(c));
+            let nominal = WheelHealth::nominal(&sc.wheels()[i]);
             WheelLanes {
-                target: fill(false, |l| on(l, i)),
-                delivered: fill(false, |l| {
-                    on(l, i) && matches!(models[l].hypothesis, Hypothesis::DeliveredTorque { .. })
-                }),
+                target: on,
+                delivered: fill(false, |l| on[l] && delivered[l]),
                 motor_scale: by(Cause::MotorConstant),
                 bias: by(Cause::Bias),
                 viscous: by(Cause::Viscous),
                 coulomb: by(Cause::Coulomb),
-                health: fill(empty.health[0], |l| {
-                    if on(l, i) {
-                        WheelHealth::nominal(&sc.wheels()[i])
-                    } else {
-                        models[l].base[i]
-                    }
-                }),
+                health: fill(nominal, |l| if on[l] { nominal } else { models[l].base[i] }),
             }
         });
         Self { models, wheels }
