@@ -365,17 +365,20 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
         #[cfg_attr(feature = "f32-filters", allow(unused_mut))]
         let mut packed = [None; LANES];
         #[cfg(not(feature = "f32-filters"))]
-        while H - first >= 2 {
-            let count = (H - first).min(LANES);
-            match self.step_group(s, path, first, count, &mut packed) {
-                Group::Stepped => first += count,
-                Group::Failed => return self.step_filters_from(s, first),
-                // `packed` holds the group's propagations
-                Group::Stiff => break,
+        {
+            while H - first >= 2 {
+                let count = (H - first).min(LANES);
+                match self.step_group(s, path, first, count, &mut packed) {
+                    Group::Stepped => first += count,
+                    Group::Failed => return self.step_filters_from(s, first),
+                    // `packed` holds the group's propagations
+                    Group::Stiff => break,
+                }
             }
-        }
-        if first == H {
-            return Ok(());
+            // a last filter alone (no group stiff): stepped as alone
+            if H - first < 2 {
+                return self.step_filters_from(s, first);
+            }
         }
         let (filters, log_likelihood) = (self.filters.clone(), self.log_likelihood);
         if self.try_packed(s, path, first, packed).is_none() {
