@@ -258,7 +258,7 @@ impl Vector for Pack {
 }
 
 /// Four `f64` lanes in an AVX register: the lane type of the functions
-/// compiled for AVX2 (`bank::pack_run_avx2`, `pack_model::propagation_avx2`),
+/// compiled for AVX2 (`bank::group_avx2`, `bank::pack_run_avx2`),
 /// each operation one AVX instruction. Used only there, which run only
 /// where the processor has been found to support AVX2.
 #[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
