@@ -833,15 +833,7 @@ fn pack_step<T: Lanes4, const SS: usize, const OS: usize>(
         }
     }
     *x = y;
-    lanes::predict_augmented(p, &f, &inputs.q);
-    match &inputs.z {
-        Some(z) => lanes::update_leading(x, p, z, &inputs.r),
-        None => Update {
-            log_likelihood: T::splat(0.0),
-            innovation_ok: lanes::all_lanes::<T>(),
-            state_ok: lanes::all_lanes::<T>(),
-        },
-    }
+    lanes::predict_update(x, p, &f, &inputs.q, inputs.z.as_ref(), &inputs.r)
 }
 
 /// What became of a group of filters stepped in a pack ([`Bank::step_group`]).
@@ -905,19 +897,9 @@ fn group_run<T: Vector, const N: usize, const SS: usize, const OS: usize, const 
     let take = T::mask(prop.linear);
     let mut x: [T; SS] = fill(zero, |i| T::pick(take, linear[i], prop.y[i]));
     let q: [T; SS] = fill(zero, |i| T::from_lanes(fill(0.0, |l| g.q[l][i])));
-    lanes::predict_augmented(&mut p, &f, &q);
-    let u = match g.z {
-        Some(z) => {
-            let z: [T; OS] = fill(zero, |i| T::splat(z[i]));
-            let r: [T; OS] = fill(zero, |i| T::splat(g.r[i]));
-            lanes::update_leading(&mut x, &mut p, &z, &r)
-        }
-        None => Update {
-            log_likelihood: zero,
-            innovation_ok: lanes::all_lanes::<T>(),
-            state_ok: lanes::all_lanes::<T>(),
-        },
-    };
+    let z: Option<[T; OS]> = g.z.map(|z| fill(zero, |i| T::splat(z[i])));
+    let r: [T; OS] = fill(zero, |i| T::splat(g.r[i]));
+    let u = lanes::predict_update(&mut x, &mut p, &f, &q, z.as_ref(), &r);
     if (u.innovation_ok & u.state_ok) != lanes::all_lanes::<T>() {
         return Group::Failed;
     }

@@ -467,6 +467,30 @@ pub(crate) fn linear_step<T: Lane, const SS: usize>(
     y
 }
 
+/// The prediction `P ← F P Fᵀ + diag(q)` ([`predict_augmented`]) and,
+/// where there is a measurement `z` (noise variances `r`), the update
+/// ([`update_leading`]); without one, every lane valid and no likelihood.
+#[cfg(feature = "std")]
+#[inline(always)]
+pub(crate) fn predict_update<T: Lane, const SS: usize, const OS: usize>(
+    x: &mut [T; SS],
+    p: &mut Mat<T, SS>,
+    f: &Mat<T, SS>,
+    q: &[T; SS],
+    z: Option<&[T; OS]>,
+    r: &[T; OS],
+) -> Update<T> {
+    predict_augmented(p, f, q);
+    match z {
+        Some(z) => update_leading(x, p, z, r),
+        None => Update {
+            log_likelihood: T::splat(0.0),
+            innovation_ok: all_lanes::<T>(),
+            state_ok: all_lanes::<T>(),
+        },
+    }
+}
+
 /// `P ← F P Fᵀ + diag(q)` for an `F` whose last row is `e_last`: `F P`'s
 /// last row is `P`'s and `(F P) Fᵀ`'s last column is `F P`'s.
 #[inline(always)]
