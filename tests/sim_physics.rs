@@ -294,3 +294,85 @@ fn a_later_maneuver_takes_over_at_its_start_and_bad_starts_are_refused() {
         assert!(e.to_string().contains("maneuvers.start"), "{e}");
     }
 }
+
+/// The true wheel speeds and body rates of a closed-loop run of 120 s
+/// (wheels spun up, a dead wheel from 30 s to 60 s, disturbances on)
+/// integrated in steps of `plant_dt`, and of `smooth_dt` on smooth samples.
+fn trajectory(plant_dt: f64, smooth_dt: f64) -> Vec<(SVector<f64, 3>, Vector3<f64>)> {
+    let cfg = SimConfig {
+        plant_dt,
+        smooth_dt,
+        seed: 3,
+        ..SimConfig::default()
+    };
+    let faults = vec![Fault {
+        wheel: 0,
+        kind: FaultKind::Dead,
+        onset: 30.05,
+        end: Some(60.0),
+    }];
+    let mut sim = Simulator::new(Spacecraft::reference(), cfg, faults).unwrap();
+    // one wheel starts at rest and crosses it again under the maneuver,
+    // the others spin
+    sim.set_state(PlantState::new(
+        memmae::math::quat_identity(),
+        Vector3::zeros(),
+        SVector::from([0.0, 40.0, -25.0]),
+    ));
+    let mut lp = ClosedLoop::with_default_gains(sim, Maneuver::sinusoidal_default());
+    let mut out = Vec::new();
+    lp.run(1200, |s| out.push((s.truth.wheel_speed, s.truth.w)));
+    out
+}
+
+/// Largest differences in wheel speed and body rate between two trajectories.
+fn largest_difference(
+    a: &[(SVector<f64, 3>, Vector3<f64>)],
+    b: &[(SVector<f64, 3>, Vector3<f64>)],
+) -> (f64, f64) {
+    a.iter().zip(b).fold((0.0, 0.0), |(dw, db), (x, y)| {
+        (dw.max((x.0 - y.0).amax()), db.max((x.1 - y.1).amax()))
+    })
+}
+
+#[test]
+fn smooth_samples_take_longer_steps_at_no_cost_in_accuracy() {
+    // the reference: 1 ms steps everywhere
+    let reference = trajectory(0.001, 0.001);
+    // the longer step on smooth samples alone (1 ms elsewhere) is far
+    // below the sensors' noise (0.05 rad/s tachometer, 1e-5 rad/s gyro)
+    let smooth_only = largest_difference(&trajectory(0.001, 0.05), &reference);
+    assert!(smooth_only.0 > 0.0, "no sample was smooth");
+    assert!(
+        smooth_only.0 < 1e-5 && smooth_only.1 < 1e-8,
+        "smooth steps alone: {smooth_only:?}"
+    );
+    // the default integrates as accurately as 10 ms steps on every sample
+    let fixed = largest_difference(&trajectory(0.01, 0.01), &reference);
+    let default = largest_difference(&trajectory(0.01, memmae::sim::SMOOTH_DT), &reference);
+    assert!(
+        default.0 <= fixed.0 + 1e-5 && default.1 <= fixed.1 + 1e-8,
+        "default {default:?} against fixed steps {fixed:?}"
+    );
+    assert!(fixed.0 < 5e-3 && fixed.1 < 5e-6, "fixed steps: {fixed:?}");
+}
+
+#[test]
+fn a_smooth_step_that_does_not_divide_the_sample_or_is_below_plant_dt_is_refused() {
+    let sc = Spacecraft::reference;
+    for (plant_dt, smooth_dt) in [(0.01, 0.03), (0.01, 0.005), (0.01, f64::NAN)] {
+        let cfg = SimConfig {
+            plant_dt,
+            smooth_dt,
+            ..SimConfig::default()
+        };
+        let err = Simulator::new(sc(), cfg, vec![]).unwrap_err().to_string();
+        assert!(err.contains("smooth_dt"), "{err}");
+    }
+    // a step of the sample or longer is one step per sample
+    let cfg = SimConfig {
+        smooth_dt: 1.0,
+        ..SimConfig::default()
+    };
+    assert!(Simulator::new(sc(), cfg, vec![]).is_ok());
+}

@@ -89,6 +89,32 @@ def test_bad_inputs_name_the_argument() -> None:
         Simulator(seed=-1)
     with pytest.raises(memmae.ConfigError, match="magnitude"):
         Simulator(faults=[FaultSpec(1, "gain", 1.0, magnitude=2.0)])
+    for bad in (0.03, 0.005):
+        with pytest.raises(memmae.ConfigError, match="smooth_dt"):
+            Simulator(smooth_dt=bad)
+
+
+def test_smooth_samples_change_the_truth_only_far_below_the_noise() -> None:
+    """The longer step on smooth samples, against 10 ms steps everywhere
+    (``smooth_dt=plant_dt``): a spinning slew's true wheel speeds move by
+    far less than the tachometer noise (0.05 rad/s), and the noise drawn is
+    the same."""
+    scenario = get_scenario("comparison")
+    runs = [
+        memmae.simulate(scenario, seed=4, duration=60.0),
+        Simulator(
+            SpacecraftConfig.resolve(scenario.spacecraft) if scenario.spacecraft else None,
+            scenario.maneuvers,
+            scenario.faults,
+            seed=4,
+            smooth_dt=0.01,
+        ).run(601),
+    ]
+    a, b = (r.arrays for r in runs)
+    moved = np.abs(a["wheel_speed_true"] - b["wheel_speed_true"]).max()
+    assert 0.0 < moved < 1e-5
+    noise = (a["wheel_speed"] - a["wheel_speed_true"]) - (b["wheel_speed"] - b["wheel_speed_true"])
+    assert np.abs(noise).max() < 1e-12
 
 
 def test_fdir_in_the_loop_takes_a_dead_wheel_out_and_says_when(tmp_path) -> None:

@@ -70,6 +70,7 @@ class Simulator:
         faults: list[tuple[int, str, float, float, float | None]],
         seed: int,
         plant_dt: float,
+        smooth_dt: float,
         dt: float,
         gyro_noise: float,
         gyro_bias: list[float],
@@ -94,6 +95,7 @@ OPTIONS: list[dict[str, Any]]
 """The estimators' tuning options (``key``, ``table``, ``methods``, ``default``, ``unit``)."""
 CAUSES: list[dict[str, Any]]
 SHOWS_CLEARLY: float
+SMOOTH_DT: float
 """The cause table (``letter``, ``unit``, ``meaning``, domain, default tuning)."""
 FAULT_KINDS: dict[str, str]
 """Fault kind name (``dead``, ``gain``, ...) to the letter of its cause."""

@@ -506,10 +506,13 @@ def detection_metrics(
     flagged: np.ndarray,
     faulty: np.ndarray,
     faults: Sequence[FaultSpec],
+    *,
+    dt: float | None = None,
 ) -> dict[str, Any]:
     """Events, false alarms and isolation accuracy of one method on one run.
 
-    ``flagged`` and ``faulty`` are (n, N) boolean arrays (rows are samples).
+    ``flagged`` and ``faulty`` are (n, N) boolean arrays (rows are samples);
+    ``dt``: :func:`sample_interval` of ``t``, if already known.
     """
     t = np.asarray(t, dtype=float)
     flagged = np.asarray(flagged, dtype=bool)
@@ -547,7 +550,7 @@ def detection_metrics(
     healthy = _healthy(t, faulty, faults)
     false_alarms = int((_rising(flagged) & healthy).sum())
     healthy_samples = int(healthy.sum())
-    dt = sample_interval(t)
+    dt = sample_interval(t) if dt is None else dt
     healthy_hours = healthy_samples * dt / 3600.0
     # isolation accuracy
     changes = np.flatnonzero(np.any(faulty[1:] != faulty[:-1], axis=1)) + 1

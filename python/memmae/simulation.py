@@ -53,7 +53,15 @@ class Simulator:
             order (each takes over at its ``start``, s).
         faults: the faults to inject (wheels 1-based).
         seed: seed of the sensor noise and disturbances.
-        plant_dt: integration step of the plant, s (sub-steps of ``sensors.dt``).
+        plant_dt: integration step of the plant, s (sub-steps of
+            ``sensors.dt``), where some wheel's friction is not smooth over
+            the sample.
+        smooth_dt: integration step on the samples where every wheel's
+            friction is smooth, s (at least ``plant_dt``, sub-steps of
+            ``sensors.dt``; ``plant_dt`` integrates every sample in steps of
+            ``plant_dt``): no fault starts or ends inside the sample and
+            every wheel stays beyond 20 smooth-sign widths of rest (the
+            method docs, Plant).
         disturbances: gravity gradient, aerodynamic, solar and magnetic torques on.
         bandwidth: attitude controller bandwidth, rad/s.
         damping: attitude controller damping ratio.
@@ -68,6 +76,7 @@ class Simulator:
         *,
         seed: int = 0,
         plant_dt: float = 0.01,
+        smooth_dt: float = _core.SMOOTH_DT,
         disturbances: bool = True,
         bandwidth: float = DEFAULT_BANDWIDTH,
         damping: float = DEFAULT_DAMPING,
@@ -97,6 +106,7 @@ class Simulator:
             faults=[f.to_core() for f in self.faults],
             seed=seed,
             plant_dt=plant_dt,
+            smooth_dt=smooth_dt,
             dt=s.dt,
             gyro_noise=s.gyro_noise,
             gyro_bias=list(s.gyro_bias),

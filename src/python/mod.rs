@@ -125,5 +125,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("CAUSES", causes)?;
     m.add("FAULT_KINDS", kinds)?;
     m.add("SHOWS_CLEARLY", crate::estimators::memmae::SHOWS_CLEARLY)?;
+    m.add("SMOOTH_DT", crate::sim::SMOOTH_DT)?;
     Ok(())
 }

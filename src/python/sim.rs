@@ -221,7 +221,7 @@ pub struct PySimulator {
 #[pymethods]
 impl PySimulator {
     #[new]
-    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping, fdir = false, schedule = Vec::new()))]
+    #[pyo3(signature = (spacecraft, *, maneuver, faults, seed, plant_dt, smooth_dt, dt, gyro_noise, gyro_bias, wheel_speed_noise, attitude_noise, disturbances, bandwidth, damping, fdir = false, schedule = Vec::new()))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         spacecraft: &PySpacecraft,
@@ -229,6 +229,7 @@ impl PySimulator {
         faults: Vec<PyFault>,
         seed: u64,
         plant_dt: f64,
+        smooth_dt: f64,
         dt: f64,
         gyro_noise: f64,
         gyro_bias: [f64; 3],
@@ -247,6 +248,7 @@ impl PySimulator {
             .collect::<PyResult<Vec<_>>>()?;
         let cfg = SimConfig {
             plant_dt,
+            smooth_dt,
             sensors: SensorConfig {
                 dt,
                 gyro_noise,

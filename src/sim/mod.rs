@@ -16,5 +16,5 @@ pub use maneuvers::Maneuver;
 pub use reconfiguration::{Reconfiguration, WheelAction};
 #[cfg(feature = "std")]
 pub use simulator::{
-    ClosedLoop, Fault, Fdir, Measurement, Sample, SensorConfig, SimConfig, Simulator,
+    ClosedLoop, Fault, Fdir, Measurement, Sample, SensorConfig, SimConfig, Simulator, SMOOTH_DT,
 };

@@ -18,7 +18,7 @@ use super::reconfiguration::{Reconfiguration, WheelAction};
 use crate::error::{ensure, ensure_range, Result};
 use crate::estimators::Diagnoser;
 use crate::math::{quat_canonical, quat_from_rotation_vector, quat_mul, Quat};
-use crate::models::dynamics::{derivative, PlantState};
+use crate::models::dynamics::{derivative, PlantState, StateDerivative};
 use crate::models::{Disturbances, FaultKind, Spacecraft, WheelHealth};
 
 /// Sensor models and sample time (the method docs: Plant, sensors; the configuration docs `[sensors]`).
@@ -72,8 +72,20 @@ impl Fault {
 /// Simulation settings other than the spacecraft.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
-    /// Plant integration step, s (an integer divisor of the sample time).
+    /// Plant integration step, s (an integer divisor of the sample time),
+    /// on every sample where some wheel's friction is not smooth (see
+    /// `smooth_dt`).
     pub plant_dt: f64,
+    /// Plant integration step on a smooth sample, s (an integer divisor of
+    /// the sample time, at least `plant_dt`; equal to it: `plant_dt` on
+    /// every sample). A sample is smooth when no fault starts or ends
+    /// inside it and every wheel stays, over all the speeds the sample can
+    /// reach (`W ± 1.5 |dW/dt| dt`), out of the smooth sign's transition
+    /// (`|W| > 20 W_eps`, where `tanh` is 1 to 1e-17) and below the speed
+    /// limit: there friction is smooth in the speed on the scale of the
+    /// Stribeck speed, and RK4 over the longer step is as accurate as the
+    /// sensors need (the method docs: Plant, integration).
+    pub smooth_dt: f64,
     /// Sensors and sample time.
     pub sensors: SensorConfig,
     /// External torques.
@@ -86,6 +98,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         Self {
             plant_dt: 0.01,
+            smooth_dt: SMOOTH_DT,
             sensors: SensorConfig::default(),
             disturbances: Disturbances::default(),
             seed: 0,
@@ -115,8 +128,18 @@ pub struct Simulator<const N: usize> {
     x: PlantState<N>,
     k: u64,
     substeps: u32,
+    /// Sub-steps of a smooth sample (at most `substeps`).
+    smooth_substeps: u32,
     rng: ChaCha8Rng,
 }
+
+/// The default [`SimConfig::smooth_dt`], s: two RK4 steps over a 0.1 s
+/// sample (one step drifts the inertial momentum by 7e-9 of itself over
+/// 1000 s of maneuvering, two by less than 1e-9).
+pub const SMOOTH_DT: f64 = 0.05;
+/// Smooth-sign widths beyond which `tanh(W / W_eps)` is 1 to 1e-17 (a
+/// smooth sample's wheels stay beyond them).
+const SMOOTH_SIGN: f64 = 20.0;
 
 impl SensorConfig {
     /// Checks every value (noise may be zero: a noise-free simulation).
@@ -180,6 +203,21 @@ impl<const N: usize> Simulator<N> {
             0,
             "must divide sensors.dt into an integer number of steps",
         )?;
+        // a smooth step the size of the sample or more is one step per sample
+        let smooth_dt = cfg.smooth_dt.min(s.dt);
+        ensure(
+            cfg.smooth_dt.is_finite() && smooth_dt >= cfg.plant_dt,
+            "smooth_dt",
+            0,
+            "must be at least plant_dt",
+        )?;
+        let smooth = s.dt / smooth_dt;
+        ensure(
+            (smooth - smooth.round()).abs() < 1e-9 * smooth,
+            "smooth_dt",
+            0,
+            "must divide sensors.dt into an integer number of steps",
+        )?;
         for f in &faults {
             ensure(f.wheel < N, "faults.wheel", 0, "wheel number out of range")?;
             ensure(
@@ -210,6 +248,7 @@ impl<const N: usize> Simulator<N> {
         }
         Ok(Self {
             substeps: ratio.round() as u32,
+            smooth_substeps: (smooth.round() as u32).clamp(1, ratio.round() as u32),
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             x: PlantState::new(
                 crate::math::quat_identity(),
@@ -280,9 +319,11 @@ impl<const N: usize> Simulator<N> {
         }
     }
 
-    /// Integrates the plant over one sample with `cmd` held (zero-order hold).
+    /// Integrates the plant over one sample with `cmd` held (zero-order
+    /// hold): RK4 in steps of `plant_dt`, or of `smooth_dt` where the
+    /// sample is smooth ([`SimConfig::smooth_dt`]).
     pub fn advance(&mut self, cmd: &SVector<f64, N>) {
-        let h = self.cfg.sensors.dt / self.substeps as f64;
+        let dt = self.cfg.sensors.dt;
         let t0 = self.time();
         // The external torque (about 1e-6 N m) changes over the orbit
         // (period ~95 min) and with the attitude (rates ~0.01 rad/s): it is
@@ -296,25 +337,57 @@ impl<const N: usize> Simulator<N> {
             .cfg
             .disturbances
             .torque(t0, &self.x.q, self.sc.inertia());
-        for j in 0..self.substeps {
+        let health = self.health_at(t0);
+        // the first stage of the first sub-step, whatever its length
+        let k1 = derivative(&self.sc, &self.x, cmd, &health, &m_ext);
+        let n = if self.smooth_substeps < self.substeps && self.smooth(t0, &k1) {
+            self.smooth_substeps
+        } else {
+            self.substeps
+        };
+        let h = dt / n as f64;
+        self.x = self.rk4(h, cmd, &health, &m_ext, &k1);
+        for j in 1..n {
             let t = t0 + j as f64 * h;
             let health = self.health_at(t);
-            self.x = self.rk4(h, cmd, &health, &m_ext);
+            let k1 = derivative(&self.sc, &self.x, cmd, &health, &m_ext);
+            self.x = self.rk4(h, cmd, &health, &m_ext, &k1);
         }
         self.k += 1;
     }
 
+    /// Whether the sample from `t0`, where the state's derivative is `d`,
+    /// is smooth ([`SimConfig::smooth_dt`]).
+    fn smooth(&self, t0: f64, d: &StateDerivative<N>) -> bool {
+        let dt = self.cfg.sensors.dt;
+        let inside = |t: f64| t > t0 && t <= t0 + dt;
+        if self
+            .faults
+            .iter()
+            .any(|f| inside(f.onset) || f.end.is_some_and(inside))
+        {
+            return false;
+        }
+        let region = SMOOTH_SIGN * self.sc.sign_eps();
+        self.sc.wheels().iter().enumerate().all(|(i, p)| {
+            let reach = 1.5 * d.dwheel[i].abs() * dt;
+            let w = self.x.wheel_speed[i].abs();
+            w - reach > region && w + reach < p.max_speed
+        })
+    }
+
+    /// One RK4 step of length `h` from the state, `k1` its derivative there.
     fn rk4(
         &self,
         h: f64,
         cmd: &SVector<f64, N>,
         health: &[WheelHealth; N],
         m_ext: &Vector3<f64>,
+        k1: &StateDerivative<N>,
     ) -> PlantState<N> {
         let f = |x: &PlantState<N>| derivative(&self.sc, x, cmd, health, m_ext);
         let x = &self.x;
-        let k1 = f(x);
-        let k2 = f(&x.advanced(&k1, h / 2.0));
+        let k2 = f(&x.advanced(k1, h / 2.0));
         let k3 = f(&x.advanced(&k2, h / 2.0));
         let k4 = f(&x.advanced(&k3, h));
         let mut next = PlantState {
@@ -540,3 +613,70 @@ impl<const N: usize> ClosedLoop<N> {
 pub const DEFAULT_BANDWIDTH: f64 = 0.4;
 /// Default controller damping ratio.
 pub const DEFAULT_DAMPING: f64 = 1.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spinning(speeds: [f64; 3], faults: Vec<Fault>) -> Simulator<3> {
+        let mut sim =
+            Simulator::new(Spacecraft::reference(), SimConfig::default(), faults).unwrap();
+        sim.set_state(PlantState::new(
+            crate::math::quat_identity(),
+            Vector3::zeros(),
+            SVector::from(speeds),
+        ));
+        sim
+    }
+
+    fn smooth_now(sim: &Simulator<3>, cmd: [f64; 3]) -> bool {
+        let t0 = sim.time();
+        let health = sim.health_at(t0);
+        let d = derivative(
+            &sim.sc,
+            &sim.x,
+            &SVector::from(cmd),
+            &health,
+            &Vector3::zeros(),
+        );
+        sim.smooth(t0, &d)
+    }
+
+    #[test]
+    fn a_sample_is_smooth_only_away_from_rest_the_speed_limit_and_fault_changes() {
+        let quiet = [0.0; 3];
+        assert!(smooth_now(&spinning([50.0, -3.0, 1.2], vec![]), quiet));
+        // a wheel within 20 sign widths (1 rad/s) of rest
+        assert!(!smooth_now(&spinning([50.0, -3.0, 0.9], vec![]), quiet));
+        // a wheel that the command can bring there within the sample:
+        // 0.2 N m on 0.01 kg m² is 2 rad/s in 0.1 s
+        assert!(!smooth_now(
+            &spinning([50.0, -3.0, 2.5], vec![]),
+            [0.0, 0.0, -0.2]
+        ));
+        // at the speed limit
+        let limit = Spacecraft::<3>::reference().wheels()[0].max_speed;
+        // (friction slows it by 0.045 rad/s over the sample)
+        assert!(!smooth_now(
+            &spinning([limit - 0.04, -3.0, 5.0], vec![]),
+            quiet
+        ));
+        assert!(smooth_now(
+            &spinning([limit - 0.1, -3.0, 5.0], vec![]),
+            quiet
+        ));
+        // a fault that starts or ends inside the sample (not at its start)
+        let fault = |onset: f64, end: Option<f64>| Fault {
+            wheel: 1,
+            kind: FaultKind::Viscous(1e-3),
+            onset,
+            end,
+        };
+        for faults in [vec![fault(0.05, None)], vec![fault(-1.0, Some(0.1))]] {
+            assert!(!smooth_now(&spinning([50.0, -3.0, 5.0], faults), quiet));
+        }
+        for faults in [vec![fault(0.0, None)], vec![fault(0.1 + 1e-9, None)]] {
+            assert!(smooth_now(&spinning([50.0, -3.0, 5.0], faults), quiet));
+        }
+    }
+}

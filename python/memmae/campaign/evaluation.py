@@ -135,7 +135,7 @@ def evaluate(spec: RunSpec, methods: Sequence[str], fdir: bool = False) -> list[
         t1 = time.process_time()
         r, cpu = results[method]
         flagged = r["flagged"]
-        m = detection_metrics(run_.t, flagged, run_.faulty, faults)
+        m = detection_metrics(run_.t, flagged, run_.faulty, faults, dt=dt)
         cpu += time.process_time() - t1
         per_fault = []
         for j, (f, truth) in enumerate(zip(faults, truths, strict=False)):
