@@ -59,9 +59,10 @@ class Simulator:
         smooth_dt: integration step on the samples where every wheel's
             friction is smooth, s (at least ``plant_dt``, sub-steps of
             ``sensors.dt``; ``plant_dt`` integrates every sample in steps of
-            ``plant_dt``): no fault starts or ends inside the sample and
-            every wheel stays beyond 20 smooth-sign widths of rest (the
-            method docs, Plant).
+            ``plant_dt``): no fault starts or ends inside the sample, and
+            every wheel stays beyond 20 smooth-sign widths of rest or, nearer
+            rest, moves by less than one width with friction's pole slow for
+            the step (the method docs, Plant).
         disturbances: gravity gradient, aerodynamic, solar and magnetic torques on.
         bandwidth: attitude controller bandwidth, rad/s.
         damping: attitude controller damping ratio.

@@ -79,12 +79,14 @@ pub struct SimConfig {
     /// Plant integration step on a smooth sample, s (an integer divisor of
     /// the sample time, at least `plant_dt`; equal to it: `plant_dt` on
     /// every sample). A sample is smooth when no fault starts or ends
-    /// inside it and every wheel stays, over all the speeds the sample can
-    /// reach (`W ± 1.5 |dW/dt| dt`), out of the smooth sign's transition
-    /// (`|W| > 20 W_eps`, where `tanh` is 1 to 1e-17) and below the speed
-    /// limit: there friction is smooth in the speed on the scale of the
-    /// Stribeck speed, and RK4 over the longer step is as accurate as the
-    /// sensors need (the method docs: Plant, integration).
+    /// inside it and every wheel, over all the speeds the sample can reach
+    /// (`W ± 1.5 |dW/dt| dt`), stays below the speed limit and either out
+    /// of the smooth sign's transition (`|W| > 20 W_eps`, where `tanh` is 1
+    /// to 1e-17) or, nearer rest, moves by less than `W_eps` while
+    /// friction's steepest pole there, `(b + (c + d) / W_eps) / Js`, is at
+    /// most 0.5 per step of `smooth_dt`. There RK4 over the longer step is
+    /// as accurate as the sensors need (the method docs: Plant,
+    /// integration).
     pub smooth_dt: f64,
     /// Sensors and sample time.
     pub sensors: SensorConfig,
@@ -140,6 +142,8 @@ pub const SMOOTH_DT: f64 = 0.05;
 /// Smooth-sign widths beyond which `tanh(W / W_eps)` is 1 to 1e-17 (a
 /// smooth sample's wheels stay beyond them).
 const SMOOTH_SIGN: f64 = 20.0;
+/// Largest `|pole| h` of friction at rest a smooth sample's step takes.
+const SMOOTH_REST_POLE: f64 = 0.5;
 
 impl SensorConfig {
     /// Checks every value (noise may be zero: a noise-free simulation).
@@ -340,7 +344,7 @@ impl<const N: usize> Simulator<N> {
         let health = self.health_at(t0);
         // the first stage of the first sub-step, whatever its length
         let k1 = derivative(&self.sc, &self.x, cmd, &health, &m_ext);
-        let n = if self.smooth_substeps < self.substeps && self.smooth(t0, &k1) {
+        let n = if self.smooth_substeps < self.substeps && self.smooth(t0, &k1, &health) {
             self.smooth_substeps
         } else {
             self.substeps
@@ -358,7 +362,7 @@ impl<const N: usize> Simulator<N> {
 
     /// Whether the sample from `t0`, where the state's derivative is `d`,
     /// is smooth ([`SimConfig::smooth_dt`]).
-    fn smooth(&self, t0: f64, d: &StateDerivative<N>) -> bool {
+    fn smooth(&self, t0: f64, d: &StateDerivative<N>, health: &[WheelHealth; N]) -> bool {
         let dt = self.cfg.sensors.dt;
         let inside = |t: f64| t > t0 && t <= t0 + dt;
         if self
@@ -368,11 +372,24 @@ impl<const N: usize> Simulator<N> {
         {
             return false;
         }
-        let region = SMOOTH_SIGN * self.sc.sign_eps();
+        let eps = self.sc.sign_eps();
+        let region = SMOOTH_SIGN * eps;
+        let h = dt / self.smooth_substeps as f64;
         self.sc.wheels().iter().enumerate().all(|(i, p)| {
             let reach = 1.5 * d.dwheel[i].abs() * dt;
             let w = self.x.wheel_speed[i].abs();
-            w - reach > region && w + reach < p.max_speed
+            if w + reach >= p.max_speed {
+                return false;
+            }
+            if w - reach > region {
+                return true;
+            }
+            // near rest: smooth while the wheel moves by less than a sign
+            // width over the sample and friction's steepest pole there,
+            // `(b + (c + d) / W_eps) / Js`, is slow for the longer step
+            let hw = &health[i];
+            let pole = (hw.viscous + (hw.coulomb + p.stribeck) / eps) / p.inertia;
+            reach <= eps && pole * h <= SMOOTH_REST_POLE
         })
     }
 
@@ -639,21 +656,39 @@ mod tests {
             &health,
             &Vector3::zeros(),
         );
-        sim.smooth(t0, &d)
+        sim.smooth(t0, &d, &health)
     }
 
     #[test]
-    fn a_sample_is_smooth_only_away_from_rest_the_speed_limit_and_fault_changes() {
+    fn a_sample_is_smooth_only_where_friction_is_and_no_fault_changes() {
         let quiet = [0.0; 3];
         assert!(smooth_now(&spinning([50.0, -3.0, 1.2], vec![]), quiet));
-        // a wheel within 20 sign widths (1 rad/s) of rest
-        assert!(!smooth_now(&spinning([50.0, -3.0, 0.9], vec![]), quiet));
-        // a wheel that the command can bring there within the sample:
-        // 0.2 N m on 0.01 kg m² is 2 rad/s in 0.1 s
+        // a wheel that the command can bring within 20 sign widths (1
+        // rad/s) of rest within the sample and across the sign's width
+        // there: 0.2 N m on 0.01 kg m² is 2 rad/s in 0.1 s
         assert!(!smooth_now(
             &spinning([50.0, -3.0, 2.5], vec![]),
             [0.0, 0.0, -0.2]
         ));
+        assert!(!smooth_now(
+            &spinning([50.0, -3.0, 0.3], vec![]),
+            [0.0, 0.0, 0.05]
+        ));
+        // near rest, moving by less than a sign width (friction alone
+        // slows it by 0.03 rad/s), with friction's pole at rest 6/s
+        assert!(smooth_now(&spinning([50.0, -3.0, 0.9], vec![]), quiet));
+        assert!(smooth_now(
+            &spinning([50.0, -3.0, 0.0], vec![]),
+            [0.0, 0.0, 1e-3]
+        ));
+        // at rest with a Coulomb fault of 0.02 N m: a pole of 42/s
+        let stuck = vec![Fault {
+            wheel: 2,
+            kind: FaultKind::Coulomb(0.02),
+            onset: 0.0,
+            end: None,
+        }];
+        assert!(!smooth_now(&spinning([50.0, -3.0, 0.0], stuck), quiet));
         // at the speed limit
         let limit = Spacecraft::<3>::reference().wheels()[0].max_speed;
         // (friction slows it by 0.045 rad/s over the sample)
