@@ -17,6 +17,7 @@ from memmae.metrics import (
     clear_delay,
     detection_metrics,
     episode_counts,
+    fault_scores,
     ideal_delay,
     observability,
     observability_class,
@@ -114,6 +115,29 @@ def test_ideal_delay_by_hand() -> None:
     visc = FaultSpec(1, "viscous", 10.0, None, 8e-4)
     late = ideal_delay(t, visc, WHEEL, 0.05, 0.05, slow, cmd, h)
     assert late is not None and late > 2.0
+
+
+def test_fault_scores_are_the_scores_one_at_a_time() -> None:
+    # the campaign's shared evaluation gives the same floats as the three
+    # functions, bit for bit, at rest, moving and crossing zero, and for a
+    # fault outside the samples
+    t = np.round(np.arange(0.0, 40.0, 0.1), 10)
+    speed = np.interp(t, [0.0, 15.0, 25.0, 40.0], [0.0, 0.01, -6.0, 30.0])
+    cmd = 2e-3 * np.sin(t / 3.0)
+    for fault in (
+        FaultSpec(1, "dead", 5.0, 30.0),
+        FaultSpec(1, "coulomb", 12.0, None, 0.02),
+        FaultSpec(1, "bias", 20.0, 22.0, -4e-3),
+        FaultSpec(1, "viscous", 50.0, 60.0, 4e-4),
+    ):
+        args = (t, fault, WHEEL, 0.05, 0.05, speed, cmd, 0.5)
+        for dt in (None, 0.1):
+            expected = (
+                observability(*args, dt=dt),
+                observability(*args, stiction=False, dt=dt),
+                ideal_delay(*args[:7], 6.37, dt=dt),
+            )
+            assert fault_scores(*args, 6.37, dt=dt) == expected
 
 
 def test_rest_share_by_hand() -> None:

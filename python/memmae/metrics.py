@@ -41,6 +41,7 @@ __all__ = [
     "detection_metrics",
     "episode_counts",
     "fault_events",
+    "fault_scores",
     "fault_torque",
     "final_diagnosis",
     "last_decision",
@@ -273,6 +274,21 @@ def observability(
         return 0.0
     dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
     m = friction_error * np.abs(friction(wheel, sign_eps, w))
+    return _score(wheel, w, f, m, dt, speed_noise, friction_error, stiction)
+
+
+def _score(
+    wheel: Any,
+    w: np.ndarray,
+    f: np.ndarray,
+    m: np.ndarray,
+    dt: float,
+    speed_noise: float,
+    friction_error: float,
+    stiction: bool,
+) -> float:
+    """:func:`observability` from the fault's samples: true speeds ``w``,
+    impulses ``f`` and the moving wheel's allowance ``m`` (N m)."""
     if stiction:
         hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
         m = np.where(np.abs(w) < REST_SPEED, np.maximum(m, hold), m)
@@ -283,6 +299,36 @@ def observability(
         s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
         best = max(best, float(np.max(s - np.minimum.accumulate(s))))
     return best / _noise_floor(wheel, speed_noise)
+
+
+def fault_scores(
+    t: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    sign_eps: float,
+    speed_noise: float,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    friction_error: float,
+    threshold: float,
+    *,
+    dt: float | None = None,
+) -> tuple[float, float, float | None]:
+    """:func:`observability` with and without ``stiction`` and
+    :func:`ideal_delay` at ``threshold``, the same numbers, from one
+    evaluation of the fault's torque and friction (what the campaign
+    reports of every fault)."""
+    t = np.asarray(t, dtype=float)
+    inside = _window(t, fault)
+    if not inside.any():
+        return 0.0, 0.0, None
+    dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
+    m = friction_error * np.abs(friction(wheel, sign_eps, w))
+    return (
+        _score(wheel, w, f, m, dt, speed_noise, friction_error, True),
+        _score(wheel, w, f, m, dt, speed_noise, friction_error, False),
+        _ideal(t, inside, f, fault, wheel, speed_noise, threshold),
+    )
 
 
 def ideal_delay(
@@ -311,6 +357,20 @@ def ideal_delay(
     if not inside.any():
         return None
     _, _, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
+    return _ideal(t, inside, f, fault, wheel, speed_noise, threshold)
+
+
+def _ideal(
+    t: np.ndarray,
+    inside: np.ndarray,
+    f: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    speed_noise: float,
+    threshold: float,
+) -> float | None:
+    """:func:`ideal_delay` from the fault's samples ``inside`` and their
+    impulses ``f``."""
     floor = _noise_floor(wheel, speed_noise)
     times = t[inside]
     # the fault acts over the sample interval ending at the next sample, so

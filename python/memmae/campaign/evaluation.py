@@ -20,8 +20,8 @@ from ..metrics import (
     clear_delay,
     detection_metrics,
     episode_counts,
+    fault_scores,
     final_diagnosis,
-    ideal_delay,
     observability,
     observability_class,
     rest_share,
@@ -57,8 +57,7 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[s
         cmd,
         FRICTION_ERROR,
     )
-    score = observability(*args, dt=dt)
-    literal = observability(*args, stiction=False, dt=dt)
+    score, literal, ideal = fault_scores(*args, threshold, dt=dt)
     # excited after its end: the same fault, had it gone on for the 3 s
     # after its end, would have been observable on the wheel's trajectory
     # (undefined, like a persistent fault's, when those 3 s run past the
@@ -75,7 +74,7 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[s
         "observability_literal_class": observability_class(literal),
         "excited_after_end": excited,
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
-        "ideal_delay": ideal_delay(*args[:7], threshold, dt=dt),
+        "ideal_delay": ideal,
         "persistent": f.end is None,
     }
 

@@ -5,11 +5,12 @@ run never depends on workers, chunking or interruptions."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import SpacecraftConfig
+from ..config import SpacecraftConfig, WheelConfig
 from ..scenarios import FAULT_KINDS, FaultSpec, Maneuver, Scenario
 
 __all__ = [
@@ -67,6 +68,13 @@ class RunSpec:
         return cfg.with_changes(inertia=tuple(map(tuple, j)), wheels=wheels, sensors=sensors)
 
 
+@functools.cache
+def _nominal_wheel(preset: str) -> WheelConfig:
+    """The first wheel of spacecraft ``preset`` (the faults' nominal
+    values; built once per process, not per run)."""
+    return SpacecraftConfig.preset(preset).wheels[0]
+
+
 def generate(campaign_seed: int, index: int) -> RunSpec:
     """The scenario of run ``index`` (deterministic in ``(campaign_seed, index)``)."""
     rng = np.random.default_rng([campaign_seed, index])
@@ -85,7 +93,7 @@ def generate(campaign_seed: int, index: int) -> RunSpec:
     duration = LONG_DURATION if long else DURATION
     n_faults = 0 if long else int(rng.choice([0, 1, 2], p=[0.15, 0.55, 0.3]))
     wheels = rng.choice(np.arange(1, n + 1), size=n_faults, replace=False)
-    nominal = SpacecraftConfig.preset(preset).wheels[0]
+    nominal = _nominal_wheel(preset)
     faults: list[FaultSpec] = []
     for w in sorted(int(x) for x in wheels):
         fk = str(rng.choice(list(FAULT_KINDS)))
