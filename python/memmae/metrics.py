@@ -268,13 +268,33 @@ def observability(
     gives the score without that (the allowance of the moving wheel
     everywhere), reported beside it as ``observability_literal``.
     ``dt``: :func:`sample_interval` of ``t``, if already known."""
+    found = _fault_samples(t, fault, wheel, sign_eps, speed, cmd, friction_error, dt)
+    if found is None:
+        return 0.0
+    _, _, dt, w, f, m = found
+    return _score(wheel, w, f, m, dt, speed_noise, friction_error, stiction)
+
+
+def _fault_samples(
+    t: np.ndarray,
+    fault: FaultSpec,
+    wheel: Any,
+    sign_eps: float,
+    speed: np.ndarray,
+    cmd: np.ndarray,
+    friction_error: float,
+    dt: float | None,
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The times ``t`` as floats, the fault's samples, the sample interval,
+    their true speeds, the fault's impulses and the moving wheel's
+    allowance ``friction_error |tau_f|`` (N m) there; ``None`` if the fault
+    has no sample."""
     t = np.asarray(t, dtype=float)
     inside = _window(t, fault)
     if not inside.any():
-        return 0.0
+        return None
     dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
-    m = friction_error * np.abs(friction(wheel, sign_eps, w))
-    return _score(wheel, w, f, m, dt, speed_noise, friction_error, stiction)
+    return t, inside, dt, w, f, friction_error * np.abs(friction(wheel, sign_eps, w))
 
 
 def _score(
@@ -318,12 +338,10 @@ def fault_scores(
     :func:`ideal_delay` at ``threshold``, the same numbers, from one
     evaluation of the fault's torque and friction (what the campaign
     reports of every fault)."""
-    t = np.asarray(t, dtype=float)
-    inside = _window(t, fault)
-    if not inside.any():
+    found = _fault_samples(t, fault, wheel, sign_eps, speed, cmd, friction_error, dt)
+    if found is None:
         return 0.0, 0.0, None
-    dt, w, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
-    m = friction_error * np.abs(friction(wheel, sign_eps, w))
+    t, inside, dt, w, f, m = found
     return (
         _score(wheel, w, f, m, dt, speed_noise, friction_error, True),
         _score(wheel, w, f, m, dt, speed_noise, friction_error, False),
