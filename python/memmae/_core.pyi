@@ -94,9 +94,11 @@ _Event = tuple[int, str, str | None, float | None, float | None]
 OPTIONS: list[dict[str, Any]]
 """The estimators' tuning options (``key``, ``table``, ``methods``, ``default``, ``unit``)."""
 CAUSES: list[dict[str, Any]]
-SHOWS_CLEARLY: float
-SMOOTH_DT: float
 """The cause table (``letter``, ``unit``, ``meaning``, domain, default tuning)."""
+SHOWS_CLEARLY: float
+"""Noise floors above the step-1 threshold at which a flagged wheel's fault clearly shows."""
+SMOOTH_DT: float
+"""The simulator's default plant step on a smooth sample, s (``smooth_dt``)."""
 FAULT_KINDS: dict[str, str]
 """Fault kind name (``dead``, ``gain``, ...) to the letter of its cause."""
 
