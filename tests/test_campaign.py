@@ -134,6 +134,7 @@ def test_summary_matches_hand_computation() -> None:
         reflags=0,
         m=0,
         ideal=None,
+        allowed=None,
     ):
         cls = "observable" if score >= 10 else "marginal" if score >= 3 else "unobservable"
         lit = "observable" if kind == "gain" and delay is None else cls  # held at rest
@@ -151,12 +152,25 @@ def test_summary_matches_hand_computation() -> None:
             "clears_while_active": clears,
             "reflags": reflags,
             "ideal_delay": ideal,
+            "allowance_ideal_delay": allowed,
         }
 
     f1 = [
-        fault(1, "dead", 0.2, "K", "K", 50.0, persistent=True, clears=1, reflags=1, ideal=0.1),
+        fault(
+            1,
+            "dead",
+            0.2,
+            "K",
+            "K",
+            50.0,
+            persistent=True,
+            clears=1,
+            reflags=1,
+            ideal=0.1,
+            allowed=0.4,
+        ),
         fault(2, "bias", None, "bias", None, 2.0, m=-0.004),
-        dict(fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5, ideal=0.3), rest_share=0.9),
+        dict(fault(3, "gain", 0.4, "K", "K", 12.0, m=0.5, ideal=0.3, allowed=2.4), rest_share=0.9),
     ]
     f2 = [
         fault(3, "dead", 0.6, "K", "c|bias", 5.0, persistent=True, ideal=0.5),
@@ -220,6 +234,10 @@ def test_summary_matches_hand_computation() -> None:
     # reaches (the bias at 1.0 s has none): 0.1 and 0.3
     assert obs["observable"]["ideal_median_delay"] == pytest.approx(0.2)
     assert obs["observable"]["ideal_p95_delay"] == pytest.approx(0.1 + 0.95 * 0.2)
+    # and those the ideal step 1 that knows friction only to the allowance
+    # reaches (the marginal dead wheel's is absent: runs of older versions)
+    assert obs["observable"]["allowance_ideal_median_delay"] == pytest.approx(1.4)
+    assert obs["observable"]["allowance_ideal_p95_delay"] == pytest.approx(0.4 + 0.95 * 2.0)
     assert obs["marginal"] == {
         "faults": 1,
         "detection_rate": 1.0,
@@ -227,6 +245,8 @@ def test_summary_matches_hand_computation() -> None:
         "p95_delay": 0.6,
         "ideal_median_delay": 0.5,
         "ideal_p95_delay": 0.5,
+        "allowance_ideal_median_delay": None,
+        "allowance_ideal_p95_delay": None,
     }
     assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
     assert s["ended"] == {

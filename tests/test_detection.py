@@ -117,6 +117,45 @@ def test_ideal_delay_by_hand() -> None:
     assert late is not None and late > 2.0
 
 
+def test_allowance_ideal_delay_by_hand_and_by_brute_force() -> None:
+    # a bias of 5 mN m on a wheel at 100 rad/s: an ideal detector that
+    # knows friction only to +-50 % gains (5e-3 - 0.5 tau_f) per second
+    t = np.round(np.arange(0.0, 30.0, 0.1), 10)
+    speed = np.full_like(t, 100.0)
+    cmd = np.zeros_like(t)
+    h = 6.37
+    tau_f = 4e-6 * 100 + math.tanh(100 / 0.05) * (2e-3 + 1e-3 * math.exp(-((100 / 5) ** 2)))
+    bias = FaultSpec(1, "bias", 10.0, 20.0, 5e-3)
+    got = ideal_delay(t, bias, WHEEL, 0.05, 0.05, speed, cmd, h, friction_error=0.5)
+    m = math.ceil(h * FLOOR / ((5e-3 - 0.5 * tau_f) * 0.1))
+    assert got == pytest.approx(m * 0.1, abs=1e-9)
+    # later than the ideal that knows the friction; never for a bias the
+    # allowance covers
+    assert got > ideal_delay(t, bias, WHEEL, 0.05, 0.05, speed, cmd, h)
+    small = FaultSpec(1, "bias", 10.0, None, 0.9 * 0.5 * tau_f)
+    assert ideal_delay(t, small, WHEEL, 0.05, 0.05, speed, cmd, h, friction_error=0.5) is None
+    # a viscous fault from a wheel's stop: it rests 4 s (the hold
+    # allowance) before it turns the other way, against every window
+    # [a, b] searched one by one
+    slow = np.interp(t, [0.0, 8.0, 12.0, 30.0], [30.0, 0.0, 0.0, -60.0])
+    visc = FaultSpec(1, "viscous", 7.0, None, 6e-4)
+    got = ideal_delay(t, visc, WHEEL, 0.05, 0.05, slow, cmd, h, friction_error=0.5)
+    inside = np.flatnonzero(t >= 7.0 - 1e-9)
+    w = slow[inside]
+    f = -6e-4 * w * 0.1  # the fault's extra friction torque, per sample
+    fr = 4e-6 * w + np.tanh(w / 0.05) * (2e-3 + 1e-3 * np.exp(-((w / 5) ** 2)))
+    allow = np.where(np.abs(w) < 0.16, np.maximum(0.5 * np.abs(fr), 1.5 * 3e-3), 0.5 * np.abs(fr))
+    allow = allow * 0.1
+    first = next(
+        b
+        for b in range(1, len(inside))
+        if any(abs(f[a:b].sum()) - allow[a:b].sum() >= h * FLOOR for a in range(b))
+    )
+    assert got == pytest.approx(t[inside[first]] - 7.0, abs=1e-9)
+    exact = ideal_delay(t, visc, WHEEL, 0.05, 0.05, slow, cmd, h)
+    assert 5.0 < got and exact < got
+
+
 def test_fault_scores_are_the_scores_one_at_a_time() -> None:
     # the campaign's shared evaluation gives the same floats as the three
     # functions, bit for bit, at rest, moving and crossing zero, and for a
@@ -136,6 +175,7 @@ def test_fault_scores_are_the_scores_one_at_a_time() -> None:
                 observability(*args, dt=dt),
                 observability(*args, stiction=False, dt=dt),
                 ideal_delay(*args[:7], 6.37, dt=dt),
+                ideal_delay(*args[:7], 6.37, dt=dt, friction_error=0.5),
             )
             assert fault_scores(*args, 6.37, dt=dt) == expected
 

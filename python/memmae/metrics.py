@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -35,6 +35,7 @@ __all__ = [
     "OBSERVABLE",
     "MARGINAL",
     "FaultEvent",
+    "FaultScores",
     "PAIRS",
     "cause_correct",
     "clear_delay",
@@ -44,6 +45,7 @@ __all__ = [
     "fault_scores",
     "fault_torque",
     "final_diagnosis",
+    "ideal_delay",
     "last_decision",
     "latest_size",
     "observability",
@@ -297,6 +299,18 @@ def _fault_samples(
     return t, inside, dt, w, f, friction_error * np.abs(friction(wheel, sign_eps, w))
 
 
+def _allowance(
+    wheel: Any, w: np.ndarray, m: np.ndarray, dt: float, friction_error: float, stiction: bool
+) -> np.ndarray:
+    """The allowance per sample (N m s) of the score: the moving wheel's
+    ``m`` (N m), and with ``stiction`` the holding torque up to breakaway
+    where the wheel rests (see :func:`observability`)."""
+    if stiction:
+        hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
+        m = np.where(np.abs(w) < REST_SPEED, np.maximum(m, hold), m)
+    return m * dt
+
+
 def _score(
     wheel: Any,
     w: np.ndarray,
@@ -309,16 +323,27 @@ def _score(
 ) -> float:
     """:func:`observability` from the fault's samples: true speeds ``w``,
     impulses ``f`` and the moving wheel's allowance ``m`` (N m)."""
-    if stiction:
-        hold = (1.0 + friction_error) * (wheel.coulomb + wheel.stribeck)
-        m = np.where(np.abs(w) < REST_SPEED, np.maximum(m, hold), m)
-    m = m * dt
+    m = _allowance(wheel, w, m, dt, friction_error, stiction)
     best = 0.0
     for sign in (1.0, -1.0):
         # max over a < b of (S_b - S_a) with S the running sum of sign*f - m
         s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
         best = max(best, float(np.max(s - np.minimum.accumulate(s))))
     return best / _noise_floor(wheel, speed_noise)
+
+
+class FaultScores(NamedTuple):
+    """What the campaign reports of a fault from the truth
+    (:func:`fault_scores`)."""
+
+    #: :func:`observability`.
+    observability: float
+    #: :func:`observability` with ``stiction=False``.
+    observability_literal: float
+    #: :func:`ideal_delay` (friction known exactly), s; ``None`` if never.
+    ideal_delay: float | None
+    #: :func:`ideal_delay` with the friction error allowed, s; ``None`` if never.
+    allowance_ideal_delay: float | None
 
 
 def fault_scores(
@@ -333,19 +358,22 @@ def fault_scores(
     threshold: float,
     *,
     dt: float | None = None,
-) -> tuple[float, float, float | None]:
+) -> FaultScores:
     """:func:`observability` with and without ``stiction`` and
-    :func:`ideal_delay` at ``threshold``, the same numbers, from one
-    evaluation of the fault's torque and friction (what the campaign
-    reports of every fault)."""
+    :func:`ideal_delay` at ``threshold`` without and with the allowance of
+    ``friction_error``, the same numbers, from one evaluation of the
+    fault's torque and friction (what the campaign reports of every
+    fault)."""
     found = _fault_samples(t, fault, wheel, sign_eps, speed, cmd, friction_error, dt)
     if found is None:
-        return 0.0, 0.0, None
+        return FaultScores(0.0, 0.0, None, None)
     t, inside, dt, w, f, m = found
-    return (
+    allowed = _allowance(wheel, w, m, dt, friction_error, True)
+    return FaultScores(
         _score(wheel, w, f, m, dt, speed_noise, friction_error, True),
         _score(wheel, w, f, m, dt, speed_noise, friction_error, False),
-        _ideal(t, inside, f, fault, wheel, speed_noise, threshold),
+        _ideal(t, inside, f, None, fault, wheel, speed_noise, threshold),
+        _ideal(t, inside, f, allowed, fault, wheel, speed_noise, threshold),
     )
 
 
@@ -360,6 +388,7 @@ def ideal_delay(
     threshold: float,
     *,
     dt: float | None = None,
+    friction_error: float | None = None,
 ) -> float | None:
     """The delay of an ideal step 1: a detector that knew the wheel's
     friction exactly (no allowance), saw no noise and flagged when the
@@ -369,33 +398,44 @@ def ideal_delay(
     after onset where it holds, minus the onset); ``None`` if never inside
     the fault. No real detector at that threshold flags much earlier: only
     noise that happens to point the fault's way can make one earlier.
+
+    With ``friction_error`` the ideal detector knows the friction only to
+    that fraction, as the real one does: it flags when
+    ``max_a (|int_a^t f dt| - int_a^t m dt)`` reaches the threshold, ``m``
+    the allowance of :func:`observability` (the *allowance ideal delay*;
+    a detector that must not take friction error for a fault flags no
+    earlier, unless it learns the wheel's friction).
     ``dt``: :func:`sample_interval` of ``t``, if already known."""
     t = np.asarray(t, dtype=float)
-    inside = _window(t, fault)
-    if not inside.any():
+    fe = 0.0 if friction_error is None else friction_error
+    found = _fault_samples(t, fault, wheel, sign_eps, speed, cmd, fe, dt)
+    if found is None:
         return None
-    _, _, f = _impulses(t, inside, fault, wheel, sign_eps, speed, cmd, dt)
-    return _ideal(t, inside, f, fault, wheel, speed_noise, threshold)
+    t, inside, dt, w, f, m = found
+    allowed = None if friction_error is None else _allowance(wheel, w, m, dt, fe, True)
+    return _ideal(t, inside, f, allowed, fault, wheel, speed_noise, threshold)
 
 
 def _ideal(
     t: np.ndarray,
     inside: np.ndarray,
     f: np.ndarray,
+    allowed: np.ndarray | None,
     fault: FaultSpec,
     wheel: Any,
     speed_noise: float,
     threshold: float,
 ) -> float | None:
-    """:func:`ideal_delay` from the fault's samples ``inside`` and their
-    impulses ``f``."""
+    """:func:`ideal_delay` from the fault's samples ``inside``, their
+    impulses ``f`` and the allowance per sample (N m s; ``None``: none)."""
     floor = _noise_floor(wheel, speed_noise)
     times = t[inside]
     # the fault acts over the sample interval ending at the next sample, so
     # the m-th interval's impulse is first seen at the sample times[m]
     first = None
     for sign in (1.0, -1.0):
-        s = np.concatenate(([0.0], np.cumsum(sign * f[:-1])))
+        step = sign * f[:-1] if allowed is None else sign * f[:-1] - allowed[:-1]
+        s = np.concatenate(([0.0], np.cumsum(step)))
         hit = np.flatnonzero((s - np.minimum.accumulate(s))[1:] >= threshold * floor)
         if len(hit) and (first is None or hit[0] + 1 < first):
             first = int(hit[0]) + 1

@@ -42,8 +42,9 @@ ROC_RATES = (10.0, 1.0, 1e-2, 1e-4, 1e-6, 1e-8)
 def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[str, Any]:
     """What the simulator's truth says of fault ``f``, whatever the method:
     observability score and class, rest share, separable cause pairs, and
-    the delay of an ideal step 1 at ``threshold`` noise floors (``dt``: the
-    run's sample interval)."""
+    the delays of an ideal step 1 at ``threshold`` noise floors, knowing
+    the friction exactly and knowing it to the campaign's friction error
+    (``dt``: the run's sample interval)."""
     wheel = plant.wheels[f.wheel - 1]
     speed = run_.wheel_speed_true[:, f.wheel - 1]
     cmd = run_.cmd[:, f.wheel - 1]
@@ -57,7 +58,7 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[s
         cmd,
         FRICTION_ERROR,
     )
-    score, literal, ideal = fault_scores(*args, threshold, dt=dt)
+    scores = fault_scores(*args, threshold, dt=dt)
     # excited after its end: the same fault, had it gone on for the 3 s
     # after its end, would have been observable on the wheel's trajectory
     # (undefined, like a persistent fault's, when those 3 s run past the
@@ -68,13 +69,14 @@ def _truth(run_: Any, plant: Any, f: Any, threshold: float, dt: float) -> dict[s
         excited = observability(run_.t, after, *args[2:], dt=dt) >= OBSERVABLE
     return {
         "separable": separable(run_.t, f, wheel, speed, cmd),
-        "observability": score,
-        "observability_class": observability_class(score),
-        "observability_literal": literal,
-        "observability_literal_class": observability_class(literal),
+        "observability": scores.observability,
+        "observability_class": observability_class(scores.observability),
+        "observability_literal": scores.observability_literal,
+        "observability_literal_class": observability_class(scores.observability_literal),
         "excited_after_end": excited,
         "rest_share": rest_share(run_.t, f, wheel, speed, cmd, FRICTION_ERROR),
-        "ideal_delay": ideal,
+        "ideal_delay": scores.ideal_delay,
+        "allowance_ideal_delay": scores.allowance_ideal_delay,
         "persistent": f.end is None,
     }
 

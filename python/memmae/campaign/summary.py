@@ -43,6 +43,7 @@ MIN_DETECTABLE_PROBABILITY = 0.9
 _FLOATS = (
     "delay",
     "ideal_delay",
+    "allowance_ideal_delay",
     "magnitude",
     "rest_share",
     "clear_delay",
@@ -142,6 +143,8 @@ def _detection(f: _Faults, sel: np.ndarray) -> dict[str, Any]:
     # same faults as its own delays; runs.parquet of older versions lack them)
     ideal = f.columns["ideal_delay"][found]
     ideal = ideal[~np.isnan(ideal)]
+    allowed = f.columns["allowance_ideal_delay"][found]
+    allowed = allowed[~np.isnan(allowed)]
     n = int(sel.sum())
     return {
         "faults": n,
@@ -150,6 +153,8 @@ def _detection(f: _Faults, sel: np.ndarray) -> dict[str, Any]:
         "p95_delay": _percentile(delay[found], 95),
         "ideal_median_delay": _percentile(ideal, 50),
         "ideal_p95_delay": _percentile(ideal, 95),
+        "allowance_ideal_median_delay": _percentile(allowed, 50),
+        "allowance_ideal_p95_delay": _percentile(allowed, 95),
     }
 
 
