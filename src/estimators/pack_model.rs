@@ -401,9 +401,15 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
         const { assert!(SS == N + 4) };
         let sc = self.models[0].sc;
         let js = sc.wheel_inertias();
+        // a plain loop, not `fill`'s closure: the closure, too large to be
+        // inlined, was compiled without the caller's AVX2 and called the
+        // masks' intrinsics out of line (7 % of an EMMAE pack step)
         let wheels: [WheelVectors<T>; N] = {
-            let first = self.wheels[0].vectors::<T>();
-            fill(first, |i| self.wheels[i].vectors::<T>())
+            let mut w = [self.wheels[0].vectors::<T>(); N];
+            for (v, lanes) in w.iter_mut().zip(&self.wheels).skip(1) {
+                *v = lanes.vectors::<T>();
+            }
+            w
         };
         let speed: [T; N] = fill(x[3], |i| x[3 + i]);
         let (tau, d_speed, d_theta) = self.torques::<T, true>(&wheels, &speed, x[N + 3], u);
