@@ -19,33 +19,30 @@ use support::{samples, simulate_with, spacecraft};
 
 const WARM: usize = 50;
 
-/// Times only `step` calls on recorded samples, rebuilding (untimed) the
-/// estimator when the recording wraps, so time never goes backwards.
+/// Times only `step` calls on recorded samples: the samples after the
+/// warm-up in one timed stretch per estimator, rebuilding (untimed) the
+/// estimator when the recording runs out, so time never goes backwards.
+/// (A clock read around every step would add its own ~30 ns to each.)
 fn timed_steps<E, R>(
     iters: u64,
     len: usize,
     mut build: impl FnMut() -> E,
     mut step: impl FnMut(&mut E, usize) -> R,
 ) -> Duration {
-    let warm = |e: &mut E, step: &mut dyn FnMut(&mut E, usize) -> R| {
-        for k in 0..WARM {
-            black_box(step(e, k));
-        }
-    };
     let mut total = Duration::ZERO;
-    let mut e = build();
-    warm(&mut e, &mut step);
-    let mut k = WARM;
-    for _ in 0..iters {
-        if k == len {
-            e = build();
-            warm(&mut e, &mut step);
-            k = WARM;
+    let mut left = iters;
+    while left > 0 {
+        let mut e = build();
+        for k in 0..WARM {
+            black_box(step(&mut e, k));
         }
+        let n = left.min((len - WARM) as u64) as usize;
         let t0 = Instant::now();
-        black_box(step(&mut e, k));
+        for k in WARM..WARM + n {
+            black_box(step(&mut e, k));
+        }
         total += t0.elapsed();
-        k += 1;
+        left -= n as u64;
     }
     total
 }
