@@ -572,14 +572,16 @@ impl<const SS: usize, const OS: usize, const H: usize> Bank<SS, OS, H> {
     }
 
     fn reweigh(&mut self) {
-        let mut lp: [Real; H] = [0.0; H];
+        let mut lp: [Real; H] = self.prob;
+        each(&mut lp, Transcendental::Ln);
         let mut max = Real::NEG_INFINITY;
         for k in 0..H {
-            lp[k] = real::ln(self.prob[k]) + self.log_likelihood[k];
+            lp[k] += self.log_likelihood[k];
             max = max.max(lp[k]);
         }
         // each exponential once: for the sum and for its own share
-        let e: [Real; H] = core::array::from_fn(|k| real::exp(lp[k] - max));
+        let mut e: [Real; H] = core::array::from_fn(|k| lp[k] - max);
+        each(&mut e, Transcendental::Exp);
         let sum: Real = e.iter().sum();
         let scale = 1.0 - H as Real * self.floor;
         for k in 0..H {
@@ -977,6 +979,61 @@ unsafe fn pack_run_avx2<const SS: usize, const OS: usize, const H: usize>(
     return pack_run::<Avx, SS, OS, H>(s, filters, log_likelihood);
     #[cfg(feature = "f32-filters")]
     return pack_run::<Pack, SS, OS, H>(s, filters, log_likelihood);
+}
+
+/// [`each`]'s functions.
+#[derive(Clone, Copy)]
+enum Transcendental {
+    Ln,
+    Exp,
+}
+
+/// `real::ln` or `real::exp` of each value, in place: on a host with AVX2
+/// four at a time in its lanes (`pack_math`'s, `libm`'s results bit for
+/// bit), the rest one at a time.
+#[inline]
+fn each<const H: usize>(v: &mut [Real; H], f: Transcendental) {
+    #[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+    if H >= LANES && avx2() {
+        // SAFETY: the processor supports AVX2.
+        #[allow(unsafe_code)]
+        unsafe {
+            each_avx2(v, f)
+        };
+        return;
+    }
+    for x in v.iter_mut() {
+        *x = match f {
+            Transcendental::Ln => real::ln(*x),
+            Transcendental::Exp => real::exp(*x),
+        };
+    }
+}
+
+/// [`each`] compiled for AVX2.
+///
+/// # Safety
+/// The processor must support AVX2.
+#[cfg(all(feature = "std", not(feature = "f32-filters"), target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+#[allow(unsafe_code)]
+unsafe fn each_avx2<const H: usize>(v: &mut [Real; H], f: Transcendental) {
+    use super::pack_math::avx2;
+    let mut chunks = v.chunks_exact_mut(LANES);
+    for c in &mut chunks {
+        let x = avx2::load(Pack([c[0], c[1], c[2], c[3]]));
+        let y = match f {
+            Transcendental::Ln => avx2::log(x),
+            Transcendental::Exp => avx2::exp(x),
+        };
+        c.copy_from_slice(&avx2::store(y).0);
+    }
+    for x in chunks.into_remainder() {
+        *x = match f {
+            Transcendental::Ln => real::ln(*x),
+            Transcendental::Exp => real::exp(*x),
+        };
+    }
 }
 
 /// Whether the processor runs AVX2 (checked once, then cached by the

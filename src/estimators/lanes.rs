@@ -335,8 +335,7 @@ mod avx {
         }
         #[inline(always)]
         fn ln(self) -> Self {
-            let v = self.lanes();
-            Avx::from_lanes([0, 1, 2, 3].map(|l| super::real::ln(v[l])))
+            Avx(unsafe { avx2::log(self.0) })
         }
     }
 

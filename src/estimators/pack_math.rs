@@ -1,4 +1,4 @@
-//! `libm`'s `exp` and `tanh` for four `f64` lanes in an AVX register, bit
+//! `libm`'s `exp`, `tanh` and `log` for four `f64` lanes in an AVX register, bit
 //! for bit, for the filters' propagation in packs ([`super::pack_model`],
 //! through [`super::lanes::Vector`]).
 //!
@@ -30,6 +30,14 @@ const Q2: f64 = f64::from_bits(0x3f5a01a0_19fe5585);
 const Q3: f64 = f64::from_bits(0xbf14ce19_9eaadbb7);
 const Q4: f64 = f64::from_bits(0x3ed0cfca_86e65239);
 const Q5: f64 = f64::from_bits(0xbe8afdb7_6e09c32d);
+// libm's `log` (FreeBSD's `e_log.c`)
+const LG1: f64 = f64::from_bits(0x3fe55555_55555593);
+const LG2: f64 = f64::from_bits(0x3fd99999_9997fa04);
+const LG3: f64 = f64::from_bits(0x3fd24924_94229359);
+const LG4: f64 = f64::from_bits(0x3fcc71c5_1d8e78af);
+const LG5: f64 = f64::from_bits(0x3fc74664_96cb03de);
+const LG6: f64 = f64::from_bits(0x3fc39a09_d078c69f);
+const LG7: f64 = f64::from_bits(0x3fc2f112_df3e5244);
 
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
@@ -190,6 +198,67 @@ pub(crate) mod avx2 {
         load(out)
     }
 
+    /// `libm::log` of each lane. Positive normal arguments take the
+    /// straight-line path (libm's reduction to `[√2/2, √2]` on the high
+    /// word, its polynomial, `k` held in `f64`: an integer, exact); zero,
+    /// subnormals, negatives, infinity and NaN are handed to the scalar
+    /// routine, lane by lane.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(crate) fn log(x: V) -> V {
+        let bits = _mm256_castpd_si256(x);
+        // the high word with its sign: normal positive is 0x0010_0000 to
+        // 0x7fef_ffff (a negative lane's word is above 0x7fff_ffff)
+        let hx = _mm256_srli_epi64::<32>(bits);
+        let lo_ok = _mm256_cmpgt_epi64(hx, _mm256_set1_epi64x(0x000f_ffff));
+        let hi_ok = _mm256_cmpgt_epi64(_mm256_set1_epi64x(0x7ff0_0000), hx);
+        let normal = _mm256_castsi256_pd(_mm256_and_si256(lo_ok, hi_ok));
+        // hx += 0x3ff00000 - 0x3fe6a09e; k = (hx >> 20) - 0x3ff
+        let hx = _mm256_add_epi64(hx, _mm256_set1_epi64x(0x3ff0_0000 - 0x3fe6_a09e));
+        let biased = _mm256_srli_epi64::<20>(hx);
+        // (hx >> 20) as f64 through 2^52's mantissa, then less 0x3ff: exact
+        let two52 = 4_503_599_627_370_496.0;
+        let e = _mm256_castsi256_pd(_mm256_or_si256(biased, _mm256_castpd_si256(set(two52))));
+        let dk = sub(sub(e, set(two52)), set(1023.0));
+        // hx = (hx & 0x000fffff) + 0x3fe6a09e, the low word kept
+        let hx = _mm256_add_epi64(
+            _mm256_and_si256(hx, _mm256_set1_epi64x(0x000f_ffff)),
+            _mm256_set1_epi64x(0x3fe6_a09e),
+        );
+        let low = _mm256_and_si256(bits, _mm256_set1_epi64x(0xffff_ffff));
+        let x = _mm256_castsi256_pd(_mm256_or_si256(_mm256_slli_epi64::<32>(hx), low));
+        let f = sub(x, set(1.0));
+        let hfsq = mul(mul(set(0.5), f), f);
+        let s = div(f, add(set(2.0), f));
+        let z = mul(s, s);
+        let w = mul(z, z);
+        let t1 = mul(w, add(set(LG2), mul(w, add(set(LG4), mul(w, set(LG6))))));
+        let t2 = mul(
+            z,
+            add(
+                set(LG1),
+                mul(w, add(set(LG3), mul(w, add(set(LG5), mul(w, set(LG7)))))),
+            ),
+        );
+        let r = add(t2, t1);
+        let y = add(
+            add(sub(add(mul(s, add(hfsq, r)), mul(dk, set(LN2LO))), hfsq), f),
+            mul(dk, set(LN2HI)),
+        );
+        let special = !_mm256_movemask_pd(normal) & 0b1111;
+        if special == 0 {
+            return y;
+        }
+        let xp = store(_mm256_castsi256_pd(bits));
+        let mut out = store(y);
+        for l in 0..LANES {
+            if special & (1 << l) != 0 {
+                out.0[l] = libm::log(xp.0[l]);
+            }
+        }
+        load(out)
+    }
+
     /// `libm::expm1` of each lane for `|a| ≤ 40` (what `tanh` asks of it:
     /// `2|x|` up to 40, or `−2|x|` down to −0.51), `k` held in `f64`
     /// (small integers, exact).
@@ -333,7 +402,9 @@ mod tests {
             -20.0,
             40.0,
         ];
-        let words: [u32; 12] = [
+        let words: [u32; 14] = [
+            0x3fe6_a09e,
+            0x7fe0_0000,
             0x3ff0_a2b2,
             0x3fd6_2e42,
             0x3e30_0000,
@@ -404,6 +475,11 @@ mod tests {
                     "avx2 tanh",
                     |x| avx2::store(avx2::tanh(avx2::load(x))),
                     libm::tanh,
+                );
+                check(
+                    "avx2 log",
+                    |x| avx2::store(avx2::log(avx2::load(x))),
+                    libm::log,
                 );
             }
         }
