@@ -121,6 +121,49 @@ def test_resume_after_interruption_recomputes_nothing_done(
     _same(reference, frame)
 
 
+def test_faults_flagged_late_after_the_allowance_ideal_are_counted() -> None:
+    def fault(delay: float | None, allowed: float | None) -> dict[str, Any]:
+        return {
+            "wheel": 1,
+            "kind": "bias",
+            "magnitude": 0.01,
+            "delay": delay,
+            "cause_true": "bias",
+            "cause_decided": "bias",
+            "observability": 50.0,
+            "observability_class": "observable",
+            "observability_literal_class": "observable",
+            "persistent": True,
+            "allowance_ideal_delay": allowed,
+        }
+
+    faults = [
+        fault(3.0, 1.5),  # 1.5 s after: late
+        fault(2.4, 1.5),  # 0.9 s after: not
+        fault(0.2, 0.3),  # before it (noise that pointed the fault's way)
+        fault(9.0, None),  # no ideal (runs of older versions): not counted
+        fault(None, 0.5),  # missed: not a delay
+    ]
+    frame = pd.DataFrame(
+        [
+            {
+                "run": 0,
+                "method": "memmae",
+                "faults": json.dumps(faults),
+                "roc": "[]",
+                "false_alarms": 0,
+                "healthy_hours": 0.1,
+                "isolation_accuracy": 1.0,
+                "cpu_s": 1.0,
+                "ekf_steps": 1,
+            }
+        ]
+    )
+    obs = campaign.summarize(frame)["methods"]["memmae"]["by_observability"]["observable"]
+    assert obs["late_after_allowance_ideal"] == 1
+    assert obs["allowance_ideal_median_delay"] == pytest.approx(1.5)
+
+
 def test_summary_matches_hand_computation() -> None:
     def fault(
         wheel,
@@ -238,6 +281,9 @@ def test_summary_matches_hand_computation() -> None:
     # reaches (the marginal dead wheel's is absent: runs of older versions)
     assert obs["observable"]["allowance_ideal_median_delay"] == pytest.approx(1.4)
     assert obs["observable"]["allowance_ideal_p95_delay"] == pytest.approx(0.4 + 0.95 * 2.0)
+    # flagged more than 1 s after that ideal: none (0.2 s against 0.4 s,
+    # 0.4 s against 2.4 s; the bias has none)
+    assert obs["observable"]["late_after_allowance_ideal"] == 0
     assert obs["marginal"] == {
         "faults": 1,
         "detection_rate": 1.0,
@@ -247,6 +293,7 @@ def test_summary_matches_hand_computation() -> None:
         "ideal_p95_delay": 0.5,
         "allowance_ideal_median_delay": None,
         "allowance_ideal_p95_delay": None,
+        "late_after_allowance_ideal": 0,
     }
     assert obs["unobservable"]["faults"] == 2 and obs["unobservable"]["detection_rate"] == 0.0
     assert s["ended"] == {

@@ -36,6 +36,10 @@ _SEVERITY = {
     "coulomb": np.abs,
 }
 
+#: A detected fault flagged more than this after its allowance ideal delay
+#: counts in ``late_after_allowance_ideal`` (s).
+ALLOWANCE_IDEAL_SLACK_S = 1.0
+
 #: Detection probability at which the smallest detectable size is read.
 MIN_DETECTABLE_PROBABILITY = 0.9
 
@@ -144,6 +148,7 @@ def _detection(f: _Faults, sel: np.ndarray) -> dict[str, Any]:
     ideal = f.columns["ideal_delay"][found]
     ideal = ideal[~np.isnan(ideal)]
     allowed = f.columns["allowance_ideal_delay"][found]
+    late = int(np.sum(delay[found] > allowed + ALLOWANCE_IDEAL_SLACK_S))  # NaN: not late
     allowed = allowed[~np.isnan(allowed)]
     n = int(sel.sum())
     return {
@@ -155,6 +160,7 @@ def _detection(f: _Faults, sel: np.ndarray) -> dict[str, Any]:
         "ideal_p95_delay": _percentile(ideal, 95),
         "allowance_ideal_median_delay": _percentile(allowed, 50),
         "allowance_ideal_p95_delay": _percentile(allowed, 95),
+        "late_after_allowance_ideal": late,
     }
 
 
