@@ -1355,6 +1355,32 @@ mod tests {
     }
 
     #[test]
+    fn reweighing_logs_and_exponentials_equal_one_at_a_time_bit_for_bit() {
+        // `each`, four at a time where the host has AVX2, against the
+        // scalar routines: probabilities down to the floor and below, and
+        // exponents down to where `exp` underflows
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        for _ in 0..20_000 {
+            let p: [Real; 13] =
+                core::array::from_fn(|_| real(10f64.powf(-rng.random_range(0.0..320.0))));
+            let e: [Real; 13] = core::array::from_fn(|_| real(-rng.random_range(0.0..760.0)));
+            let (mut lp, mut ee) = (p, e);
+            each(&mut lp, Transcendental::Ln);
+            each(&mut ee, Transcendental::Exp);
+            for k in 0..13 {
+                assert_eq!(lp[k].to_bits(), real::ln(p[k]).to_bits(), "ln({:e})", p[k]);
+                assert_eq!(
+                    ee[k].to_bits(),
+                    real::exp(e[k]).to_bits(),
+                    "exp({:e})",
+                    e[k]
+                );
+            }
+        }
+    }
+
+    #[test]
     fn packed_filters_equal_one_at_a_time_bit_for_bit() {
         let emmae = emmae_hypotheses();
         let full: [Hypothesis; 13] = core::array::from_fn(|k| match k {

@@ -5,13 +5,14 @@
 //! Each computes every branch of the scalar routine for every lane in
 //! AVX2 instructions and selects each lane's own: straight-line code, four
 //! lanes per instruction. The operations and their order are `libm`'s
-//! (FreeBSD's `e_exp.c`, `s_expm1.c` and `s_tanh.c`: the same reduction,
+//! (FreeBSD's `e_exp.c`, `s_expm1.c`, `s_tanh.c` and `e_log.c`: the same reduction,
 //! polynomials and reconstruction, `scalbn` as the one exact
 //! multiplication it is in this range), and IEEE arithmetic rounds each
 //! lane as it rounds the scalar, so each lane equals the scalar routine's
 //! result exactly (tested over every branch's range and the specials).
-//! Arguments of `exp` outside the straight-line range (beyond ±708, NaN)
-//! are handed to the scalar routine, lane by lane. (Without AVX2 a pack
+//! Arguments of `exp` outside the straight-line range (beyond ±708, NaN),
+//! and those of `log` that are not positive normal numbers, are handed to
+//! the scalar routine, lane by lane. (Without AVX2 a pack
 //! calls `libm` lane by lane.)
 
 use super::lanes::{Pack, LANES};

@@ -403,7 +403,7 @@ impl<'m, 'a, const N: usize> PackModel<'m, 'a, N> {
         let js = sc.wheel_inertias();
         // a plain loop, not `fill`'s closure: the closure, too large to be
         // inlined, was compiled without the caller's AVX2 and called the
-        // masks' intrinsics out of line (7 % of an EMMAE pack step)
+        // masks' intrinsics out of line (5 % of an EMMAE step's instructions)
         let wheels: [WheelVectors<T>; N] = {
             let mut w = [self.wheels[0].vectors::<T>(); N];
             for (v, lanes) in w.iter_mut().zip(&self.wheels).skip(1) {
