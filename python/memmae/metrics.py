@@ -274,7 +274,7 @@ def observability(
     if found is None:
         return 0.0
     _, _, dt, w, f, m = found
-    return _score(wheel, w, f, m, dt, speed_noise, friction_error, stiction)
+    return _score(wheel, f, _allowance(wheel, w, m, dt, friction_error, stiction), speed_noise)
 
 
 def _fault_samples(
@@ -311,24 +311,19 @@ def _allowance(
     return m * dt
 
 
-def _score(
-    wheel: Any,
-    w: np.ndarray,
-    f: np.ndarray,
-    m: np.ndarray,
-    dt: float,
-    speed_noise: float,
-    friction_error: float,
-    stiction: bool,
-) -> float:
-    """:func:`observability` from the fault's samples: true speeds ``w``,
-    impulses ``f`` and the moving wheel's allowance ``m`` (N m)."""
-    m = _allowance(wheel, w, m, dt, friction_error, stiction)
+def _gains(step: np.ndarray) -> np.ndarray:
+    """``max`` over ``a <= b`` of ``S_b - S_a`` for each ``b``, ``S`` the
+    running sum of ``step`` from 0 (its first entry, for ``b = 0``, is 0)."""
+    s = np.concatenate(([0.0], np.cumsum(step)))
+    return s - np.minimum.accumulate(s)
+
+
+def _score(wheel: Any, f: np.ndarray, allowed: np.ndarray, speed_noise: float) -> float:
+    """:func:`observability` from the fault's impulses ``f`` and the
+    allowance per sample ``allowed`` (N m s, :func:`_allowance`)."""
     best = 0.0
     for sign in (1.0, -1.0):
-        # max over a < b of (S_b - S_a) with S the running sum of sign*f - m
-        s = np.concatenate(([0.0], np.cumsum(sign * f - m)))
-        best = max(best, float(np.max(s - np.minimum.accumulate(s))))
+        best = max(best, float(np.max(_gains(sign * f - allowed))))
     return best / _noise_floor(wheel, speed_noise)
 
 
@@ -369,9 +364,10 @@ def fault_scores(
         return FaultScores(0.0, 0.0, None, None)
     t, inside, dt, w, f, m = found
     allowed = _allowance(wheel, w, m, dt, friction_error, True)
+    literal = _allowance(wheel, w, m, dt, friction_error, False)
     return FaultScores(
-        _score(wheel, w, f, m, dt, speed_noise, friction_error, True),
-        _score(wheel, w, f, m, dt, speed_noise, friction_error, False),
+        _score(wheel, f, allowed, speed_noise),
+        _score(wheel, f, literal, speed_noise),
         _ideal(t, inside, f, None, fault, wheel, speed_noise, threshold),
         _ideal(t, inside, f, allowed, fault, wheel, speed_noise, threshold),
     )
@@ -435,8 +431,7 @@ def _ideal(
     first = None
     for sign in (1.0, -1.0):
         step = sign * f[:-1] if allowed is None else sign * f[:-1] - allowed[:-1]
-        s = np.concatenate(([0.0], np.cumsum(step)))
-        hit = np.flatnonzero((s - np.minimum.accumulate(s))[1:] >= threshold * floor)
+        hit = np.flatnonzero(_gains(step)[1:] >= threshold * floor)
         if len(hit) and (first is None or hit[0] + 1 < first):
             first = int(hit[0]) + 1
     return None if first is None else float(times[first] - fault.onset)

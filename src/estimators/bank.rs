@@ -988,6 +988,16 @@ enum Transcendental {
     Exp,
 }
 
+impl Transcendental {
+    /// The scalar routine (`real`'s) at `x`.
+    fn of(self, x: Real) -> Real {
+        match self {
+            Self::Ln => real::ln(x),
+            Self::Exp => real::exp(x),
+        }
+    }
+}
+
 /// `real::ln` or `real::exp` of each value, in place: on a host with AVX2
 /// four at a time in its lanes (`pack_math`'s, `libm`'s results bit for
 /// bit), the rest one at a time.
@@ -1003,10 +1013,7 @@ fn each<const H: usize>(v: &mut [Real; H], f: Transcendental) {
         return;
     }
     for x in v.iter_mut() {
-        *x = match f {
-            Transcendental::Ln => real::ln(*x),
-            Transcendental::Exp => real::exp(*x),
-        };
+        *x = f.of(*x);
     }
 }
 
@@ -1029,10 +1036,7 @@ unsafe fn each_avx2<const H: usize>(v: &mut [Real; H], f: Transcendental) {
         c.copy_from_slice(&avx2::store(y).0);
     }
     for x in chunks.into_remainder() {
-        *x = match f {
-            Transcendental::Ln => real::ln(*x),
-            Transcendental::Exp => real::exp(*x),
-        };
+        *x = f.of(*x);
     }
 }
 

@@ -189,6 +189,19 @@ impl SensorConfig {
     }
 }
 
+/// The integration steps of length `step` in a sample `dt`; an error
+/// naming `key` unless `step` divides `dt` into a whole number of them.
+fn steps_per_sample(dt: f64, step: f64, key: &'static str) -> Result<u32> {
+    let ratio = dt / step;
+    ensure(
+        (ratio - ratio.round()).abs() < 1e-9 * ratio,
+        key,
+        0,
+        "must divide sensors.dt into an integer number of steps",
+    )?;
+    Ok(ratio.round() as u32)
+}
+
 impl<const N: usize> Simulator<N> {
     /// A simulator starting at rest in the identity attitude at `t = 0`.
     pub fn new(sc: Spacecraft<N>, cfg: SimConfig, faults: Vec<Fault>) -> Result<Self> {
@@ -200,13 +213,7 @@ impl<const N: usize> Simulator<N> {
             0,
             "must be positive and at most sensors.dt",
         )?;
-        let ratio = s.dt / cfg.plant_dt;
-        ensure(
-            (ratio - ratio.round()).abs() < 1e-9 * ratio,
-            "plant_dt",
-            0,
-            "must divide sensors.dt into an integer number of steps",
-        )?;
+        let substeps = steps_per_sample(s.dt, cfg.plant_dt, "plant_dt")?;
         // a smooth step the size of the sample or more is one step per sample
         let smooth_dt = cfg.smooth_dt.min(s.dt);
         ensure(
@@ -215,13 +222,7 @@ impl<const N: usize> Simulator<N> {
             0,
             "must be at least plant_dt",
         )?;
-        let smooth = s.dt / smooth_dt;
-        ensure(
-            (smooth - smooth.round()).abs() < 1e-9 * smooth,
-            "smooth_dt",
-            0,
-            "must divide sensors.dt into an integer number of steps",
-        )?;
+        let smooth_substeps = steps_per_sample(s.dt, smooth_dt, "smooth_dt")?;
         for f in &faults {
             ensure(f.wheel < N, "faults.wheel", 0, "wheel number out of range")?;
             ensure(
@@ -251,8 +252,8 @@ impl<const N: usize> Simulator<N> {
             )?;
         }
         Ok(Self {
-            substeps: ratio.round() as u32,
-            smooth_substeps: (smooth.round() as u32).clamp(1, ratio.round() as u32),
+            substeps,
+            smooth_substeps: smooth_substeps.clamp(1, substeps),
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             x: PlantState::new(
                 crate::math::quat_identity(),
